@@ -1,0 +1,25 @@
+"""flexdisassembly: learning low-force robot control for disassembling flexible elements.
+
+Importing the package registers the Gymnasium environments:
+
+* ``flexdisassembly/FlexibleExtraction-v0``: the analytic task of the seed paper
+  (with a native vector env as its ``vector_entry_point``).
+"""
+
+from gymnasium.envs.registration import register, registry
+
+from flexdisassembly.envs import ENV_ID, FlexibleExtractionEnv, FlexibleExtractionVectorEnv
+from flexdisassembly.scenarios import Scenario, ScenarioError
+from flexdisassembly.task import TaskConfig
+
+__version__ = "0.1.0"
+
+if ENV_ID not in registry:
+    register(
+        id=ENV_ID,
+        entry_point="flexdisassembly.envs.extraction:FlexibleExtractionEnv",
+        vector_entry_point="flexdisassembly.envs.vector:FlexibleExtractionVectorEnv",
+        disable_env_checker=False,
+    )
+
+__all__ = ["ENV_ID", "FlexibleExtractionEnv", "FlexibleExtractionVectorEnv", "Scenario", "ScenarioError", "TaskConfig", "__version__"]

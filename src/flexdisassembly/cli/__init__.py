@@ -1,0 +1,1 @@
+"""The ``flexdis`` command line."""

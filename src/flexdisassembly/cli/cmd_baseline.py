@@ -1,0 +1,41 @@
+"""``flexdis baseline NAME``: evaluate a scripted controller on a scenario."""
+
+from __future__ import annotations
+
+from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
+from flexdisassembly.cli.common import add_task_options, positive_int, print_table, scenario_arg, task_settings
+from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
+from flexdisassembly.io import atomic_write_json
+from flexdisassembly.task import TaskConfig
+
+
+def register(sub) -> None:
+    p = sub.add_parser("baseline", help="evaluate a scripted controller (ideal, deg45, force_feedback)")
+    p.add_argument("name", choices=CONTROLLERS, help="controller")
+    p.add_argument("--scenario", type=scenario_arg, action="append", default=None,
+                   help="test scenario text (repeatable; default S, O and U)")
+    p.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="test episodes (100)")
+    p.add_argument("--seed", type=int, default=TEST_SEED, help=f"seed of the first episode ({TEST_SEED})")
+    p.add_argument("--json", default=None, help="also write the metrics to this JSON file")
+    add_task_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from flexdisassembly import scenarios
+
+    cfg = TaskConfig(**task_settings(args))
+    tests = args.scenario or [scenarios.preset(n) for n in ("S", "O", "U")]
+    results = {}
+    for scen in tests:
+        metrics, _ = evaluate_policy(make_controller(args.name, cfg), scen, args.episodes, seed=args.seed, config=cfg)
+        results[scen.name] = metrics
+    cols = ["scenario", "success_rate", "mean_reward", "mean_force (N)", "peak_force (N)", "ratio to ideal", "ratio to deg45", "steps to extr."]
+    rows = [[name, m["success_rate"], m["mean_reward"], m["mean_force"], m["peak_force"], m["force_ratio_ideal"],
+             m["force_ratio_deg45"], m["steps_to_extraction"]] for name, m in results.items()]
+    print_table(f"baseline {args.name}, {args.episodes} episodes, seed {args.seed}", cols, rows)
+    if args.json:
+        atomic_write_json(args.json, {"controller": args.name, "episodes": args.episodes, "seed": args.seed,
+                                      "task": cfg.to_dict(), "scenarios": results})
+        print(f"wrote {args.json}")
+    return 0

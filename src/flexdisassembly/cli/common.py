@@ -1,0 +1,66 @@
+"""Argument helpers and output shared by the commands."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any, Iterable
+
+from flexdisassembly import scenarios
+
+
+def scenario_arg(text: str):
+    """argparse type: any scenario text, refused with the scenario's own message."""
+    try:
+        return scenarios.parse(text)
+    except scenarios.ScenarioError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def positive_int(name: str):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: {text!r} is not an integer; allowed: >= 1") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{name}: {value} is out of range; allowed: >= 1")
+        return value
+
+    return parse
+
+
+def add_task_options(parser: argparse.ArgumentParser) -> None:
+    """Task settings that commands expose (the rest keep SPEC.md defaults)."""
+    g = parser.add_argument_group("task settings")
+    g.add_argument("--horizon", type=positive_int("--horizon"), default=None, help="steps per episode (50)")
+    g.add_argument("--force-noise", type=float, default=None, dest="force_noise_std", help="force sensor noise sigma, N (0)")
+    g.add_argument("--reward", choices=("adaptive", "fixed"), default=None, help="reward (adaptive)")
+    g.add_argument("--r-min", choices=("symmetric", "zero", "workspace"), default=None, dest="r_min", help="R_min strategy")
+    g.add_argument("--force-limit", type=float, default=None, dest="force_limit", help="damage termination above this force, N")
+    g.add_argument("--debug", action="store_true", help="show tracebacks")
+
+
+def task_settings(args: argparse.Namespace) -> dict[str, Any]:
+    keys = ("horizon", "force_noise_std", "reward", "r_min", "force_limit")
+    return {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
+
+
+def fmt(value: Any) -> str:
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "-"
+        return f"{value:.3f}" if abs(value) < 1000 else f"{value:,.0f}"
+    return str(value)
+
+
+def print_table(title: str, columns: list[str], rows: Iterable[list[Any]]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=title, title_justify="left")
+    for i, c in enumerate(columns):
+        table.add_column(c, justify="left" if i == 0 else "right")
+    for row in rows:
+        table.add_row(*[fmt(v) for v in row])
+    Console(width=160).print(table)

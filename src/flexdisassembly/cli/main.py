@@ -1,0 +1,55 @@
+"""``flexdis``: one entry point, one module per command (``flexdisassembly.cli.cmd_*``).
+
+Each command module has ``register(subparsers)`` that adds its parser and sets
+``func``; errors in user input surface as one line naming the bad field.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+#: Command modules, in the order ``flexdis --help`` lists them.
+COMMANDS = (
+    "cmd_scenarios",
+    "cmd_baseline",
+    "cmd_fields",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="flexdis",
+        description="Learn and evaluate low-force extraction of flexible elements (Tapia Sal Paz et al., 2025).",
+    )
+    from flexdisassembly import __version__
+
+    parser.add_argument("--version", action="version", version=f"flexdisassembly {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        importlib.import_module(f"flexdisassembly.cli.{name}").register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, TypeError, KeyError, FileNotFoundError) as exc:
+        if getattr(args, "debug", False):
+            raise
+        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+        print(f"flexdis {args.command}: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"flexdis {args.command}: interrupted; finished results are kept", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

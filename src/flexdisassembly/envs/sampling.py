@@ -1,0 +1,73 @@
+"""Per-episode random draws, shared by the single and the vector environment.
+
+Each sub-environment owns one numpy ``Generator`` (the single env's ``np_random``;
+sub-env ``i`` of a vector env seeded with ``s`` gets the generator of seed ``s + i``,
+as Gymnasium's ``SyncVectorEnv`` does). Draws are taken in blocks of
+:data:`EPISODES_PER_BLOCK` episodes with one generator call per block, so a vector env
+of 65,536 elements resets without a Python loop per episode, and a single env with the
+same seed consumes exactly the same numbers.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from flexdisassembly.scenarios import Scenario
+from flexdisassembly.task import TaskConfig
+
+#: Episodes drawn per generator call. Part of the random stream's definition: the
+#: single and the vector env must use the same value to stay equal.
+EPISODES_PER_BLOCK = 16
+#: Uniforms per episode: k, phi, and the start offset (x, y, z).
+UNIFORMS_PER_EPISODE = 5
+
+
+class EpisodeDraws(NamedTuple):
+    """The random content of a batch of new episodes."""
+
+    k: np.ndarray
+    """Elastic constants (N/m), shape ``(n,)``."""
+    phi_deg: np.ndarray
+    """Extraction angles (deg), shape ``(n,)``."""
+    offset: np.ndarray
+    """Start positions relative to G (m), shape ``(n, 3)``."""
+    noise: np.ndarray | None
+    """Standard normals for the force sensor, ``(n, horizon + 1)``; None without noise."""
+
+
+class EpisodeSampler:
+    """Draws episodes for ``len(generators)`` sub-environments."""
+
+    def __init__(self, generators: list[np.random.Generator], scenario: Scenario, config: TaskConfig):
+        self.scenario = scenario
+        self.config = config
+        self.generators = list(generators)
+        n = len(self.generators)
+        self._uniform = np.zeros((n, EPISODES_PER_BLOCK, UNIFORMS_PER_EPISODE))
+        self._with_noise = config.force_noise_std > 0
+        self._normal = np.zeros((n, EPISODES_PER_BLOCK, config.horizon + 1)) if self._with_noise else None
+        self._next = np.full(n, EPISODES_PER_BLOCK, dtype=np.int64)
+
+    def set_generator(self, i: int, generator: np.random.Generator) -> None:
+        """Replace sub-env ``i``'s generator (a reseed) and drop its unused draws."""
+        self.generators[i] = generator
+        self._next[i] = EPISODES_PER_BLOCK
+
+    def draw(self, idx: np.ndarray) -> EpisodeDraws:
+        """Draw one new episode for each sub-environment in ``idx`` (unique indices)."""
+        idx = np.asarray(idx, dtype=np.int64)
+        for i in idx[self._next[idx] >= EPISODES_PER_BLOCK]:
+            gen = self.generators[i]
+            self._uniform[i] = gen.random((EPISODES_PER_BLOCK, UNIFORMS_PER_EPISODE))
+            if self._with_noise:
+                self._normal[i] = gen.standard_normal((EPISODES_PER_BLOCK, self.config.horizon + 1))
+            self._next[i] = 0
+        slot = self._next[idx]
+        u = self._uniform[idx, slot]
+        self._next[idx] = slot + 1
+        k, phi = self.scenario.sample(u[:, 0], u[:, 1])
+        offset = self.config.start_offset * (2.0 * u[:, 2:5] - 1.0)
+        noise = self._normal[idx, slot] if self._with_noise else None
+        return EpisodeDraws(np.asarray(k, dtype=np.float64), np.asarray(phi, dtype=np.float64), offset, noise)

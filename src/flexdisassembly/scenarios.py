@@ -1,0 +1,225 @@
+"""Scenarios: which elements (elastic constant ``k``, extraction angle ``phi``) an
+episode draws (paper section 4.2.1).
+
+Presets: ``S`` structured (k 200, phi 0), ``O`` operation range (k U[200, 700], phi
+U[-30, 30]), ``U`` unexplored (k 1000, phi 60). Two letters mix them, k-letter first:
+``UO`` takes k from U and the direction from O. One text form is used everywhere::
+
+    S        SS   OO   UO   OU   UU         presets (S = SS, O = OO, U = UU)
+    k=450,phi=-20                           fixed values
+    k=200:700,phi=-30:30                    uniform ranges lo:hi
+    k=U,phi=O                               a preset letter per field
+    path/to/scenario.yaml | .toml           a file {k: 450 | [lo, hi] | "U", phi: ..., name: ...}
+
+Invalid input raises :class:`ScenarioError` naming the field, the value and what is
+allowed.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+PHI_LIMIT_DEG = 180.0
+
+
+class ScenarioError(ValueError):
+    """A scenario was given a value outside what is allowed."""
+
+
+@dataclass(frozen=True)
+class Range:
+    """A closed interval ``[lo, hi]``, sampled uniformly; ``lo == hi`` is a fixed value."""
+
+    lo: float
+    hi: float
+
+    @property
+    def fixed(self) -> bool:
+        return self.lo == self.hi
+
+    def sample(self, u: Any) -> Any:
+        """Map uniforms ``u`` in [0, 1) into the interval."""
+        return self.lo + (self.hi - self.lo) * u
+
+    def contains(self, x: Any) -> Any:
+        return (np.asarray(x) >= self.lo) & (np.asarray(x) <= self.hi)
+
+    def text(self) -> str:
+        return _fmt(self.lo) if self.fixed else f"{_fmt(self.lo)}:{_fmt(self.hi)}"
+
+
+def _fmt(x: float) -> str:
+    return f"{x:g}"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Distribution of elements: ``k`` (N/m) and ``phi`` (deg), each fixed or a range."""
+
+    k: Range
+    phi_deg: Range
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        _check_range("k", self.k, low=0.0, low_open=True, high=math.inf, allowed="k > 0 (N/m)")
+        _check_range(
+            "phi",
+            self.phi_deg,
+            low=-PHI_LIMIT_DEG,
+            low_open=False,
+            high=PHI_LIMIT_DEG,
+            allowed=f"phi in [-{PHI_LIMIT_DEG:g}, {PHI_LIMIT_DEG:g}] (deg)",
+        )
+        if not self.name:
+            object.__setattr__(self, "name", f"k={self.k.text()},phi={self.phi_deg.text()}")
+
+    @property
+    def k_max(self) -> float:
+        return self.k.hi
+
+    def sample(self, u_k: Any, u_phi: Any) -> tuple[Any, Any]:
+        """Elements ``(k, phi_deg)`` from uniforms in [0, 1)."""
+        return self.k.sample(u_k), self.phi_deg.sample(u_phi)
+
+    def text(self) -> str:
+        """Canonical text form (parses back to an equal scenario, name aside)."""
+        return f"k={self.k.text()},phi={self.phi_deg.text()}"
+
+    def describe(self) -> str:
+        return f"{self.name}: k {self.k.text()} N/m, phi {self.phi_deg.text()} deg"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "k": [self.k.lo, self.k.hi],
+            "phi": [self.phi_deg.lo, self.phi_deg.hi],
+        }
+
+
+def _check_range(field: str, r: Range, *, low: float, low_open: bool, high: float, allowed: str) -> None:
+    for v in (r.lo, r.hi):
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+            raise ScenarioError(f"{field}: {v!r} is not a finite number; allowed: {allowed}")
+        if (v <= low if low_open else v < low) or v > high:
+            raise ScenarioError(f"{field}: {v:g} is out of range; allowed: {allowed}")
+    if r.lo > r.hi:
+        raise ScenarioError(f"{field}: range {r.lo:g}:{r.hi:g} has lo > hi; allowed: lo <= hi")
+
+
+#: Per-field preset values, by letter (paper section 4.2.1).
+PRESET_K = {"S": Range(200.0, 200.0), "O": Range(200.0, 700.0), "U": Range(1000.0, 1000.0)}
+PRESET_PHI = {"S": Range(0.0, 0.0), "O": Range(-30.0, 30.0), "U": Range(60.0, 60.0)}
+PRESET_NAMES = {"S": "structured", "O": "operation range", "U": "unexplored"}
+#: The Table 2 combinations: training in {SS, OO}, testing in {SS, OO, UO, OU, UU}.
+TABLE2_TRAIN = ("SS", "OO")
+TABLE2_TEST = ("SS", "OO", "UO", "OU", "UU")
+
+_LETTERS = "".join(PRESET_K)
+_FIELDS = {"k": PRESET_K, "phi": PRESET_PHI}
+_NUMBER = r"[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?"
+
+
+def preset(name: str) -> Scenario:
+    """A preset by letters: ``S``, ``O``, ``U`` or a k-letter + direction-letter pair."""
+    key = name.strip().upper()
+    if len(key) == 1:
+        key = key * 2
+    if len(key) != 2 or any(c not in _LETTERS for c in key):
+        raise ScenarioError(
+            f"scenario: unknown preset {name!r}; allowed: one of {', '.join(_LETTERS)} or two of them "
+            f"(k-letter then direction-letter, e.g. SS, OO, UO, OU, UU)"
+        )
+    return Scenario(PRESET_K[key[0]], PRESET_PHI[key[1]], name=key)
+
+
+def _parse_value(field: str, raw: Any) -> Range:
+    allowed = f"a number, lo:hi, [lo, hi] or a preset letter ({', '.join(_LETTERS)})"
+    if isinstance(raw, bool):
+        raise ScenarioError(f"{field}: {raw!r} is not a number; allowed: {allowed}")
+    if isinstance(raw, (int, float)):
+        return Range(float(raw), float(raw))
+    if isinstance(raw, (list, tuple)):
+        if len(raw) == 1:
+            raw = [raw[0], raw[0]]
+        if len(raw) != 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in raw):
+            raise ScenarioError(f"{field}: {raw!r} is not [lo, hi]; allowed: {allowed}")
+        return Range(float(raw[0]), float(raw[1]))
+    if isinstance(raw, str):
+        text = raw.strip()
+        if text.upper() in _FIELDS[field]:
+            return _FIELDS[field][text.upper()]
+        if re.fullmatch(_NUMBER, text):
+            return Range(float(text), float(text))
+        m = re.fullmatch(rf"({_NUMBER})\s*:\s*({_NUMBER})", text)
+        if m:
+            return Range(float(m.group(1)), float(m.group(2)))
+    raise ScenarioError(f"{field}: {raw!r} is not understood; allowed: {allowed}")
+
+
+def from_mapping(data: Mapping[str, Any], name: str = "") -> Scenario:
+    """A scenario from ``{"k": ..., "phi": ..., "name": ...}`` (file or CLI fields)."""
+    unknown = sorted(set(data) - {"k", "phi", "name"})
+    if unknown:
+        raise ScenarioError(f"scenario: unknown key {unknown[0]!r}; allowed keys: k, phi, name")
+    for field in ("k", "phi"):
+        if field not in data:
+            raise ScenarioError(f"scenario: missing key {field!r}; both k and phi are required")
+    return Scenario(_parse_value("k", data["k"]), _parse_value("phi", data["phi"]), name=str(data.get("name", name)))
+
+
+def load(path: str | Path) -> Scenario:
+    """A scenario from a YAML or TOML file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"scenario: file {str(path)!r} does not exist")
+    text = path.read_text()
+    if path.suffix.lower() == ".toml":
+        import tomllib
+
+        data = tomllib.loads(text)
+    else:
+        import yaml
+
+        data = yaml.safe_load(text)
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"scenario: file {str(path)!r} must hold a mapping with keys k and phi")
+    return from_mapping(data, name=path.stem)
+
+
+def parse(spec: str | Scenario | Mapping[str, Any]) -> Scenario:
+    """Any accepted scenario form (text, file path, mapping or a Scenario) to a Scenario."""
+    if isinstance(spec, Scenario):
+        return spec
+    if isinstance(spec, Mapping):
+        return from_mapping(spec)
+    if not isinstance(spec, str):
+        raise ScenarioError(f"scenario: {spec!r} is not a scenario; allowed: text such as 'SS' or 'k=450,phi=-20'")
+    text = spec.strip()
+    if text.lower().endswith((".yaml", ".yml", ".toml")):
+        return load(text)
+    if "=" not in text:
+        return preset(text)
+    fields: dict[str, str] = {}
+    for part in text.split(","):
+        key, sep, value = part.partition("=")
+        key = key.strip().lower()
+        if not sep:
+            raise ScenarioError(f"scenario: {part.strip()!r} is not key=value; allowed keys: k, phi")
+        if key not in ("k", "phi"):
+            raise ScenarioError(f"scenario: unknown key {key!r}; allowed keys: k, phi")
+        if key in fields:
+            raise ScenarioError(f"scenario: key {key!r} given twice")
+        fields[key] = value
+    return from_mapping(fields, name=text.replace(" ", ""))
+
+
+def presets() -> list[Scenario]:
+    """The three base presets and the Table 2 mixes, for listing."""
+    names = ["S", "O", "U"] + [n for n in TABLE2_TEST if n[0] != n[1]]
+    return [preset(n) for n in names]

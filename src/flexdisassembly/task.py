@@ -1,0 +1,161 @@
+"""The extraction MDP without an environment around it: settings and pure transitions.
+
+:class:`TaskConfig` holds every setting of SPEC.md with its default; the functions
+below are the MDP's dynamics (move, clip to the workspace, judge success), written on
+Cartesian components so Python floats, numpy arrays and JAX arrays all run them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+from flexdisassembly._array import namespace
+from flexdisassembly.physics.force import DEFAULT_CONSTRAINT_FORCE
+from flexdisassembly.rewards import (
+    DEFAULT_BETA,
+    DEFAULT_K_REF,
+    DEFAULT_WORKSPACE_RADIUS,
+    EXTRACTION_DISTANCE,
+    R_MIN_STRATEGIES,
+    REWARD_MODES,
+    RewardSpec,
+)
+
+OBSERVATION_NAMES = ("ex", "ey", "ez", "force", "distance")
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Settings of the extraction task (SPEC.md), every one with the paper's default.
+
+    Args:
+        horizon: steps per episode; the episode is truncated there.
+        max_step: largest displacement per axis per step (m); actions in [-1, 1] scale to it.
+        workspace_radius: the end effector is kept within this distance of G (m).
+        start_offset: reset puts the end effector at G plus U[-offset, offset] per axis (m).
+        constraint_force: the constraint constant ``a`` of the gripper reaction (N).
+        force_noise_std: Gaussian noise on the sensed force (N); 0 disables it.
+        extraction_distance: ``d_s``, where extraction happens (m).
+        success_distance_tol: success needs ``|d - d_s| <=`` this at the end (m).
+        success_angle_deg: success needs ``theta <=`` this at the end (deg).
+        terminate_on_success: end the episode as soon as the success condition holds.
+        force_limit: end the episode (damage, no success) when ``F_ee`` exceeds it (N); None: off.
+        reward: ``"adaptive"`` or ``"fixed"``.
+        r_min: ``R_min`` strategy of the normalisation, one of ``R_MIN_STRATEGIES``.
+        beta: force weight of the reward.
+        k_ref: reference element of the fixed reward (N/m).
+    """
+
+    horizon: int = 50
+    max_step: float = 0.05
+    workspace_radius: float = DEFAULT_WORKSPACE_RADIUS
+    start_offset: float = 0.005
+    constraint_force: float = DEFAULT_CONSTRAINT_FORCE
+    force_noise_std: float = 0.0
+    extraction_distance: float = EXTRACTION_DISTANCE
+    success_distance_tol: float = 0.10
+    success_angle_deg: float = 15.0
+    terminate_on_success: bool = False
+    force_limit: float | None = None
+    reward: str = "adaptive"
+    r_min: str = "symmetric"
+    beta: float = DEFAULT_BETA
+    k_ref: float = DEFAULT_K_REF
+
+    def __post_init__(self) -> None:
+        _check_int("horizon", self.horizon, 1)
+        _check_positive("max_step", self.max_step)
+        _check_positive("workspace_radius", self.workspace_radius)
+        _check_nonnegative("start_offset", self.start_offset)
+        _check_nonnegative("constraint_force", self.constraint_force)
+        _check_nonnegative("force_noise_std", self.force_noise_std)
+        _check_positive("extraction_distance", self.extraction_distance)
+        _check_positive("success_distance_tol", self.success_distance_tol)
+        if not (isinstance(self.success_angle_deg, (int, float)) and 0 < self.success_angle_deg <= 180):
+            raise ValueError(f"success_angle_deg: must be in (0, 180] deg, got {self.success_angle_deg!r}")
+        if self.force_limit is not None:
+            _check_positive("force_limit", self.force_limit)
+        if self.reward not in REWARD_MODES:
+            raise ValueError(f"reward: unknown mode {self.reward!r}; allowed: {', '.join(REWARD_MODES)}")
+        if self.r_min not in R_MIN_STRATEGIES:
+            raise ValueError(f"r_min: unknown strategy {self.r_min!r}; allowed: {', '.join(R_MIN_STRATEGIES)}")
+        _check_positive("beta", self.beta)
+        _check_positive("k_ref", self.k_ref)
+        if self.start_offset * math.sqrt(3) > self.workspace_radius:
+            raise ValueError(
+                f"start_offset: {self.start_offset!r} m puts the start outside the workspace; "
+                f"allowed: <= workspace_radius / sqrt(3) = {self.workspace_radius / math.sqrt(3):.4g} m"
+            )
+
+    @classmethod
+    def from_kwargs(cls, **kwargs: Any) -> "TaskConfig":
+        """Like the constructor, with a clear error for a misspelt setting."""
+        known = {f.name for f in fields(cls)}
+        for key in kwargs:
+            if key not in known:
+                raise TypeError(f"{key}: not a task setting; allowed: {', '.join(sorted(known))}")
+        return cls(**kwargs)
+
+    @property
+    def cos_success_angle(self) -> float:
+        return math.cos(math.radians(self.success_angle_deg))
+
+    def reward_spec(self) -> RewardSpec:
+        return RewardSpec(
+            mode=self.reward,
+            r_min=self.r_min,
+            beta=self.beta,
+            k_ref=self.k_ref,
+            extraction_distance=self.extraction_distance,
+            constraint_force=self.constraint_force,
+            workspace_radius=self.workspace_radius,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _check_positive(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (value > 0 and math.isfinite(value)):
+        raise ValueError(f"{name}: must be a finite number > 0, got {value!r}")
+
+
+def _check_nonnegative(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (value >= 0 and math.isfinite(value)):
+        raise ValueError(f"{name}: must be a finite number >= 0, got {value!r}")
+
+
+def _check_int(name: str, value: Any, lo: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < lo:
+        raise ValueError(f"{name}: must be an integer >= {lo}, got {value!r}")
+
+
+def move(ex: Any, ey: Any, ez: Any, ax: Any, ay: Any, az: Any, max_step: float, radius: float) -> tuple[Any, Any, Any]:
+    """Apply a normalised action: clip to [-1, 1], scale to ``max_step`` per axis, and
+    project back onto the workspace ball of ``radius`` around G."""
+    xp = namespace(ex, ey, ez, ax, ay, az)
+    nx = ex + max_step * xp.clip(ax, -1.0, 1.0)
+    ny = ey + max_step * xp.clip(ay, -1.0, 1.0)
+    nz = ez + max_step * xp.clip(az, -1.0, 1.0)
+    norm = xp.sqrt(nx * nx + ny * ny + nz * nz)
+    scale = xp.where(norm > radius, radius / xp.where(norm > radius, norm, 1.0), 1.0)
+    return nx * scale, ny * scale, nz * scale
+
+
+def position_ok(distance: Any, extraction_distance: float, tol: float) -> Any:
+    """Position part of success: ``|d - d_s| <= tol``."""
+    return namespace(distance).abs(distance - extraction_distance) <= tol
+
+
+def direction_ok(distance: Any, along: Any, cos_tol: float) -> Any:
+    """Direction part of success: ``theta <= tol``, i.e. ``e . p >= d cos(tol)`` (and d > 0)."""
+    return (along >= distance * cos_tol) & (distance > 0.0)
+
+
+def success(distance: Any, along: Any, config: TaskConfig) -> Any:
+    """SPEC.md success: position within range and direction within the threshold."""
+    return position_ok(distance, config.extraction_distance, config.success_distance_tol) & direction_ok(
+        distance, along, config.cos_success_angle
+    )
