@@ -1,0 +1,129 @@
+"""What a training run is: the resolved configuration written into its run folder.
+
+A run folder (``RUN_DIR``) holds, whatever the backend:
+
+* ``run.yaml``: this :class:`RunConfig`, fully resolved (what ``--config`` can load back);
+* the policy (SB3: ``model.zip`` + ``vecnormalize.pkl``; JAX: ``policy.npz``);
+* ``curve.csv``: the learning curve, columns ``step, episodes, mean_reward, success_rate``
+  (training episodes finished in each logging interval);
+* ``result.json``: written last and atomically; its presence means the run finished.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import asdict, dataclass, field, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from flexdisassembly import scenarios
+from flexdisassembly.io import atomic_write_text
+from flexdisassembly.task import TaskConfig
+
+ALGOS = ("sac", "ddpg", "ppo")
+BACKENDS = ("sb3", "jax")
+RUN_FILE = "run.yaml"
+RESULT_FILE = "result.json"
+CURVE_FILE = "curve.csv"
+CURVE_COLUMNS = ("step", "episodes", "mean_reward", "success_rate")
+
+
+def agent_config_dir() -> Path:
+    """The shipped agent configs (``configs/agents`` in the source tree, packaged copy)."""
+    here = Path(__file__).resolve()
+    repo = here.parents[3] / "configs" / "agents"
+    if repo.is_dir():
+        return repo
+    return Path(str(resources.files("flexdisassembly") / "data" / "agents"))
+
+
+def default_hyperparameters(algo: str) -> dict[str, Any]:
+    """The shipped config of ``algo`` (the paper's Table 1 plus documented choices)."""
+    if algo not in ALGOS:
+        raise ValueError(f"algo: unknown algorithm {algo!r}; allowed: {', '.join(ALGOS)}")
+    path = agent_config_dir() / f"{algo}.yaml"
+    return yaml.safe_load(path.read_text()) or {}
+
+
+@dataclass
+class RunConfig:
+    """One training run.
+
+    Args:
+        algo: ``sac``, ``ddpg`` or ``ppo``.
+        scenario: training scenario, in the text form (``SS``, ``k=200:700,phi=-30:30``).
+        steps: environment steps to train (all parallel envs together).
+        seed: training seed.
+        backend: ``sb3`` or ``jax``.
+        hyperparameters: the agent config (see ``configs/agents/<algo>.yaml``).
+        task: :class:`~flexdisassembly.task.TaskConfig` settings that differ from the defaults
+            (the reward mode and ``R_min`` strategy live here).
+    """
+
+    algo: str
+    scenario: str = "SS"
+    steps: int = 300_000
+    seed: int = 0
+    backend: str = "sb3"
+    hyperparameters: dict[str, Any] = field(default_factory=dict)
+    task: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo: unknown algorithm {self.algo!r}; allowed: {', '.join(ALGOS)}")
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend: unknown backend {self.backend!r}; allowed: {', '.join(BACKENDS)}")
+        if isinstance(self.steps, bool) or not isinstance(self.steps, int) or self.steps < 1:
+            raise ValueError(f"steps: must be an integer >= 1, got {self.steps!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed: must be an integer >= 0, got {self.seed!r}")
+        scen = scenarios.parse(self.scenario)
+        self.scenario = scen.name if _is_preset(self.scenario) else scen.text()
+        TaskConfig.from_kwargs(**self.task)  # validates
+        merged = default_hyperparameters(self.algo)
+        merged.update(copy.deepcopy(self.hyperparameters))
+        self.hyperparameters = merged
+
+    @property
+    def task_config(self) -> TaskConfig:
+        return TaskConfig.from_kwargs(**self.task)
+
+    @property
+    def scenario_obj(self) -> scenarios.Scenario:
+        return scenarios.parse(self.scenario)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def save(self, run_dir: str | Path) -> Path:
+        return atomic_write_text(Path(run_dir) / RUN_FILE, yaml.safe_dump(self.to_dict(), sort_keys=False))
+
+    @classmethod
+    def load(cls, path: str | Path) -> "RunConfig":
+        """From a run folder or a YAML file (unknown keys refused by name)."""
+        path = Path(path)
+        if path.is_dir():
+            path = path / RUN_FILE
+        if not path.is_file():
+            raise FileNotFoundError(f"run config: {str(path)!r} does not exist")
+        data = yaml.safe_load(path.read_text()) or {}
+        known = {f.name for f in fields(cls)}
+        for key in data:
+            if key not in known:
+                raise ValueError(f"run config: unknown key {key!r} in {path}; allowed: {', '.join(sorted(known))}")
+        return cls(**data)
+
+    def same_run(self, other: "RunConfig") -> bool:
+        """Whether two configs describe the same training (for resuming safely)."""
+        return self.to_dict() == other.to_dict()
+
+
+def _is_preset(text: str) -> bool:
+    return isinstance(text, str) and "=" not in text and not text.lower().endswith((".yaml", ".yml", ".toml"))
+
+
+def is_finished(run_dir: str | Path) -> bool:
+    return (Path(run_dir) / RESULT_FILE).is_file()
