@@ -60,6 +60,6 @@ def namespace(*arrays: Any) -> ModuleType | ScalarMath:
             import jax.numpy as jnp
 
             return jnp
-        if not isinstance(a, (int, float)):
+        if type(a) not in (int, float, bool):
             scalar = False
     return SCALAR if scalar else np
