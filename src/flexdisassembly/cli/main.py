@@ -15,6 +15,9 @@ COMMANDS = (
     "cmd_scenarios",
     "cmd_baseline",
     "cmd_fields",
+    "cmd_train",
+    "cmd_evaluate",
+    "cmd_reproduce",
 )
 
 

@@ -49,8 +49,15 @@ class Rollout:
         return getattr(self, name)[np.arange(self.episodes), self.length]
 
     def save(self, path: str) -> None:
+        """Compressed ``.npz`` of every trace, written atomically."""
+        import io
+
+        from flexdisassembly.io import atomic_write_bytes
+
         arrays = {k: v for k, v in self.__dict__.items() if isinstance(v, np.ndarray)}
-        np.savez_compressed(path, scenario=np.array(self.scenario), **arrays)
+        buf = io.BytesIO()
+        np.savez_compressed(buf, scenario=np.array(self.scenario), **arrays)
+        atomic_write_bytes(path, buf.getvalue())
 
 
 Policy = Any

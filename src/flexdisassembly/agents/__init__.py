@@ -1,0 +1,48 @@
+"""Agents: training runs (SAC, DDPG, PPO) on either backend, and trained policies.
+
+* :func:`train` trains one :class:`RunConfig` into a run folder (resuming if it was
+  interrupted, returning at once if it finished).
+* :func:`load_policy` turns a finished run folder into a batched, deterministic
+  policy (``reset(n)``, ``policy(obs, info) -> actions``) for
+  :mod:`flexdisassembly.evaluation`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, default_hyperparameters, is_finished
+
+
+def train(rc: RunConfig, run_dir: str | Path, **kwargs: Any) -> dict[str, Any]:
+    """Train ``rc`` into ``run_dir`` with its backend; returns ``result.json``'s content."""
+    if rc.backend == "sb3":
+        from flexdisassembly.agents import sb3_backend
+
+        return sb3_backend.train(rc, run_dir, **kwargs)
+    if rc.backend == "jax":
+        from flexdisassembly.agents import jax_backend
+
+        return jax_backend.train_seeds([rc], [Path(run_dir)], **kwargs)[0]
+    raise ValueError(f"backend: unknown backend {rc.backend!r}; allowed: {', '.join(BACKENDS)}")
+
+
+def load_policy(run_dir: str | Path):
+    """The trained policy of a finished run folder, whatever its backend."""
+    run_dir = Path(run_dir)
+    if not (run_dir / "run.yaml").is_file():
+        raise FileNotFoundError(f"run folder: {str(run_dir)!r} has no run.yaml (not a run folder?)")
+    rc = RunConfig.load(run_dir)
+    if not is_finished(run_dir):
+        raise FileNotFoundError(f"run folder: {str(run_dir)!r} is not finished (no result.json); rerun its train command")
+    if rc.backend == "sb3":
+        from flexdisassembly.agents.sb3_backend import SB3Policy
+
+        return SB3Policy(run_dir)
+    from flexdisassembly.agents import jax_backend
+
+    return jax_backend.load_jax_policy(run_dir)
+
+
+__all__ = ["ALGOS", "BACKENDS", "RunConfig", "default_hyperparameters", "is_finished", "load_policy", "train"]

@@ -1,0 +1,259 @@
+"""Training with Stable-Baselines3: SAC, DDPG and PPO on the analytic env.
+
+* Observations are normalised by ``VecNormalize`` (running mean/variance, rewards
+  untouched: they are already in [-1, 1]); its statistics are saved beside the model
+  and applied, frozen, at evaluation (:class:`SB3Policy`).
+* Checkpoints every ``checkpoint_every`` steps (model, normaliser, replay buffer, the
+  curve so far) in ``RUN_DIR/checkpoint``; rerunning the same run resumes from the
+  last one. The episodes in flight at the interruption restart, so a resumed run is
+  not bit-identical to an uninterrupted one.
+* ``curve.csv`` (see :mod:`flexdisassembly.agents.curve`), TensorBoard logs in
+  ``RUN_DIR/tb``, ``monitor.csv`` files per env.
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flexdisassembly.agents.curve import Curve
+from flexdisassembly.agents.run_config import RESULT_FILE, RunConfig
+from flexdisassembly.envs import ENV_ID
+from flexdisassembly.io import atomic_write_json, read_json
+
+MODEL_FILE = "model.zip"
+NORMALIZER_FILE = "vecnormalize.pkl"
+CHECKPOINT_DIR = "checkpoint"
+
+#: Hyperparameter keys each algorithm accepts (``configs/agents/<algo>.yaml``).
+COMMON_KEYS = {"learning_rate", "gamma", "net_arch", "n_envs", "normalize_observations"}
+ALGO_KEYS = {
+    "sac": {"buffer_size", "batch_size", "tau", "learning_starts", "train_freq", "gradient_steps", "ent_coef"},
+    "ddpg": {"buffer_size", "batch_size", "tau", "learning_starts", "train_freq", "gradient_steps", "action_noise_std"},
+    "ppo": {"batch_size", "n_steps", "n_epochs", "gae_lambda", "clip_range", "ent_coef", "vf_coef", "max_grad_norm"},
+}
+#: Seeds of training envs: far below the evaluation seeds (1,000,000 and up).
+TRAIN_SEED_STRIDE = 1_000
+
+
+def check_hyperparameters(algo: str, hp: dict[str, Any]) -> None:
+    allowed = COMMON_KEYS | ALGO_KEYS[algo]
+    for key in hp:
+        if key not in allowed:
+            raise ValueError(f"hyperparameters: {key!r} is not a {algo} setting; allowed: {', '.join(sorted(allowed))}")
+    n_envs = hp.get("n_envs", 1)
+    if not isinstance(n_envs, int) or n_envs < 1:
+        raise ValueError(f"hyperparameters: n_envs must be an integer >= 1, got {n_envs!r}")
+
+
+def _algo_class(algo: str):
+    from stable_baselines3 import DDPG, PPO, SAC
+
+    return {"sac": SAC, "ddpg": DDPG, "ppo": PPO}[algo]
+
+
+def _model_kwargs(rc: RunConfig) -> dict[str, Any]:
+    hp = dict(rc.hyperparameters)
+    kwargs: dict[str, Any] = {k: v for k, v in hp.items() if k not in COMMON_KEYS | {"action_noise_std"}}
+    kwargs["learning_rate"] = float(hp["learning_rate"])
+    kwargs["gamma"] = float(hp.get("gamma", 0.99))
+    kwargs["policy_kwargs"] = {"net_arch": list(hp.get("net_arch", [64, 64]))}
+    if rc.algo == "ddpg":
+        from stable_baselines3.common.noise import NormalActionNoise
+
+        sigma = float(hp.get("action_noise_std", 0.1))
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(3), sigma * np.ones(3))
+    if rc.algo == "ppo" and "batch_size" in kwargs:
+        kwargs["batch_size"] = int(kwargs["batch_size"])
+    return kwargs
+
+
+def make_training_env(rc: RunConfig, run_dir: Path | None = None, resuming: bool = False):
+    """``n_envs`` monitored single envs in a DummyVecEnv, wrapped by VecNormalize."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    n_envs = int(rc.hyperparameters.get("n_envs", 1))
+    env_kwargs = {"scenario": rc.scenario, **rc.task}
+    monitor_dir = str(run_dir / "monitor") if run_dir is not None else None
+    venv = make_vec_env(
+        ENV_ID,
+        n_envs=n_envs,
+        seed=rc.seed * TRAIN_SEED_STRIDE,
+        env_kwargs=env_kwargs,
+        monitor_dir=monitor_dir,
+        monitor_kwargs={"info_keywords": ("is_success",), "override_existing": not resuming},
+    )
+    normalize = bool(rc.hyperparameters.get("normalize_observations", True))
+    return VecNormalize(venv, norm_obs=normalize, norm_reward=False, gamma=float(rc.hyperparameters.get("gamma", 0.99)))
+
+
+def _curve_callback(curve: Curve, run_dir: Path, rc: RunConfig, checkpoint_every: int, state: dict[str, Any]):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class CurveAndCheckpoint(BaseCallback):
+        def _on_step(self) -> bool:
+            for info in self.locals.get("infos", []):
+                ep = info.get("episode")
+                if ep is not None:
+                    curve.add_episode(ep["r"] / max(ep["l"], 1), bool(info.get("is_success", False)))
+            step = self.model.num_timesteps
+            if curve.tick(step):
+                self.logger.record("rollout/success_rate_curve", curve.rows[-1]["success_rate"])
+            if step >= state["next_checkpoint"]:
+                save_checkpoint(self.model, run_dir, rc, curve)
+                state["next_checkpoint"] = step + checkpoint_every
+            return True
+
+    return CurveAndCheckpoint()
+
+
+def save_checkpoint(model, run_dir: Path, rc: RunConfig, curve: Curve) -> Path:
+    """Write a complete checkpoint folder, then swap it in (never a partial one)."""
+    final = run_dir / CHECKPOINT_DIR
+    tmp = run_dir / (CHECKPOINT_DIR + ".tmp")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    model.save(tmp / MODEL_FILE)
+    model.get_vec_normalize_env().save(str(tmp / NORMALIZER_FILE))
+    if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
+        model.save_replay_buffer(tmp / "replay_buffer.pkl")
+    curve.until(model.num_timesteps).save(tmp)
+    atomic_write_json(tmp / "state.json", {"num_timesteps": int(model.num_timesteps), "run": rc.to_dict()})
+    old = run_dir / (CHECKPOINT_DIR + ".old")
+    if final.exists():
+        if old.exists():
+            shutil.rmtree(old)
+        final.rename(old)
+    tmp.rename(final)
+    if old.exists():
+        shutil.rmtree(old)
+    curve.until(model.num_timesteps).save(run_dir)
+    return final
+
+
+def train(
+    rc: RunConfig,
+    run_dir: str | Path,
+    *,
+    checkpoint_every: int = 50_000,
+    log_every: int | None = None,
+    progress: bool | None = None,
+    torch_threads: int = 1,
+    callback: Any = None,
+) -> dict[str, Any]:
+    """Train (or resume, or skip if finished) the run ``rc`` in ``run_dir``.
+
+    Returns the contents of ``result.json``.
+    """
+    import torch
+
+    run_dir = Path(run_dir)
+    result_path = run_dir / RESULT_FILE
+    if result_path.is_file():
+        return read_json(result_path)
+    check_hyperparameters(rc.algo, rc.hyperparameters)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    existing = run_dir / "run.yaml"
+    if existing.is_file() and not RunConfig.load(existing).same_run(rc):
+        raise ValueError(
+            f"run folder: {str(run_dir)!r} holds a different run (see its run.yaml); "
+            "use another --out or delete it"
+        )
+    rc.save(run_dir)
+    torch.set_num_threads(torch_threads)
+    cls = _algo_class(rc.algo)
+    ckpt = run_dir / CHECKPOINT_DIR
+    venv = make_training_env(rc, run_dir, resuming=(ckpt / "state.json").is_file())
+    log_every = log_every or max(1_000, min(10_000, rc.steps // 50))
+    started = time.perf_counter()
+    if (ckpt / "state.json").is_file():
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        state_file = read_json(ckpt / "state.json")
+        venv = VecNormalize.load(str(ckpt / NORMALIZER_FILE), venv.venv)
+        model = cls.load(ckpt / MODEL_FILE, env=venv, device="cpu", tensorboard_log=str(run_dir / "tb"))
+        if (ckpt / "replay_buffer.pkl").is_file():
+            model.load_replay_buffer(ckpt / "replay_buffer.pkl")
+        curve = Curve(log_every, Curve.load_rows(ckpt))
+        done_steps = int(state_file["num_timesteps"])
+        resumed_from = done_steps
+    else:
+        model = cls("MlpPolicy", venv, seed=rc.seed, device="cpu", tensorboard_log=str(run_dir / "tb"), **_model_kwargs(rc))
+        curve = Curve(log_every)
+        done_steps = 0
+        resumed_from = None
+    state = {"next_checkpoint": done_steps + checkpoint_every}
+    callbacks = [_curve_callback(curve, run_dir, rc, checkpoint_every, state)]
+    if callback is not None:
+        callbacks.append(callback)
+    show = sys.stderr.isatty() if progress is None else progress
+    remaining = rc.steps - done_steps
+    if remaining > 0:
+        model.learn(
+            total_timesteps=remaining,
+            callback=callbacks,
+            reset_num_timesteps=resumed_from is None,
+            progress_bar=show,
+            tb_log_name="run",
+        )
+    wall = time.perf_counter() - started
+    curve.tick(model.num_timesteps, force=True)
+    model.save(run_dir / MODEL_FILE)
+    model.get_vec_normalize_env().save(str(run_dir / NORMALIZER_FILE))
+    curve.save(run_dir)
+    result = {
+        "steps": int(model.num_timesteps),
+        "wall_s": wall,
+        "steps_per_s": (model.num_timesteps - done_steps) / wall if wall > 0 else float("nan"),
+        "resumed_from": resumed_from,
+        "backend": "sb3",
+    }
+    atomic_write_json(result_path, result)
+    if ckpt.exists():
+        shutil.rmtree(ckpt)
+    venv.close()
+    return result
+
+
+class SB3Policy:
+    """A trained SB3 run as a batched, deterministic policy for evaluation.
+
+    Applies the run's frozen observation normalisation exactly as ``VecNormalize``
+    did in training (same statistics, epsilon and clipping).
+    """
+
+    def __init__(self, run_dir: str | Path):
+        import pickle
+
+        run_dir = Path(run_dir)
+        rc = RunConfig.load(run_dir)
+        if not (run_dir / MODEL_FILE).is_file():
+            raise FileNotFoundError(f"run folder: {str(run_dir)!r} has no {MODEL_FILE} (unfinished run?)")
+        self.run_config = rc
+        self.model = _algo_class(rc.algo).load(run_dir / MODEL_FILE, device="cpu")
+        with open(run_dir / NORMALIZER_FILE, "rb") as fh:
+            norm = pickle.load(fh)
+        self._normalize = bool(norm.norm_obs)
+        self._mean = norm.obs_rms.mean.astype(np.float64)
+        self._std = np.sqrt(norm.obs_rms.var + norm.epsilon)
+        self._clip = float(norm.clip_obs)
+        self.name = f"{rc.algo}:{run_dir.name}"
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        if not self._normalize:
+            return obs.astype(np.float32)
+        return np.clip((obs - self._mean) / self._std, -self._clip, self._clip).astype(np.float32)
+
+    def reset(self, n: int) -> None:
+        pass
+
+    def __call__(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
+        actions, _ = self.model.predict(self.normalize(obs), deterministic=True)
+        return np.asarray(actions, dtype=np.float32).reshape(obs.shape[0], 3)

@@ -1,0 +1,79 @@
+"""``flexdis evaluate RUN_DIR...``: the paper's evaluation of trained runs."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+from flexdisassembly.agents.run_config import RunConfig
+from flexdisassembly.cli.common import positive_int, print_table, scenario_arg
+from flexdisassembly.evaluation.evaluate import TEST_SEED
+from flexdisassembly.evaluation.metrics import THRESHOLDS_DEG
+from flexdisassembly.io import atomic_write_json
+
+
+def register(sub) -> None:
+    from flexdisassembly.envs.backends import ENV_BACKENDS
+
+    p = sub.add_parser("evaluate", help="evaluate trained run folders on test scenarios")
+    p.add_argument("runs", nargs="+", help="run folders (or folders holding run folders)")
+    p.add_argument("--test", type=scenario_arg, action="append", default=None, help="test scenario (repeatable; default SS)")
+    p.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="test episodes per run (100)")
+    p.add_argument("--seed", type=int, default=TEST_SEED, help=f"seed of the first test episode ({TEST_SEED})")
+    p.add_argument("--env", choices=ENV_BACKENDS, default="analytic", help="simulator (analytic)")
+    p.add_argument("--reward", choices=("adaptive", "fixed"), default="adaptive", help="reward used to score (adaptive)")
+    p.add_argument("--json", default=None, help="write per-run and aggregated metrics here")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.set_defaults(func=run)
+
+
+def find_runs(paths: list[str]) -> list[Path]:
+    runs: list[Path] = []
+    for p in map(Path, paths):
+        if (p / "run.yaml").is_file():
+            runs.append(p)
+        elif p.is_dir():
+            found = sorted(q.parent for q in p.rglob("run.yaml"))
+            if not found:
+                raise FileNotFoundError(f"runs: {str(p)!r} holds no run folder (no run.yaml)")
+            runs.extend(found)
+        else:
+            raise FileNotFoundError(f"runs: {str(p)!r} does not exist")
+    return runs
+
+
+def group_name(rc: RunConfig) -> str:
+    reward = rc.task.get("reward", "adaptive")
+    return f"{rc.algo}/{rc.backend} train {rc.scenario}" + ("" if reward == "adaptive" else f" ({reward} reward)")
+
+
+def run(args) -> int:
+    from flexdisassembly.evaluation.runs import aggregate, evaluate_run
+
+    runs = find_runs(args.runs)
+    tests = args.test or [scenario_arg("SS")]
+    per_run: dict[str, dict[str, dict]] = defaultdict(dict)
+    groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    for run_dir in runs:
+        rc = RunConfig.load(run_dir)
+        for test in tests:
+            m = evaluate_run(run_dir, test, args.episodes, seed=args.seed, env=args.env, reward=args.reward)
+            per_run[str(run_dir)][test.name] = m
+            groups[(group_name(rc), test.name)].append(m)
+    summary = {f"{g} | test {t}": aggregate(ms) for (g, t), ms in groups.items()}
+    cols = ["runs | test", "seeds", "success (mean ± std)", "95% CI", "mean reward", "force/ideal", "force/deg45", "steps to extr."]
+    rows = []
+    for name, agg in summary.items():
+        s, r = agg["success_rate"], agg["mean_reward"]
+        rows.append([name, agg["seeds"], f"{s['mean']:.3f} ± {s['std']:.3f}", f"[{s['ci95'][0]:.3f}, {s['ci95'][1]:.3f}]",
+                     f"{r['mean']:.3f} ± {r['std']:.3f}", agg["force_ratio_ideal"]["mean"], agg["force_ratio_deg45"]["mean"],
+                     agg["steps_to_extraction"]["mean"]])
+    print_table(f"evaluation, {args.episodes} episodes per run, env {args.env}", cols, rows)
+    curve_cols = ["runs | test"] + [f"≤{t}°" for t in THRESHOLDS_DEG]
+    print_table("success against the direction threshold (mean over seeds)", curve_cols,
+                [[name] + [agg["success_vs_threshold"][str(t)] for t in THRESHOLDS_DEG] for name, agg in summary.items()])
+    if args.json:
+        atomic_write_json(args.json, {"episodes": args.episodes, "seed": args.seed, "env": args.env, "reward": args.reward,
+                                      "runs": per_run, "summary": summary})
+        print(f"wrote {args.json}")
+    return 0

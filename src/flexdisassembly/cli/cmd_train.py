@@ -1,0 +1,77 @@
+"""``flexdis train``: one training run into a run folder (resumes if interrupted)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig
+from flexdisassembly.cli.common import add_task_options, positive_int, scenario_arg, task_settings
+
+
+def register(sub) -> None:
+    p = sub.add_parser("train", help="train SAC, DDPG or PPO on a scenario")
+    p.add_argument("--algo", choices=ALGOS, default=None, help="algorithm (required unless --config is a run.yaml)")
+    p.add_argument("--scenario", type=scenario_arg, default=None, help="training scenario (SS)")
+    p.add_argument("--steps", type=positive_int("--steps"), default=None, help="env steps (300000)")
+    p.add_argument("--seed", type=int, default=None, help="seed (0)")
+    p.add_argument("--backend", choices=BACKENDS, default=None, help="sb3 or jax (sb3)")
+    p.add_argument("--config", default=None,
+                   help="a run.yaml to repeat, or an agent config YAML (hyperparameters, e.g. from `flexdis tune --export`)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one hyperparameter (YAML value), e.g. --set learning_rate=0.001")
+    p.add_argument("--checkpoint-every", type=positive_int("--checkpoint-every"), default=50_000, help="steps between checkpoints")
+    p.add_argument("--out", required=True, help="run folder")
+    add_task_options(p)
+    p.set_defaults(func=run)
+
+
+def _overrides(items: list[str]) -> dict[str, Any]:
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set: {item!r} is not KEY=VALUE")
+        out[key.strip()] = yaml.safe_load(value)
+    return out
+
+
+def resolve(args) -> RunConfig:
+    base: dict[str, Any] = {}
+    if args.config:
+        path = Path(args.config)
+        if not path.is_file():
+            raise FileNotFoundError(f"--config: {args.config!r} does not exist")
+        data = yaml.safe_load(path.read_text()) or {}
+        if not isinstance(data, dict):
+            raise ValueError(f"--config: {args.config!r} must hold a mapping")
+        if "algo" in data:  # a run.yaml
+            base = RunConfig.load(path).to_dict()
+        else:  # an agent config: hyperparameters only
+            base = {"hyperparameters": data}
+    if args.algo:
+        base["algo"] = args.algo
+    if "algo" not in base:
+        raise ValueError("--algo: required (sac, ddpg or ppo) unless --config is a run.yaml")
+    if args.scenario is not None:
+        base["scenario"] = args.scenario.name if args.scenario.name.isalpha() else args.scenario.text()
+    for key in ("steps", "seed", "backend"):
+        if getattr(args, key) is not None:
+            base[key] = getattr(args, key)
+    base.setdefault("hyperparameters", {}).update(_overrides(args.set))
+    base.setdefault("task", {}).update(task_settings(args))
+    return RunConfig(**base)
+
+
+def run(args) -> int:
+    from flexdisassembly.agents import train
+
+    rc = resolve(args)
+    kwargs = {"checkpoint_every": args.checkpoint_every} if rc.backend == "sb3" else {}
+    print(f"training {rc.algo} ({rc.backend}) on {rc.scenario} for {rc.steps:,} steps, seed {rc.seed} -> {args.out}")
+    result = train(rc, args.out, **kwargs)
+    print(f"done: {result['steps']:,} steps in {result['wall_s']:.1f} s ({result['steps_per_s']:.0f} steps/s)"
+          + (f", resumed from {result['resumed_from']:,}" if result.get("resumed_from") else ""))
+    return 0

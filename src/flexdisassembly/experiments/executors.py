@@ -1,0 +1,117 @@
+"""Executors run a list of jobs and return their results in order.
+
+``local`` is a pool of worker processes on this machine. Jobs persist their own
+results, so an interrupted run keeps every job that finished; failures are collected
+and reported after the other jobs are done, never silently dropped.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import os
+import sys
+import time
+import traceback
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+
+@dataclass
+class JobFailure:
+    """A job that raised; kept in the results list where its result would be."""
+
+    name: str
+    error: str
+
+    def __str__(self) -> str:
+        return f"{self.name}: {self.error.strip().splitlines()[-1] if self.error else 'failed'}"
+
+
+class JobsFailed(RuntimeError):
+    def __init__(self, failures: list[JobFailure]):
+        self.failures = failures
+        lines = "\n".join(f"  - {f}" for f in failures)
+        super().__init__(f"{len(failures)} job(s) failed:\n{lines}")
+
+
+def default_workers() -> int:
+    return max(1, os.cpu_count() or 1)
+
+
+def _call(fn: Callable[[Any], Any], job: Any) -> Any:
+    return fn(job)
+
+
+class LocalExecutor:
+    """Run jobs in ``workers`` processes (``workers=1``: in this process, no pool)."""
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None):
+        workers = default_workers() if workers is None else workers
+        if not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"--workers: must be an integer >= 1, got {workers!r}")
+        self.workers = workers
+
+    def map(self, fn: Callable[[Any], Any], jobs: Sequence[Any], label: str = "jobs") -> list[Any]:
+        results: list[Any] = [None] * len(jobs)
+        if not jobs:
+            return results
+        progress = _Progress(label, len(jobs))
+        if self.workers == 1 or len(jobs) == 1:
+            for i, job in enumerate(jobs):
+                try:
+                    results[i] = fn(job)
+                except KeyboardInterrupt:
+                    raise
+                except Exception:
+                    results[i] = JobFailure(getattr(job, "name", str(job)), traceback.format_exc())
+                progress.done(getattr(job, "name", ""))
+            return results
+        ctx = mp.get_context("spawn")
+        with cf.ProcessPoolExecutor(max_workers=min(self.workers, len(jobs)), mp_context=ctx) as pool:
+            futures = {pool.submit(_call, fn, job): i for i, job in enumerate(jobs)}
+            try:
+                for fut in cf.as_completed(futures):
+                    i = futures[fut]
+                    try:
+                        results[i] = fut.result()
+                    except Exception:
+                        results[i] = JobFailure(getattr(jobs[i], "name", str(jobs[i])), traceback.format_exc())
+                    progress.done(getattr(jobs[i], "name", ""))
+            except KeyboardInterrupt:
+                for fut in futures:
+                    fut.cancel()
+                raise
+        return results
+
+
+class _Progress:
+    """One line per finished job with the count and the elapsed time (log friendly)."""
+
+    def __init__(self, label: str, total: int):
+        self.label, self.total, self.count, self.start = label, total, 0, time.perf_counter()
+
+    def done(self, name: str) -> None:
+        self.count += 1
+        elapsed = time.perf_counter() - self.start
+        eta = elapsed / self.count * (self.total - self.count)
+        print(f"[{self.label} {self.count}/{self.total}] {name}  ({elapsed:.0f} s elapsed, ~{eta:.0f} s left)",
+              file=sys.stderr, flush=True)
+
+
+def raise_failures(results: list[Any]) -> None:
+    failures = [r for r in results if isinstance(r, JobFailure)]
+    if failures:
+        raise JobsFailed(failures)
+
+
+EXECUTORS = ("local",)
+
+
+def make_executor(name: str = "local", workers: int | None = None, **kwargs: Any):
+    """An executor by name (``local``; issue 7 adds ``ray``)."""
+    if name == "local":
+        return LocalExecutor(workers)
+    raise ValueError(f"--executor: unknown executor {name!r}; allowed: {', '.join(EXECUTORS)}")

@@ -1,0 +1,102 @@
+"""Jobs of an experiment: plain, picklable descriptions of work, and the functions that
+do it. Executors (:mod:`flexdisassembly.experiments.executors`) run them anywhere.
+
+A job persists its own result (``result.json`` of a run, the evaluation cache), so a
+killed experiment loses only the jobs in flight, and a rerun skips finished ones.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from flexdisassembly.agents.run_config import RunConfig, is_finished
+
+
+@dataclass(frozen=True)
+class TrainJob:
+    """Train runs that belong together: one run (SB3) or every seed of one
+    (algorithm, scenario) trained in one vectorised program (JAX)."""
+
+    runs: tuple[tuple[dict[str, Any], str], ...]  # (RunConfig.to_dict(), run_dir)
+
+    @property
+    def name(self) -> str:
+        rc, run_dir = self.runs[0]
+        seeds = f"seed {rc['seed']}" if len(self.runs) == 1 else f"{len(self.runs)} seeds"
+        return f"train {rc['algo']}/{rc['backend']} {rc['scenario']} {seeds}"
+
+    def finished(self) -> bool:
+        return all(is_finished(d) for _, d in self.runs)
+
+
+@dataclass(frozen=True)
+class EvalJob:
+    """Evaluate one finished run on a list of test scenarios."""
+
+    run_dir: str
+    tests: tuple[str, ...]
+    episodes: int
+    seed: int
+    env: str = "analytic"
+    reward: str = "adaptive"
+    keep_rollout: tuple[str, ...] = field(default_factory=tuple)  # tests whose traces are kept
+
+    @property
+    def name(self) -> str:
+        return f"evaluate {self.run_dir}"
+
+
+def _limit_threads() -> None:
+    """One BLAS/torch thread per job: the executor parallelises across jobs."""
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover - torch is a core training dependency
+        pass
+
+
+def run_train_job(job: TrainJob) -> list[dict[str, Any]]:
+    """Train every run of ``job`` (skipping finished ones); return their results."""
+    _limit_threads()
+    from flexdisassembly import agents
+
+    configs = [RunConfig(**rc) for rc, _ in job.runs]
+    dirs = [Path(d) for _, d in job.runs]
+    if configs[0].backend == "jax":
+        from flexdisassembly.agents import jax_backend
+
+        return jax_backend.train_seeds(configs, dirs)
+    return [agents.train(rc, d, progress=False) for rc, d in zip(configs, dirs)]
+
+
+def run_eval_job(job: EvalJob) -> dict[str, dict[str, Any]]:
+    """Evaluate ``job.run_dir`` on each test; return ``{test: metrics}``."""
+    _limit_threads()
+    from flexdisassembly.agents import load_policy
+    from flexdisassembly.evaluation.runs import evaluate_run
+
+    policy = None
+    out = {}
+    for test in job.tests:
+        if policy is None:
+            policy = load_policy(job.run_dir)
+        out[test] = evaluate_run(
+            job.run_dir, test, job.episodes, seed=job.seed, env=job.env, reward=job.reward,
+            keep_rollout=test in job.keep_rollout, policy=policy,
+        )
+    return out
+
+
+def run_job(job: TrainJob | EvalJob) -> Any:
+    """Entry point executors call (one function for every job kind)."""
+    if isinstance(job, TrainJob):
+        return run_train_job(job)
+    if isinstance(job, EvalJob):
+        return run_eval_job(job)
+    raise TypeError(f"job: {type(job).__name__} is not a TrainJob or EvalJob")
