@@ -42,6 +42,7 @@ class EvalJob:
     seed: int
     env: str = "analytic"
     reward: str = "adaptive"
+    r_min: str | None = None  # None: the run's own R_min strategy
     keep_rollout: tuple[str, ...] = field(default_factory=tuple)  # tests whose traces are kept
 
     @property
@@ -87,7 +88,7 @@ def run_eval_job(job: EvalJob) -> dict[str, dict[str, Any]]:
         if policy is None:
             policy = load_policy(job.run_dir)
         out[test] = evaluate_run(
-            job.run_dir, test, job.episodes, seed=job.seed, env=job.env, reward=job.reward,
+            job.run_dir, test, job.episodes, seed=job.seed, env=job.env, reward=job.reward, r_min=job.r_min,
             keep_rollout=test in job.keep_rollout, policy=policy,
         )
     return out

@@ -47,6 +47,8 @@ def plot_fields(out_dir: str | Path, k: float = 200.0, phi_deg: float = 0.0, con
 
     fig, ax = plt.subplots(figsize=(5.6, 4.6))
     im = ax.pcolormesh(along, across, force, cmap="coolwarm", shading="auto")
+    cs = ax.contour(along, across, force, levels=10, colors="k", linewidths=0.4)
+    ax.clabel(cs, fontsize=6, fmt="%.0f N")
     fig.colorbar(im, ax=ax, label=r"sensed force $F_{ee}$ (N)")
     _decorate_plane(ax, cfg)
     ax.set_title(f"Force distribution, k = {k:g} N/m")
@@ -67,12 +69,12 @@ def plot_fields(out_dir: str | Path, k: float = 200.0, phi_deg: float = 0.0, con
         r = fixed(d, kk * d, fixed.coefficients(np.asarray(kk)))
         ax2.plot(d, r, ls=ls, color="0.3", label=f"fixed reward, k = {kk:g} N/m")
     ax2.axvline(cfg.extraction_distance, color="k", lw=0.8, ls="-.")
-    ax2.text(cfg.extraction_distance, -0.95, r" $d_s$", va="bottom")
+    ax2.text(cfg.extraction_distance, 0.0, r" $d_s$ = 1/3 m", va="bottom")
     ax2.set_xlabel("distance along the preferred direction d (m)")
     ax2.set_ylabel(r"normalised reward $R_{norm}$")
     ax2.set_ylim(-1.05, 1.05)
     ax2.set_title("Reward along p: adaptive curves coincide")
-    ax2.legend(fontsize=7, loc="lower right")
+    ax2.legend(fontsize=7, loc="lower left")
     paths.append(save_figure(fig, out_dir / "reward_field.png"))
     return paths
 
