@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly.agents.curve import Curve
+from flexdisassembly.agents.features import FeatureWrapper, make_features
 from flexdisassembly.agents.run_config import RESULT_FILE, RunConfig
 from flexdisassembly.envs import ENV_ID
 from flexdisassembly.io import atomic_write_json, read_json
@@ -31,7 +32,7 @@ NORMALIZER_FILE = "vecnormalize.pkl"
 CHECKPOINT_DIR = "checkpoint"
 
 #: Hyperparameter keys each algorithm accepts (``configs/agents/<algo>.yaml``).
-COMMON_KEYS = {"learning_rate", "gamma", "net_arch", "n_envs", "normalize_observations"}
+COMMON_KEYS = {"learning_rate", "gamma", "net_arch", "n_envs", "normalize_observations", "features"}
 ALGO_KEYS = {
     "sac": {"buffer_size", "batch_size", "tau", "learning_starts", "train_freq", "gradient_steps", "ent_coef"},
     "ddpg": {"buffer_size", "batch_size", "tau", "learning_starts", "train_freq", "gradient_steps", "action_noise_std"},
@@ -60,6 +61,7 @@ def _algo_class(algo: str):
 def _model_kwargs(rc: RunConfig) -> dict[str, Any]:
     hp = dict(rc.hyperparameters)
     kwargs: dict[str, Any] = {k: v for k, v in hp.items() if k not in COMMON_KEYS | {"action_noise_std"}}
+    kwargs.pop("features", None)
     kwargs["learning_rate"] = float(hp["learning_rate"])
     kwargs["gamma"] = float(hp.get("gamma", 0.99))
     kwargs["policy_kwargs"] = {"net_arch": list(hp.get("net_arch", [64, 64]))}
@@ -81,6 +83,14 @@ def make_training_env(rc: RunConfig, run_dir: Path | None = None, resuming: bool
     n_envs = int(rc.hyperparameters.get("n_envs", 1))
     env_kwargs = {"scenario": rc.scenario, **rc.task}
     monitor_dir = str(run_dir / "monitor") if run_dir is not None else None
+    spec = rc.hyperparameters.get("features")
+    horizon = rc.task_config.horizon
+    make_features(spec, horizon)  # validate before starting processes
+
+    def wrap(env):
+        features = make_features(spec, horizon)
+        return env if features is None else FeatureWrapper(env, features)
+
     venv = make_vec_env(
         ENV_ID,
         n_envs=n_envs,
@@ -88,6 +98,7 @@ def make_training_env(rc: RunConfig, run_dir: Path | None = None, resuming: bool
         env_kwargs=env_kwargs,
         monitor_dir=monitor_dir,
         monitor_kwargs={"info_keywords": ("is_success",), "override_existing": not resuming},
+        wrapper_class=wrap,
     )
     normalize = bool(rc.hyperparameters.get("normalize_observations", True))
     return VecNormalize(venv, norm_obs=normalize, norm_reward=False, gamma=float(rc.hyperparameters.get("gamma", 0.99)))
@@ -245,6 +256,8 @@ class SB3Policy:
         self._std = np.sqrt(norm.obs_rms.var + norm.epsilon)
         self._clip = float(norm.clip_obs)
         self.name = f"{rc.algo}:{run_dir.name}"
+        self._features = make_features(rc.hyperparameters.get("features"), rc.task_config.horizon)
+        self._fresh = True
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         if not self._normalize:
@@ -252,8 +265,13 @@ class SB3Policy:
         return np.clip((obs - self._mean) / self._std, -self._clip, self._clip).astype(np.float32)
 
     def reset(self, n: int) -> None:
-        pass
+        self._fresh = True
 
     def __call__(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
-        actions, _ = self.model.predict(self.normalize(obs), deterministic=True)
-        return np.asarray(actions, dtype=np.float32).reshape(obs.shape[0], 3)
+        x = obs
+        if self._features is not None:
+            x = self._features.reset(obs) if self._fresh else self._features.push(obs)
+        self._fresh = False
+        actions, _ = self.model.predict(self.normalize(x), deterministic=True)
+        actions = np.asarray(actions, dtype=np.float32).reshape(obs.shape[0], 3)
+        return actions if self._features is None else self._features.to_world(actions)
