@@ -4,11 +4,14 @@ Importing the package registers the Gymnasium environments:
 
 * ``flexdisassembly/FlexibleExtraction-v0``: the analytic task of the seed paper
   (with a native vector env as its ``vector_entry_point``).
+* ``flexdisassembly/FlexibleExtractionMujoco-v0``: the same task on a simulated KUKA LBR
+  iiwa 14 in MuJoCo (optional extra ``mujoco``; MuJoCo is imported only when the env is
+  made).
 """
 
 from gymnasium.envs.registration import register, registry
 
-from flexdisassembly.envs import ENV_ID, FlexibleExtractionEnv, FlexibleExtractionVectorEnv
+from flexdisassembly.envs import ENV_ID, MUJOCO_ENV_ID, FlexibleExtractionEnv, FlexibleExtractionVectorEnv
 from flexdisassembly.scenarios import Scenario, ScenarioError
 from flexdisassembly.task import TaskConfig
 
@@ -22,4 +25,11 @@ if ENV_ID not in registry:
         disable_env_checker=False,
     )
 
-__all__ = ["ENV_ID", "FlexibleExtractionEnv", "FlexibleExtractionVectorEnv", "Scenario", "ScenarioError", "TaskConfig", "__version__"]
+if MUJOCO_ENV_ID not in registry:
+    register(
+        id=MUJOCO_ENV_ID,
+        entry_point="flexdisassembly.envs.mujoco_env:FlexibleExtractionMujocoEnv",
+        disable_env_checker=False,
+    )
+
+__all__ = ["ENV_ID", "MUJOCO_ENV_ID", "FlexibleExtractionEnv", "FlexibleExtractionVectorEnv", "Scenario", "ScenarioError", "TaskConfig", "__version__"]

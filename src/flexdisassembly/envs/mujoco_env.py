@@ -1,0 +1,401 @@
+"""The extraction task on a simulated KUKA LBR iiwa 14 in MuJoCo (sim-to-sim transfer target)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from flexdisassembly import scenarios
+from flexdisassembly.envs.extraction import _apply_overrides, action_space, observation_space
+from flexdisassembly.envs.sampling import EpisodeSampler
+from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
+from flexdisassembly.robot.model import DEFAULT_TIMESTEP, JOINT_NAMES, ROBOT_PREFIX, RobotLayout
+from flexdisassembly.task import TaskConfig, move, success
+
+#: Desired TCP orientation (w, x, y, z): tool axis (site z) along world +x, the door
+#: normal; tool x axis pointing down, so the fingers open horizontally.
+TOOL_QUAT = (0.5 ** 0.5, 0.0, 0.5 ** 0.5, 0.0)
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Settings of the simulated robot (the task settings stay in :class:`TaskConfig`).
+
+    Args:
+        control_dt: time of one RL step (s): the arm moves to the new target and settles.
+        move_time: the target is reached along a minimum-jerk path in this time (s);
+            the rest of ``control_dt`` is for settling.
+        physics_dt: MuJoCo time step (s); the joint servos act at this rate.
+        ik_every: physics steps per differential-IK tick (the IK, the integral action
+            and the element's force are refreshed every tick).
+        settle_time: at reset, after taring the F/T sensor, the arm holds the start
+            pose this long under the element's pull before the first observation (s).
+        layout: where G sits relative to the robot (:class:`RobotLayout`).
+        width, height: size of rendered frames (pixels).
+        camera: camera of ``render()``: ``"overview"`` or ``"top"``.
+        frames_per_step: with ``render_mode="rgb_array"``, frames taken during each step
+            (evenly spaced in its simulated time) into ``env.step_frames``, for videos.
+    """
+
+    control_dt: float = 0.2
+    move_time: float = 0.15
+    physics_dt: float = DEFAULT_TIMESTEP
+    ik_every: int = 10
+    settle_time: float = 0.1
+    layout: RobotLayout = field(default_factory=RobotLayout)
+    width: int = 640
+    height: int = 480
+    camera: str = "overview"
+    frames_per_step: int = 1
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.physics_dt, (int, float)) and 0 < self.physics_dt <= 0.005):
+            raise ValueError(f"physics_dt: must be in (0, 0.005] s, got {self.physics_dt!r}")
+        if isinstance(self.ik_every, bool) or not isinstance(self.ik_every, int) or self.ik_every < 1:
+            raise ValueError(f"ik_every: must be an integer >= 1 (physics steps), got {self.ik_every!r}")
+        tick = self.physics_dt * self.ik_every
+        if not (isinstance(self.control_dt, (int, float)) and self.control_dt >= tick):
+            raise ValueError(f"control_dt: must be >= physics_dt * ik_every = {tick:g} s, got {self.control_dt!r}")
+        ticks = self.control_dt / tick
+        if abs(ticks - round(ticks)) > 1e-6:
+            raise ValueError(f"control_dt: must be a multiple of physics_dt * ik_every = {tick:g} s, got {self.control_dt!r}")
+        if not (isinstance(self.move_time, (int, float)) and 0 < self.move_time <= self.control_dt):
+            raise ValueError(f"move_time: must be in (0, control_dt={self.control_dt:g}] s, got {self.move_time!r}")
+        if not (isinstance(self.settle_time, (int, float)) and 0 <= self.settle_time <= 5):
+            raise ValueError(f"settle_time: must be in [0, 5] s, got {self.settle_time!r}")
+        if not isinstance(self.layout, RobotLayout):
+            object.__setattr__(self, "layout", RobotLayout(**dict(self.layout)))
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not 16 <= v <= 4096:
+                raise ValueError(f"{name}: must be an integer in [16, 4096] pixels, got {v!r}")
+        fps = self.frames_per_step
+        if isinstance(fps, bool) or not isinstance(fps, int) or not 1 <= fps <= self.ticks_per_step:
+            raise ValueError(f"frames_per_step: must be an integer in [1, {self.ticks_per_step}] (IK ticks per step), got {fps!r}")
+        if self.camera not in ("overview", "top"):
+            raise ValueError(f"camera: unknown camera {self.camera!r}; allowed: overview, top")
+
+    @property
+    def tick(self) -> float:
+        return self.physics_dt * self.ik_every
+
+    @property
+    def ticks_per_step(self) -> int:
+        return int(round(self.control_dt / self.tick))
+
+    @classmethod
+    def names(cls) -> set[str]:
+        return {f.name for f in fields(cls)}
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+class FlexibleExtractionMujocoEnv(gym.Env):
+    """The extraction task of :class:`~flexdisassembly.envs.extraction.FlexibleExtractionEnv`
+    performed by a simulated KUKA LBR iiwa 14 R820 (MuJoCo), for sim-to-sim transfer.
+
+    Same task, same spaces, same element draws; what changes is that a robot has to
+    make the motion and a sensor has to measure the force. The element pulls on the
+    gripper with the SPEC.md force model, applied in MuJoCo as an external force at the
+    tool centre point (TCP) toward the grasp point G; the observed force is read from a
+    simulated force/torque sensor between flange and gripper (tared at reset), so arm
+    dynamics, tracking error and sensing show up as they would on a robot.
+
+    ## Action space
+    ``Box(-1, 1, (3,), float32)``, as the analytic env: a Cartesian TCP displacement of
+    at most ``max_step`` (0.05 m) per axis, clipped and projected onto the workspace
+    ball by :func:`~flexdisassembly.task.move`, from the *measured* TCP position. The
+    target is reached along a minimum-jerk path in ``move_time`` (0.15 s) by
+    differential IK (damped least squares on MuJoCo's Jacobian, null space toward the
+    home posture) over stiff joint servos with integral action, at fixed orientation
+    (tool axis along +x), within joint position, speed and torque limits; one step
+    lasts ``control_dt`` (0.2 s).
+
+    ## Observation space
+    ``Box(5,)`` float32 ``[ex, ey, ez, F_ee, d]`` as the analytic env, with ``e`` the
+    measured TCP position minus G (world axes: x the door normal, z up) and ``F_ee``
+    the norm of the tared F/T sensor force (plus the optional Gaussian noise). Values
+    are clipped into the analytic env's bounds (a settled arm is within 1 mm of them).
+
+    ## Reward, starting state, episode end
+    As the analytic env, evaluated at the measured TCP position with the model force.
+    At reset the element is drawn by the same :class:`EpisodeSampler` from the same
+    seed (so both simulators meet the same elements), the arm is placed by IK at G plus
+    the start offset, the sensor is tared with the element not yet pulling, and the arm
+    holds the pose under the element's pull for ``settle_time`` (0.1 s).
+
+    ## Info
+    The analytic env's keys: ``force`` (the model force at the measured TCP, N),
+    ``sensed_force``, ``distance``, ``theta_deg``, ``k``, ``phi_deg``, ``step``
+    (``success``/``is_success`` on the last step), plus ``orientation_error_deg``
+    (tool orientation error), ``tracking_error`` (m, measured TCP to the step's
+    target), ``joint_pos`` and ``joint_vel`` (rad, rad/s; arrays of 7),
+    ``min_joint_margin_deg`` (closest approach to a joint limit), ``max_torque_ratio``
+    (largest joint torque over its limit: 1 means the element's pull saturates a joint
+    and drags the arm off its target).
+
+    ## Arguments
+    ``scenario`` and every :class:`~flexdisassembly.task.TaskConfig` keyword as the
+    analytic env; ``render_mode``: ``None`` or ``"rgb_array"`` (offscreen MuJoCo: set
+    ``MUJOCO_GL=egl`` or ``osmesa`` on a machine without a display); every
+    :class:`RobotConfig` keyword (``control_dt``, ``move_time``, ``physics_dt``,
+    ``ik_every``, ``settle_time``, ``layout``, ``width``, ``height``, ``camera``).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 5}
+
+    def __init__(self, scenario: Any = "S", *, render_mode: str | None = None, **settings: Any):
+        import mujoco
+
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode: {render_mode!r} is not supported; allowed: None, 'rgb_array'")
+        robot_names = RobotConfig.names()
+        robot_settings = {k: v for k, v in settings.items() if k in robot_names}
+        task_settings = {k: v for k, v in settings.items() if k not in robot_names}
+        self.scenario = scenarios.parse(scenario)
+        self.config = TaskConfig.from_kwargs(**task_settings)
+        self.robot = RobotConfig(**robot_settings)
+        self.reward_spec = self.config.reward_spec()
+        self.render_mode = render_mode
+        self.metadata = dict(self.metadata, render_fps=max(1, int(round(1.0 / self.robot.control_dt))))
+        self.action_space = action_space()
+        self.observation_space = observation_space(self.config, self.scenario)
+        self._obs_low = self.observation_space.low.astype(np.float64)
+        self._obs_high = self.observation_space.high.astype(np.float64)
+
+        self._mj = mujoco
+        self.model, self.home = _cell(self.robot.layout, self.robot.physics_dt)
+        # Nothing in the cell collides (the element acts through an external force).
+        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        self._no_sensor = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        self.data = mujoco.MjData(self.model)
+        from flexdisassembly.robot.controller import CartesianController
+
+        self._joints = tuple(ROBOT_PREFIX + j for j in JOINT_NAMES)
+        self.controller = CartesianController(
+            self.model, self.data, ROBOT_PREFIX + "tcp", self._joints, np.array(TOOL_QUAT), tick=self.robot.tick
+        )
+        m = self.model
+        self._tcp = m.site(ROBOT_PREFIX + "tcp").id
+        self._tool = m.body(ROBOT_PREFIX + "tool").id
+        sid = m.sensor(ROBOT_PREFIX + "ft_force").id
+        self._fadr = int(m.sensor_adr[sid])
+        self._ft_site = m.site(ROBOT_PREFIX + "ft_sensor").id
+        self._G = np.asarray(self.robot.layout.grasp_point, dtype=np.float64)
+        self._Gx, self._Gy, self._Gz = (float(v) for v in self._G)
+        self._joint_range = m.jnt_range[[m.joint(j).id for j in self._joints]]
+        self._inv_torque_limit = 1.0 / m.jnt_actfrcrange[[m.joint(j).id for j in self._joints], 1]
+        self._bias = np.zeros(3)
+        self._sampler: EpisodeSampler | None = None
+        self._renderer = None
+        self.step_frames: list[np.ndarray] = []
+        self._t = 0
+        self._target = self._G.copy()
+        self._k = 1.0
+        self._p = (1.0, 0.0, 0.0)
+        self._phi_deg = 0.0
+        self._a = float(self.config.constraint_force)
+
+    # -- episode -------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        if self._sampler is None or self._sampler.generators[0] is not self.np_random:
+            self._sampler = EpisodeSampler([self.np_random], self.scenario, self.config)
+        draws = self._sampler.draw(np.zeros(1, dtype=np.int64))
+        k, phi_deg, offset = float(draws.k[0]), float(draws.phi_deg[0]), draws.offset[0]
+        if options:
+            k, phi_deg, offset = _apply_overrides(options, k, phi_deg, offset)
+        p = preferred_direction(np.radians(np.array([phi_deg])))[0]
+        self._p = (float(p[0]), float(p[1]), float(p[2]))
+        self._k, self._phi_deg = k, phi_deg
+        self._coeffs = self.reward_spec.coefficients(k)
+        self._noise = None if draws.noise is None else [float(x) for x in draws.noise[0]]
+        self._t = 0
+
+        from flexdisassembly.robot.controller import solve_ik
+
+        mj, m, d = self._mj, self.model, self.data
+        start = self._G + np.asarray(offset, dtype=np.float64)
+        mj.mj_resetData(m, d)
+        q, ok = solve_ik(m, d, ROBOT_PREFIX + "tcp", self._joints, start, np.array(TOOL_QUAT), self.home, home=self.home)
+        if not ok:
+            raise RuntimeError(f"reset: no IK solution for the start pose G + {np.round(offset, 4).tolist()} m")
+        self.controller.reset(q, home=self.home)
+        # Tare the F/T sensor at rest before the element pulls (a real sensor's bias).
+        mj.mj_forward(m, d)
+        self._bias[:] = d.sensordata[self._fadr:self._fadr + 3]
+        self._target = start.copy()
+        self._run(start, start, self.robot.settle_time)
+        obs, info, _ = self._observe()
+        return obs, info
+
+    def step(self, action: Any):
+        a = np.asarray(action, dtype=np.float64).reshape(3)
+        cfg = self.config
+        x = self.data.site_xpos[self._tcp]
+        e = move(x[0] - self._Gx, x[1] - self._Gy, x[2] - self._Gz, float(a[0]), float(a[1]), float(a[2]),
+                 cfg.max_step, cfg.workspace_radius)
+        start = self._target
+        self._target = np.array((self._Gx + e[0], self._Gy + e[1], self._Gz + e[2]))
+        self.controller.plan_posture(self._sensor_force_world())
+        self.step_frames = []
+        self._run(start, self._target, self.robot.control_dt, record=self.render_mode == "rgb_array")
+        self._t += 1
+        obs, info, state = self._observe()
+        force = state.total
+        reward = float(self.reward_spec(state.distance, force, self._coeffs))
+        ok = bool(success(state.distance, state.along, cfg))
+        damaged = cfg.force_limit is not None and force > cfg.force_limit
+        terminated = damaged or (cfg.terminate_on_success and ok)
+        truncated = not terminated and self._t >= cfg.horizon
+        if terminated or truncated:
+            info["success"] = ok and not damaged
+            info["is_success"] = info["success"]
+        return obs, reward, terminated, truncated, info
+
+    # -- simulation ------------------------------------------------------------------
+    def _run(self, x0: np.ndarray, x1: np.ndarray, duration: float, record: bool = False) -> None:
+        """Move the TCP target from ``x0`` to ``x1`` along a minimum-jerk path of
+        ``move_time`` and simulate ``duration`` seconds (element force and IK every tick);
+        ``record``: append ``frames_per_step`` frames to ``step_frames`` on the way."""
+        mj, m, d = self._mj, self.model, self.data
+        ctl = self.controller
+        tick = self.robot.tick
+        nsub = self.robot.ik_every
+        T = self.robot.move_time
+        dx, dy, dz = float(x1[0] - x0[0]), float(x1[1] - x0[1]), float(x1[2] - x0[2])
+        x0x, x0y, x0z = float(x0[0]), float(x0[1]), float(x0[2])
+        ref = [x0x, x0y, x0z]
+        vel = [0.0, 0.0, 0.0]
+        moving = dx != 0.0 or dy != 0.0 or dz != 0.0
+        n_ticks = int(round(duration / tick))
+        every = max(1, n_ticks // self.robot.frames_per_step)
+        opt = m.opt
+        # The F/T sensor is read once per step: skip its computation (an extra
+        # dynamics pass) on every physics step but the last.
+        opt.disableflags |= self._no_sensor
+        for i in range(n_ticks):
+            if i == n_ticks - 1:
+                opt.disableflags &= ~self._no_sensor
+            if moving:
+                tau = i * tick / T
+                if tau < 1.0:
+                    s = tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau))
+                    sd = 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) / T
+                else:
+                    s, sd = 1.0, 0.0
+                    moving = False
+                ref[0], ref[1], ref[2] = x0x + dx * s, x0y + dy * s, x0z + dz * s
+                vel[0], vel[1], vel[2] = dx * sd, dy * sd, dz * sd
+            self._apply_element_force()
+            ctl.update(ref, vel)
+            mj.mj_step(m, d, nsub)
+            if record and (i + 1) % every == 0 and len(self.step_frames) < self.robot.frames_per_step:
+                self.step_frames.append(self.render())
+
+    def _apply_element_force(self) -> None:
+        """The SPEC.md force, ``F_ee`` pulling the TCP back toward G, as an external
+        wrench on the tool body (force at the TCP = force + moment about the body's CoM)."""
+        d = self.data
+        x = d.site_xpos[self._tcp]
+        ex, ey, ez = x[0] - self._Gx, x[1] - self._Gy, x[2] - self._Gz
+        px, py, pz = self._p
+        st = force_components(float(ex), float(ey), float(ez), px, py, pz, self._k, self._a)
+        wrench = d.xfrc_applied[self._tool]
+        if st.distance > 0.0:
+            s = -st.total / st.distance
+            fx, fy, fz = s * ex, s * ey, s * ez
+            c = d.xipos[self._tool]
+            rx, ry, rz = x[0] - c[0], x[1] - c[1], x[2] - c[2]
+            wrench[:] = (fx, fy, fz, ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx)
+        else:
+            wrench[:] = 0.0
+
+    def _sensor_force_world(self) -> np.ndarray:
+        """Tared F/T force (what link 7 exerts on the tool), in world axes (N)."""
+        d = self.data
+        f = d.sensordata[self._fadr:self._fadr + 3] - self._bias
+        return d.site_xmat[self._ft_site].reshape(3, 3) @ f
+
+    def _observe(self):
+        d = self.data
+        x = d.site_xpos[self._tcp]
+        ex, ey, ez = float(x[0]) - self._Gx, float(x[1]) - self._Gy, float(x[2]) - self._Gz
+        state = force_components(ex, ey, ez, *self._p, self._k, self._a)
+        f = d.sensordata[self._fadr:self._fadr + 3]
+        bx, by, bz = self._bias
+        fx, fy, fz = float(f[0]) - bx, float(f[1]) - by, float(f[2]) - bz
+        sensed = math.sqrt(fx * fx + fy * fy + fz * fz)
+        if self._noise is not None:
+            sensed = float(sensed_force(sensed, self.config.force_noise_std, self._noise[self._t]))
+        raw = np.array((ex, ey, ez, sensed, state.distance))
+        obs = np.minimum(np.maximum(raw, self._obs_low), self._obs_high).astype(np.float32)
+        q = self.controller.joint_positions
+        lo, hi = self._joint_range[:, 0], self._joint_range[:, 1]
+        tx, ty, tz = self._target
+        info = {
+            "force": state.total,
+            "sensed_force": sensed,
+            "distance": state.distance,
+            "theta_deg": math.degrees(state.theta),
+            "k": self._k,
+            "phi_deg": self._phi_deg,
+            "step": self._t,
+            "orientation_error_deg": self.controller.orientation_error_deg(),
+            "tracking_error": math.sqrt((x[0] - tx) ** 2 + (x[1] - ty) ** 2 + (x[2] - tz) ** 2),
+            "min_joint_margin_deg": math.degrees(float(np.min(np.minimum(q - lo, hi - q)))),
+            "max_torque_ratio": float(np.max(np.abs(d.qfrc_actuator[self.controller._dof]) * self._inv_torque_limit)),
+            "joint_pos": q.copy(),
+            "joint_vel": self.controller.joint_velocities.copy(),
+        }
+        return obs, info, state
+
+    # -- rendering ---------------------------------------------------------------------
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from flexdisassembly.robot.render import render_frame
+
+        if self._renderer is None:
+            self._renderer = self._mj.Renderer(self.model, height=self.robot.height, width=self.robot.width)
+        return render_frame(self._renderer, self.data, self._G, self._p, self.config.extraction_distance,
+                            self.data.site_xpos[self._tcp], camera=self.robot.camera)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+_CELLS: dict[tuple, tuple[Any, np.ndarray]] = {}
+
+
+def _cell(layout: RobotLayout, physics_dt: float):
+    """Compiled model and home posture (TCP at G, tool along +x) for a layout; the home
+    IK is solved once per layout and cached (each env still gets its own model copy)."""
+    import copy
+
+    import mujoco
+
+    from flexdisassembly.robot.controller import solve_ik
+    from flexdisassembly.robot.model import check_model_limits, scene_spec
+
+    key = (layout, float(physics_dt))
+    if key not in _CELLS:
+        model = scene_spec(layout, timestep=physics_dt).compile()
+        check_model_limits(model)
+        data = mujoco.MjData(model)
+        joints = tuple(ROBOT_PREFIX + j for j in JOINT_NAMES)
+        q, ok = solve_ik(model, data, ROBOT_PREFIX + "tcp", joints, np.asarray(layout.grasp_point, dtype=np.float64),
+                         np.array(TOOL_QUAT), np.radians(layout.home_guess_deg), iterations=1000)
+        if not ok:
+            raise ValueError(f"layout: G = {layout.grasp_point} is not reachable with the tool along +x from "
+                             f"home_guess_deg = {layout.home_guess_deg}")
+        _CELLS[key] = (model, q)
+    model, q = _CELLS[key]
+    return copy.copy(model), q.copy()
