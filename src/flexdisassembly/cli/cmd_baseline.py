@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
 from flexdisassembly.cli.common import add_task_options, positive_int, print_table, scenario_arg, task_settings
+from flexdisassembly.envs.backends import ENV_BACKENDS, env_factory
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
 from flexdisassembly.io import atomic_write_json
 from flexdisassembly.task import TaskConfig
@@ -17,6 +18,8 @@ def register(sub) -> None:
     p.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="test episodes (100)")
     p.add_argument("--seed", type=int, default=TEST_SEED, help=f"seed of the first episode ({TEST_SEED})")
     p.add_argument("--json", default=None, help="also write the metrics to this JSON file")
+    p.add_argument("--env", choices=ENV_BACKENDS, default="analytic",
+                   help="simulator: analytic (the paper's task) or mujoco (the simulated iiwa 14)")
     add_task_options(p)
     p.set_defaults(func=run)
 
@@ -26,16 +29,18 @@ def run(args) -> int:
 
     cfg = TaskConfig(**task_settings(args))
     tests = args.scenario or [scenarios.preset(n) for n in ("S", "O", "U")]
+    make_env = env_factory(args.env)
     results = {}
     for scen in tests:
-        metrics, _ = evaluate_policy(make_controller(args.name, cfg), scen, args.episodes, seed=args.seed, config=cfg)
+        metrics, _ = evaluate_policy(make_controller(args.name, cfg), scen, args.episodes, seed=args.seed, config=cfg,
+                                     make_env=make_env)
         results[scen.name] = metrics
     cols = ["scenario", "success_rate", "mean_reward", "mean_force (N)", "peak_force (N)", "ratio to ideal", "ratio to deg45", "steps to extr."]
     rows = [[name, m["success_rate"], m["mean_reward"], m["mean_force"], m["peak_force"], m["force_ratio_ideal"],
              m["force_ratio_deg45"], m["steps_to_extraction"]] for name, m in results.items()]
-    print_table(f"baseline {args.name}, {args.episodes} episodes, seed {args.seed}", cols, rows)
+    print_table(f"baseline {args.name} on {args.env}, {args.episodes} episodes, seed {args.seed}", cols, rows)
     if args.json:
-        atomic_write_json(args.json, {"controller": args.name, "episodes": args.episodes, "seed": args.seed,
+        atomic_write_json(args.json, {"controller": args.name, "env": args.env, "episodes": args.episodes, "seed": args.seed,
                                       "task": cfg.to_dict(), "scenarios": results})
         print(f"wrote {args.json}")
     return 0

@@ -15,6 +15,7 @@ COMMANDS = (
     "cmd_scenarios",
     "cmd_baseline",
     "cmd_fields",
+    "cmd_render",
 )
 
 

@@ -114,8 +114,8 @@ def scene_spec(layout: RobotLayout | None = None, timestep: float = DEFAULT_TIME
     world.add_site(name="grasp_point", pos=g.tolist(), size=[0.012, 0, 0], rgba=[0.1, 0.6, 0.2, 1], group=2)
     # Cameras: a three-quarter view of arm and element, and a top view of the
     # horizontal plane through G (where the extraction directions lie).
-    look = g + np.array([0.0, 0.1, -0.3])
-    eye = g + np.array([0.75, -1.35, 0.85])
+    look = g + np.array([0.0, 0.12, -0.28])
+    eye = g + np.array([0.55, -1.0, 0.6])
     world.add_camera(name="overview", pos=eye.tolist(), xyaxes=_look_at(eye, look))
     world.add_camera(name="top", pos=(g + [0.1, 0.1, 1.5]).tolist(), xyaxes=[0, -1, 0, 1, 0, 0])
     frame = world.add_frame(pos=[0, 0, 0])

@@ -1,0 +1,64 @@
+"""``flexdis render RUN_DIR|BASELINE``: film one episode (MP4 or GIF)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from flexdisassembly.baselines.controllers import CONTROLLERS
+from flexdisassembly.cli.common import add_task_options, scenario_arg, task_settings
+from flexdisassembly.envs.backends import ENV_BACKENDS
+
+VIDEO_SUFFIXES = (".mp4", ".gif")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("render", help="film one episode of a trained agent or a scripted controller")
+    p.add_argument("policy", help=f"a run folder (RUN_DIR) or a scripted controller ({', '.join(CONTROLLERS)})")
+    p.add_argument("--scenario", type=scenario_arg, default=scenario_arg("S"), help="scenario text (S)")
+    p.add_argument("--env", choices=ENV_BACKENDS, default="mujoco", help="simulator (mujoco: the robot; analytic: a top view)")
+    p.add_argument("--out", required=True, help="video file, .mp4 or .gif")
+    p.add_argument("--seed", type=int, default=0, help="episode seed (0)")
+    p.add_argument("--camera", choices=("overview", "top"), default="overview", help="MuJoCo camera (overview)")
+    p.add_argument("--width", type=int, default=640, help="frame width, pixels (640)")
+    p.add_argument("--height", type=int, default=480, help="frame height, pixels (480)")
+    p.add_argument("--substeps", type=int, default=4,
+                   help="frames per control step on the robot, for smooth video (4)")
+    add_task_options(p)
+    p.set_defaults(func=run)
+
+
+def load_policy(name: str, config):
+    """A scripted controller by name, or a trained agent from its run folder."""
+    if name in CONTROLLERS:
+        from flexdisassembly.baselines.controllers import make_controller
+
+        return make_controller(name, config)
+    if not Path(name).is_dir():
+        raise FileNotFoundError(f"policy: {name!r} is neither a run folder nor a controller ({', '.join(CONTROLLERS)})")
+    try:
+        from flexdisassembly.agents import load_policy as load_agent
+    except ImportError as exc:
+        raise ImportError(
+            f"policy: loading trained agents needs flexdisassembly.agents.load_policy (the training pipeline); "
+            f"it is not available in this install ({exc})"
+        ) from exc
+    return load_agent(name)
+
+
+def run(args) -> int:
+    out = Path(args.out)
+    if out.suffix.lower() not in VIDEO_SUFFIXES:
+        raise ValueError(f"--out: {args.out!r} has suffix {out.suffix!r}; allowed: {', '.join(VIDEO_SUFFIXES)}")
+    if args.substeps < 1:
+        raise ValueError(f"--substeps: {args.substeps} is out of range; allowed: >= 1")
+    from flexdisassembly.robot.video import film_episode
+    from flexdisassembly.task import TaskConfig
+
+    settings = task_settings(args)
+    policy = load_policy(args.policy, TaskConfig(**settings))
+    summary = film_episode(policy, args.scenario, out, env=args.env, seed=args.seed, camera=args.camera,
+                           width=args.width, height=args.height, substeps=args.substeps, **settings)
+    print(f"wrote {out} ({summary['frames']} frames, {summary['steps']} steps, success {summary['success']}, "
+          f"final d {summary['final_distance']:.3f} m, theta {summary['final_theta_deg']:.1f} deg, "
+          f"mean force {summary['mean_force']:.1f} N)")
+    return 0
