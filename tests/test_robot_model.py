@@ -8,6 +8,8 @@ import sys
 import numpy as np
 import pytest
 
+import flexdisassembly.robot  # noqa: E402,F401  (headless MUJOCO_GL default, before mujoco loads)
+
 mujoco = pytest.importorskip("mujoco", reason="the MuJoCo extra is not installed (pip install -e '.[mujoco]')")
 
 from flexdisassembly.robot.kinematics import DH_D, JOINT_LIMITS, TORQUE_LIMITS, flange_pose  # noqa: E402

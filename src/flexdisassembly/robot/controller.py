@@ -241,15 +241,18 @@ class CartesianController:
             if n is None:
                 # Self-motion direction: the right singular vector of the 6x7 Jacobian
                 # with no singular value; sign fixed for a reproducible gradient.
-                _, sv, vt = np.linalg.svd(self._J)
+                u, sv, vt = np.linalg.svd(self._J)
                 n = vt[-1]
                 if n[np.argmax(np.abs(n))] < 0:
                     n = -n
+                u_min, v_min = u[:, -1], vt[5]
+                sigma = float(sv[-1])
             else:
-                sv = np.linalg.svd(self._J, compute_uv=False)
+                # First-order change of the smallest singular value: u^T J v.
+                sigma = float(u_min @ self._J @ v_min)
             tau = self._J[:3].T @ f
             load = float(np.sum((tau * self._inv_tau_max) ** 4))
-            barrier = (self.sigma_0 / max(float(sv[-1]), 1e-6)) ** 2
+            barrier = (self.sigma_0 / max(sigma, 1e-6)) ** 2
             qs = self._ref_q
             margin = np.maximum(np.minimum(qs - self._q_min, self._q_max - qs), 1e-3)
             limits = float(np.sum((self._limit_0 / margin) ** 2))
