@@ -88,7 +88,7 @@ def write_section(path: Path, section: str) -> None:
         text = pattern.sub(lambda _: section + "\n", text)
     else:
         text = text.rstrip("\n") + "\n\n" + section
-    path.write_text(text)
+    path.write_text(text.rstrip("\n") + "\n")
 
 
 def main() -> None:
