@@ -38,14 +38,17 @@ class RobotLayout:
     """Where the task sits relative to the robot.
 
     Args:
-        grasp_point: G in the world (= robot base) frame, m. The default, 0.40 m in
+        grasp_point: G in the world (= robot base) frame, m. The default, 0.35 m in
             front of the base axis and 0.90 m above the floor, was picked by a
-            reachability study (``python experiments/robot_workspace.py``): from there
-            the TCP reaches, at fixed orientation and within the joint limits, every
-            point of the horizontal half-disc of 0.5 m in front of G (phi -60..105 deg),
-            the whole extraction circle ``d = d_s`` and a 0.15 m ball around G.
+            reachability and joint-load study (``python experiments/robot_workspace.py``,
+            docs/robot.md): from there the TCP reaches, at fixed orientation and inside
+            the joint limits, all of the horizontal sector within 0.5 m of G that the
+            scenarios use (phi -60..105 deg), the whole extraction circle ``d = d_s``
+            and 96 % of a 0.15 m ball around G, and holds U's pull (333 N) with every
+            joint below 80 % of its torque limit.
         home_guess_deg: joint angles (deg) from which the home posture (TCP at G,
-            tool along +x) is solved; picks the IK branch (elbow up, wrist bent down).
+            tool along +x) is solved; it picks the IK branch, which decides how the
+            joints share the element's pull.
     """
 
     grasp_point: tuple[float, float, float] = (0.35, 0.0, 0.90)
