@@ -31,7 +31,7 @@ import numpy as np
 
 from flexdisassembly.rewards import EXTRACTION_DISTANCE
 
-FEATURES = ("paper", "local_history")
+FEATURES = ("paper", "local_history", "local_delta")
 
 
 class LocalFrameHistory:
@@ -96,6 +96,34 @@ class LocalFrameHistory:
         return np.clip(a, -1.0, 1.0).astype(np.float32)
 
 
+class LocalFrameDeltas(LocalFrameHistory):
+    """Like :class:`LocalFrameHistory`, but the memory is pre-digested: for each of the
+    last ``history - 1`` steps, the move made (local frame, in units of ``d_s``) and the
+    change of ``log(F / d)`` it caused. ``F / d = k (1 + sin theta)`` in front of the
+    element, so that change depends on the angle alone, not on ``k``: the signal an
+    extremum-seeking controller follows, handed to the network directly.
+    """
+
+    min_distance = 0.01  # below 1 cm, F / d is dominated by the start offset
+
+    @property
+    def dim(self) -> int:
+        return 4 * (self.history - 1) + 3
+
+    def features(self) -> np.ndarray:
+        n = self.pos.shape[0]
+        local = self._rotate(self.pos, -self.psi[:, None]) / self.scale  # (n, H, 3), newest first
+        moves = (local[:, :-1] - local[:, 1:]).reshape(n, -1)
+        d = np.linalg.norm(self.pos, axis=-1)
+        g = np.log((self.force + 1e-6) / np.maximum(d, self.min_distance))
+        valid = (d[:, :-1] > self.min_distance) & (d[:, 1:] > self.min_distance)
+        dg = np.where(valid, np.clip(g[:, :-1] - g[:, 1:], -1.0, 1.0), 0.0)
+        elevation = self.pos[:, 0, 2] / np.maximum(d[:, 0], self.min_distance)
+        return np.concatenate(
+            [moves, dg, (d[:, 0] / self.scale)[:, None], elevation[:, None], (self.t / self.horizon)[:, None]], axis=1
+        ).astype(np.float32)
+
+
 class FeatureWrapper(gym.Wrapper):
     """A single env seen through :class:`LocalFrameHistory` (for training)."""
 
@@ -120,6 +148,7 @@ def make_features(spec: dict[str, Any] | None, horizon: int = 50) -> LocalFrameH
         return None
     spec = dict(spec)
     kind = spec.pop("type")
-    if kind != "local_history":
+    classes = {"local_history": LocalFrameHistory, "local_delta": LocalFrameDeltas}
+    if kind not in classes:
         raise ValueError(f"features: unknown type {kind!r}; allowed: {', '.join(FEATURES)}")
-    return LocalFrameHistory(horizon=horizon, **spec)
+    return classes[kind](horizon=horizon, **spec)

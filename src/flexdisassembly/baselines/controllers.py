@@ -76,6 +76,9 @@ class ForceFeedbackController:
        step ``h`` halves, from ``initial_step_deg`` down to ``final_step_deg``.
     3. **Pull**: straight out along the best direction to ``d_s`` and hold.
 
+    A trial point counts as reached within ``arrival_tolerance`` (0.5 mm): the analytic
+    env lands exactly, a robot arm settles to a few micrometres.
+
     Every search step costs one control step at a small distance (low force), so the
     whole search fits in the 50-step horizon. Limits: it finds the minimum only if the
     nominal direction is within 90 deg of ``p`` (beyond, the constrained-zone force is
@@ -96,6 +99,7 @@ class ForceFeedbackController:
         nominal_phi_deg: float = 0.0,
         search_elevation: bool = True,
         max_search_steps: int | None = None,
+        arrival_tolerance: float = 5e-4,
     ):
         if not 0 < probe_radius < config.extraction_distance:
             raise ValueError(f"probe_radius: must be in (0, d_s={config.extraction_distance:.3g}) m, got {probe_radius!r}")
@@ -104,7 +108,10 @@ class ForceFeedbackController:
                 "initial_step_deg/final_step_deg: need 0 < final_step_deg <= initial_step_deg <= 90, "
                 f"got {initial_step_deg!r}/{final_step_deg!r}"
             )
+        if not arrival_tolerance > 0:
+            raise ValueError(f"arrival_tolerance: must be > 0 m, got {arrival_tolerance!r}")
         self.config = config
+        self.arrival_tolerance = float(arrival_tolerance)
         self.probe_radius = float(probe_radius)
         self.h0 = np.radians(initial_step_deg)
         self.h_min = np.radians(final_step_deg)
@@ -141,7 +148,9 @@ class ForceFeedbackController:
     def __call__(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
         e = obs[:, :3].astype(np.float64)
         f = obs[:, 3].astype(np.float64)
-        arrived = np.max(np.abs(self.target - e), axis=-1) < 1e-6
+        # a trial point counts as reached within arrival_tolerance (a robot settles to
+        # micrometres, not exactly)
+        arrived = np.max(np.abs(self.target - e), axis=-1) < self.arrival_tolerance
         self.search_steps[self.phase == _SEARCH] += 1
 
         # Out -> search: the probe sphere is reached along the nominal direction.
