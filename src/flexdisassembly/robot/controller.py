@@ -186,6 +186,21 @@ class CartesianController:
         self._servo_view[:] = 0.0
         self._damper_view[:] = 0.0
 
+    def set_joint_reference(self, q: np.ndarray, dq: np.ndarray | None = None) -> None:
+        """Drive the servos in joint space for one tick: reference ``q`` (rad) moving at
+        ``dq`` (rad/s, default 0), bypassing the IK (joint-space transfers of a planner).
+        The integral correction is kept and the controller's state follows, so a later
+        :meth:`update` continues smoothly from ``q``."""
+        n = self.n
+        q = np.clip(np.asarray(q, dtype=np.float64).reshape(n), self.q_low, self.q_high)
+        dq = np.zeros(n) if dq is None else np.asarray(dq, dtype=np.float64).reshape(n)
+        self.q_ref[:] = q
+        self._act_view[:] = np.clip(q + self.q_int, self.q_low, self.q_high)
+        self._servo_view[:] = dq
+        self._damper_view[:] = dq
+        self._dq_prev[:] = dq
+        self._posture_z[:] = 0.0
+
     @property
     def joint_positions(self) -> np.ndarray:
         return self.data.qpos[self._q]
