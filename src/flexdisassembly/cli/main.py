@@ -19,6 +19,7 @@ COMMANDS = (
     "cmd_evaluate",
     "cmd_reproduce",
     "cmd_render",
+    "cmd_disassemble",
 )
 
 

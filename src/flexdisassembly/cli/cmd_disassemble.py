@@ -1,0 +1,121 @@
+"""``flexdis disassemble``: remove the whole seal of a door, grasp point by grasp point."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from flexdisassembly.baselines.controllers import CONTROLLERS
+
+VIDEO_SUFFIXES = (".mp4", ".gif")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("disassemble", help="remove a door's seal with the hybrid planner (global + local + manager)")
+    p.add_argument("--door", default=None,
+                   help="door config YAML or a shipped door name (default: the refrigerator door, configs/doors/refrigerator.yaml)")
+    p.add_argument("--local-planner", required=True, dest="local_planner", metavar="RUN_DIR|CONTROLLER",
+                   help=f"a trained run folder (either backend) or a scripted controller ({', '.join(CONTROLLERS)})")
+    p.add_argument("--seal", choices=("analytic", "deformable"), default="analytic",
+                   help="force source: the paper's analytic model, or the simulated peeling seal (analytic)")
+    p.add_argument("--video", default=None, help="film the run: .mp4 or .gif")
+    p.add_argument("--frames", default=None, help="also save a strip of frames of the run (.png)")
+    p.add_argument("--json", default=None, help="write the results (per point and for the door) to this JSON file")
+    p.add_argument("--camera", choices=("overview", "top"), default="overview", help="video camera (overview)")
+    p.add_argument("--width", type=int, default=640, help="video width, pixels (640)")
+    p.add_argument("--height", type=int, default=480, help="video height, pixels (480)")
+    p.add_argument("--speed", type=float, default=4.0,
+                   help="video playback speed over simulated time (4: one frame every 0.2 s simulated, at 20 fps)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.set_defaults(func=run)
+
+
+def _check_args(args) -> None:
+    if args.video and Path(args.video).suffix.lower() not in VIDEO_SUFFIXES:
+        raise ValueError(f"--video: {args.video!r} has suffix {Path(args.video).suffix!r}; allowed: {', '.join(VIDEO_SUFFIXES)}")
+    if args.frames and Path(args.frames).suffix.lower() != ".png":
+        raise ValueError(f"--frames: {args.frames!r} must end in .png")
+    if not 0.25 <= args.speed <= 50:
+        raise ValueError(f"--speed: {args.speed} is out of range; allowed: [0.25, 50]")
+    for name in ("width", "height"):
+        v = getattr(args, name)
+        if not 16 <= v <= 4096:
+            raise ValueError(f"--{name}: {v} is out of range; allowed: [16, 4096]")
+
+
+def run(args) -> int:
+    _check_args(args)
+    from flexdisassembly.cli.common import print_table
+    from flexdisassembly.io import atomic_write_json
+    from flexdisassembly.planning.door import load_door
+    from flexdisassembly.planning.disassembly import disassemble
+    from flexdisassembly.planning.door import grasp_points
+
+    config = load_door(args.door)
+    n = len(grasp_points(config))
+    render = None
+    if args.video or args.frames:
+        from flexdisassembly.planning.cell import TICK
+
+        every = max(1, int(round(args.speed / 20.0 / TICK)))
+        render = {"width": args.width, "height": args.height, "camera": args.camera, "every": every}
+    progress = None
+    task = None
+    if not args.no_progress and sys.stderr.isatty():
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                            transient=True)
+    label = f"{config.name} door, {args.seal} seal, {Path(args.local_planner).name}"
+
+    def done(rec) -> None:
+        if progress is not None:
+            progress.update(task, advance=1, description=f"{label}: point {rec.index} {rec.status}")
+        elif not args.no_progress:
+            print(f"  point {rec.index:2d}/{n}: {rec.status}{' (' + rec.reason + ')' if rec.reason else ''}",
+                  file=sys.stderr, flush=True)
+
+    if progress is not None:
+        progress.start()
+        task = progress.add_task(label, total=n)
+    try:
+        result, cell = disassemble(config, args.local_planner, args.seal, render=render, on_point_done=done)
+    finally:
+        if progress is not None:
+            progress.stop()
+    rows = [[p.index, p.kind, f"{p.k:g}", f"{p.phi_deg:+g}", p.station, p.status, "yes" if p.success else "no",
+             p.retries, p.peak_force, p.mean_force, p.extraction_time_s, p.time_s] for p in result.points]
+    print_table(f"{config.name} door, {args.seal} seal, local planner {result.local_planner}: per grasp point",
+                ["point", "kind", "k", "phi", "station", "outcome", "success", "retries", "peak F (N)", "mean F (N)",
+                 "extraction (s)", "time (s)"], rows)
+    door_rows = [["points removed", f"{result.points_removed}/{n}"],
+                 ["fraction of seal removed", f"{result.fraction_removed:.3f}"]]
+    if result.attachments_total is not None:
+        door_rows.append(["attachments left", f"{result.attachments_left}/{result.attachments_total}"])
+    door_rows += [["total time (s, simulated)", f"{result.total_time_s:.1f}"], ["peak force (N)", f"{result.peak_force:.1f}"],
+                  ["mean force (N)", f"{result.mean_force:.1f}"], ["stations", str(len(result.stations))]]
+    print_table("door", ["", "value"], door_rows)
+    skipped = [p for p in result.points if p.status == "skipped"]
+    for p in skipped:
+        print(f"skipped point {p.index}: {p.reason}")
+    if args.json:
+        data = result.to_dict()
+        data["command"] = " ".join(["flexdis"] + sys.argv[1:]) if sys.argv and sys.argv[0].endswith("flexdis") else None
+        data["config"] = config.to_dict()
+        atomic_write_json(args.json, data)
+        print(f"wrote {args.json}")
+    try:
+        if args.video:
+            from flexdisassembly.robot.video import write_video
+
+            write_video(args.video, cell.frames, 20.0)
+            print(f"wrote {args.video} ({len(cell.frames)} frames)")
+        if args.frames:
+            from flexdisassembly.planning.video import frame_strip
+
+            frame_strip(cell.frames, args.frames)
+            print(f"wrote {args.frames}")
+    finally:
+        cell.close()
+    return 0
