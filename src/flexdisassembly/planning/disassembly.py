@@ -70,6 +70,15 @@ class DoorResult:
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "DoorResult":
+        """Back from :meth:`to_dict` (extra keys, e.g. ``config``, are ignored)."""
+        names = {f for f in cls.__dataclass_fields__}
+        kwargs = {k: v for k, v in data.items() if k in names}
+        point_names = set(PointResult.__dataclass_fields__)
+        kwargs["points"] = [PointResult(**{k: v for k, v in p.items() if k in point_names}) for p in data["points"]]
+        return cls(**kwargs)
+
 
 class CellExecutor:
     """The manager's executor on a :class:`DoorCell` (see :class:`~flexdisassembly.planning.manager.Executor`)."""
@@ -166,7 +175,7 @@ def disassemble(config: DoorConfig | str | None, local_planner: str | LocalPlann
     cell = DoorCell(config, seal, render=render)
     first = plan.points[plan.order[0]]
     st = plan.stations[first.station]
-    q0 = planner._lifted(first.q_approach, (st.position, st.yaw), 0.15)
+    q0 = planner.lifted(first.q_approach, (st.position, st.yaw), 0.15)
     cell.reset(first.q_approach if q0 is None else q0, st.position, st.yaw, first.tool_quat)
     cell.hold(0.2)
     t0 = cell.time

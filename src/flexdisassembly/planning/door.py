@@ -530,9 +530,10 @@ def build_spec(config: DoorConfig, seal: str = "analytic", *, robot: bool = True
                        rgba=[0.1, 0.5, 0.9, 1], group=3)
     z_seal = seal_height(door, config.seal)
     look = np.array([0.0, 0.0, z_seal])
-    eye = np.array([-1.75, -0.85, z_seal + 1.75])
+    scale = (door.length + 1.2) / 2.7  # frame the door and the stations around it
+    eye = np.array([-1.75 * scale, -0.85 * scale, z_seal + 1.75 * scale])
     world.add_camera(name="overview", pos=eye.tolist(), xyaxes=_look_at(eye, look))
-    world.add_camera(name="top", pos=[0.0, 0.0, z_seal + 3.2], xyaxes=[0, 1, 0, -1, 0, 0])
+    world.add_camera(name="top", pos=[0.0, 0.0, z_seal + 3.2 * scale], xyaxes=[0, 1, 0, -1, 0, 0])
     if seal == "analytic":
         verts, _ = seal_vertices(config)
         for i in range(len(verts) - 1):

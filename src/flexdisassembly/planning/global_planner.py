@@ -263,7 +263,7 @@ class GlobalPlanner:
             # base move with the arm held where it is; lift the arm first if it would hit
             q_hold = q
             if not self._base_path_free(q_hold, base_from, base_to):
-                q_hold = self._lifted(q, base_from, 0.25)
+                q_hold = self.lifted(q, base_from, 0.25)
                 if q_hold is None or not self._base_path_free(q_hold, base_from, base_to):
                     raise PlanningError(f"grasp point {to.point.index}: no collision-free base move to station "
                                         f"{station_to.index}")
@@ -274,8 +274,8 @@ class GlobalPlanner:
         if self.path_free(q, to.q_approach, base_to):
             segs.append(Segment("joints", to.q_approach, self.joint_duration(q, to.q_approach)))
             return segs
-        up_a = self._lifted(q, base_to, 0.25)
-        up_b = self._lifted(to.q_approach, base_to, 0.25)
+        up_a = self.lifted(q, base_to, 0.25)
+        up_b = self.lifted(to.q_approach, base_to, 0.25)
         if up_a is not None and up_b is not None:
             legs = [(q, up_a), (up_a, up_b), (up_b, to.q_approach)]
             if all(self.path_free(a, b, base_to) for a, b in legs):
@@ -290,7 +290,7 @@ class GlobalPlanner:
         n = max(2, int(math.ceil(np.linalg.norm(p1 - p0) / 0.05)) + 1)
         return not any(self.collides(q, (p0 + (p1 - p0) * s, y0 + s * dy)) for s in np.linspace(0.0, 1.0, n))
 
-    def _lifted(self, q, base, height) -> np.ndarray | None:
+    def lifted(self, q, base, height) -> np.ndarray | None:
         """The joints putting the TCP ``height`` higher than at ``q`` (same orientation)."""
         import mujoco
 
