@@ -75,6 +75,21 @@ def test_small_door_removed_with_ideal_on_the_analytic_seal():
     assert result.total_time_s > sum(p.extraction_time_s for p in result.points)
 
 
+def test_force_limit_in_the_simulation_regrasps_once_then_skips():
+    # corners (k 550) need about 140 N by the success window, straight runs (k 300) about 80 N
+    door = SMALL.replace(process={"force_limit": 110.0})
+    result, cell = disassemble(door, "ideal", "analytic")
+    cell.close()
+    for p in result.points:
+        if p.kind == "corner":
+            assert p.status == "skipped" and p.attempts == 2 and p.reason.startswith("force limit")
+            assert p.peak_force > 110.0
+        else:
+            assert p.status == "extracted" and p.attempts == 1
+    assert result.fraction_removed == pytest.approx(2 / 6)
+    assert [e["state"] for e in result.events].count("retry") == 2 * 4
+
+
 def test_small_door_peeled_off_with_ideal_on_the_deformable_seal():
     result, cell = disassemble(SMALL, "ideal", "deformable")
     n = len(result.points)

@@ -147,6 +147,7 @@ class GlobalPlanner:
     def _seeds(self, base_pos, base_yaw, target) -> list[np.ndarray]:
         rel = np.asarray(target)[:2] - np.asarray(base_pos)[:2]
         bearing = math.atan2(rel[1], rel[0]) - base_yaw
+        bearing = math.atan2(math.sin(bearing), math.cos(bearing))  # joint 1 seed inside its range
         out = []
         for s in _SEEDS_DEG:
             q = np.radians(np.array(s, dtype=np.float64))
@@ -164,23 +165,32 @@ class GlobalPlanner:
                 out.append(point.position + dist * point.to_world([math.cos(a), math.sin(a), 0.0]))
         return out
 
-    def reach(self, point: GraspPoint, base_pos, base_yaw) -> PointPlan | None:
-        """The point's plan from a base pose, or None if it fails the reach check."""
+    def reach(self, point: GraspPoint, base_pos, base_yaw, seed: np.ndarray | None = None) -> PointPlan | None:
+        """The point's plan from a base pose, or None if it fails the reach check.
+
+        IK branches are tried in turn (``seed`` first: the previous point's grasp joints,
+        so consecutive points keep the same arm configuration and the transfers stay
+        short); the first whose grasp, approach and whole envelope pass wins."""
         self._set_base(base_pos, base_yaw)
         quat = point.tool_quat()
-        q_g = self.ik(point.position, quat, self._seeds(base_pos, base_yaw, point.position))
-        if q_g is None or self.collides(q_g, fingers=False):
-            return None
+        seeds = ([np.asarray(seed, dtype=np.float64)] if seed is not None else []) + self._seeds(base_pos, base_yaw,
+                                                                                                   point.position)
         approach = point.position + self.config.cell.approach_height * point.normal
-        q_a = self.ik(approach, quat, [q_g], home=q_g)
-        if q_a is None or self.collides(q_a):
-            return None
-        q = q_g
-        for x in self.envelope(point):
-            q = self.ik(x, quat, [q, q_g], home=q_g)
-            if q is None or self.collides(q, fingers=False):
-                return None
-        return PointPlan(point, -1, q_g, q_a, approach, quat)
+        for s in seeds:
+            q_g = self.ik(point.position, quat, [s])
+            if q_g is None or self.collides(q_g, fingers=False):
+                continue
+            q_a = self.ik(approach, quat, [q_g], home=q_g)
+            if q_a is None or self.collides(q_a):
+                continue
+            q = q_g
+            for x in self.envelope(point):
+                q = self.ik(x, quat, [q, q_g], home=q_g)
+                if q is None or self.collides(q, fingers=False):
+                    break
+            else:
+                return PointPlan(point, -1, q_g, q_a, approach, quat)
+        return None
 
     # -- stations and the plan -----------------------------------------------------------
     def station_pose(self, idx: list[int]) -> tuple[np.ndarray, float]:
@@ -207,11 +217,13 @@ class GlobalPlanner:
             trial = group + [i]
             pos, yaw = self.station_pose(trial)
             trial_plans = {}
+            prev = None
             for j in trial:
-                pp = self.reach(self.points[j], pos, yaw)
+                pp = self.reach(self.points[j], pos, yaw, seed=prev)
                 if pp is None:
                     break
                 trial_plans[j] = pp
+                prev = pp.q_grasp
             if len(trial_plans) == len(trial):
                 group, group_plans = trial, trial_plans
                 continue
@@ -221,7 +233,7 @@ class GlobalPlanner:
                                     f"{self.config.cell.base_height} m)")
             stations.append(self._close(len(stations), group, group_plans, plans))
             pos, yaw = self.station_pose([i])
-            pp = self.reach(self.points[i], pos, yaw)
+            pp = self.reach(self.points[i], pos, yaw, seed=group_plans[group[-1]].q_grasp)
             if pp is None:
                 raise PlanningError(f"grasp point {i}: not reachable even from a station of its own")
             group, group_plans = [i], {i: pp}
