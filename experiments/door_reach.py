@@ -10,7 +10,7 @@ global planner (IK at fixed tool orientation for the grasp pose, the approach po
 extraction envelope, all inside the joint limits and without touching door or table). For
 preferred directions phi = -30, 0, 30 deg, the table gives the length of edge (m) around
 the base over which every point passes: the contiguous run of passing ``y`` containing
-``y = 0``, in 5 cm steps out to +-0.35 m.
+``y = 0``, in 5 cm steps out to +-0.5 m.
 """
 
 from __future__ import annotations
@@ -25,15 +25,15 @@ import numpy as np
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--door", default="refrigerator")
-    ap.add_argument("--standoffs", default="0.45,0.5,0.55,0.6")
-    ap.add_argument("--heights", default="0.0,0.1,0.15,0.2,0.25")
+    ap.add_argument("--standoffs", default="0.4,0.45,0.5,0.55,0.6")
+    ap.add_argument("--heights", default="0.0,0.15,0.3")
     args = ap.parse_args()
 
     from flexdisassembly.planning.door import Element, grasp_points, load_door
     from flexdisassembly.planning.global_planner import GlobalPlanner
 
     base = load_door(args.door)
-    ys = np.round(np.arange(-0.35, 0.351, 0.05), 3)
+    ys = np.round(np.arange(-0.5, 0.501, 0.05), 3)
     t0 = time.time()
     print(f"edge length served (m), {args.door} door, long edge; phi -30 / 0 / +30 deg")
     print("base_height \\ standoff | " + " | ".join(args.standoffs.split(",")))
