@@ -172,6 +172,13 @@ def test_cli_disassemble_refuses_bad_input(capsys):
     assert "--video" in capsys.readouterr().err
 
 
+def test_cli_reports_a_door_it_cannot_plan(tmp_path, capsys):
+    door = tmp_path / "far.yaml"
+    door.write_text("name: far\ncell:\n  standoff: 0.9\n")  # the base too far from the seal to reach it
+    assert cli(["disassemble", "--door", str(door), "--local-planner", "ideal", "--no-progress"]) == 2
+    assert "no plan for door 'far'" in capsys.readouterr().err
+
+
 def test_a_trained_agent_is_a_local_planner(tmp_path):
     pytest.importorskip("stable_baselines3")
     from flexdisassembly.agents import RunConfig, train

@@ -79,8 +79,15 @@ def run(args) -> int:
     if progress is not None:
         progress.start()
         task = progress.add_task(label, total=n)
+    from flexdisassembly.planning.global_planner import PlanningError
+
     try:
         result, cell = disassemble(config, args.local_planner, args.seal, render=render, on_point_done=done)
+    except PlanningError as exc:
+        if args.debug:
+            raise
+        print(f"flexdis disassemble: error: no plan for door {config.name!r}: {exc}", file=sys.stderr)
+        return 2
     finally:
         if progress is not None:
             progress.stop()
