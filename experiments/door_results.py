@@ -107,7 +107,8 @@ def main() -> None:
     ap.add_argument("--note", default="", help="a paragraph put under the command line")
     ap.add_argument("--out", default=None, help="Markdown file whose door section is (re)written")
     ap.add_argument("--reuse", action="store_true",
-                    help="take a run from its JSON in --json-dir if it is there (same door config) instead of rerunning")
+                    help="take a run from its JSON in --json-dir if it is there (same door config) instead of "
+                         "rerunning (the filmed run too if its --frames/--video files are there)")
     args = ap.parse_args()
 
     from flexdisassembly.io import atomic_write_json
@@ -122,7 +123,9 @@ def main() -> None:
         for seal in seals:
             film = args.film is not None and args.film == f"{planner}:{seal}"
             path = Path(args.json_dir) / f"{Path(planner).name}_{seal}.json" if args.json_dir else None
-            if args.reuse and path is not None and path.is_file() and not film:
+            have_film = not film or ((not args.frames or Path(args.frames).is_file())
+                                     and (not args.video or Path(args.video).is_file()))
+            if args.reuse and path is not None and path.is_file() and have_film:
                 from flexdisassembly.io import read_json
                 from flexdisassembly.planning.disassembly import DoorResult
 
@@ -156,7 +159,10 @@ def main() -> None:
                     print(f"wrote {args.video} ({len(cell.frames)} frames)", file=sys.stderr)
             cell.close()
             runs.append((planner, seal, res, wall))
-    command = "python experiments/door_results.py " + " ".join(a if " " not in a else repr(a) for a in sys.argv[1:])
+    argv = list(sys.argv[1:])
+    if "--note" in argv:  # the note is printed below the command, not inside it
+        argv[argv.index("--note") + 1] = "<the paragraph below>"
+    command = "python experiments/door_results.py " + " ".join(a if " " not in a else repr(a) for a in argv)
     frames_rel = None
     if args.frames and args.out:
         import os
