@@ -38,7 +38,7 @@ class LocalFrameHistory:
     """Batched feature state for ``n`` episodes (see module docstring)."""
 
     def __init__(self, history: int = 6, heading_radius: float = 0.02, horizon: int = 50,
-                 scale: float = EXTRACTION_DISTANCE):
+                 scale: float = EXTRACTION_DISTANCE, clock: bool = True):
         if not isinstance(history, int) or history < 2:
             raise ValueError(f"history: must be an integer >= 2, got {history!r}")
         if not heading_radius > 0:
@@ -47,10 +47,14 @@ class LocalFrameHistory:
         self.heading_radius = float(heading_radius)
         self.horizon = int(horizon)
         self.scale = float(scale)
+        self.clock = bool(clock)
 
     @property
     def dim(self) -> int:
-        return 3 * self.history + (self.history - 1) + 2
+        return 3 * self.history + (self.history - 1) + 1 + int(self.clock)
+
+    def _clock(self) -> list[np.ndarray]:
+        return [(self.t / self.horizon)[:, None]] if self.clock else []
 
     def reset(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float64)
@@ -86,9 +90,7 @@ class LocalFrameHistory:
         f = self.force
         ratios = np.clip(np.log((f[:, 1:] + 1.0) / (f[:, :1] + 1.0)), -3.0, 3.0)
         d = np.linalg.norm(self.pos[:, 0], axis=-1) / self.scale
-        return np.concatenate(
-            [local.reshape(len(d), -1), ratios, d[:, None], (self.t / self.horizon)[:, None]], axis=1
-        ).astype(np.float32)
+        return np.concatenate([local.reshape(len(d), -1), ratios, d[:, None]] + self._clock(), axis=1).astype(np.float32)
 
     def to_world(self, local_action: np.ndarray) -> np.ndarray:
         """Turn the policy's action from the local frame back to the world frame."""
@@ -108,7 +110,7 @@ class LocalFrameDeltas(LocalFrameHistory):
 
     @property
     def dim(self) -> int:
-        return 4 * (self.history - 1) + 3
+        return 4 * (self.history - 1) + 2 + int(self.clock)
 
     def features(self) -> np.ndarray:
         n = self.pos.shape[0]
@@ -120,7 +122,7 @@ class LocalFrameDeltas(LocalFrameHistory):
         dg = np.where(valid, np.clip(g[:, :-1] - g[:, 1:], -1.0, 1.0), 0.0)
         elevation = self.pos[:, 0, 2] / np.maximum(d[:, 0], self.min_distance)
         return np.concatenate(
-            [moves, dg, (d[:, 0] / self.scale)[:, None], elevation[:, None], (self.t / self.horizon)[:, None]], axis=1
+            [moves, dg, (d[:, 0] / self.scale)[:, None], elevation[:, None]] + self._clock(), axis=1
         ).astype(np.float32)
 
 
