@@ -6,13 +6,11 @@ import shlex
 import sys
 
 from flexdisassembly.agents.run_config import ALGOS, BACKENDS
-from flexdisassembly.cli.common import positive_int
+from flexdisassembly.cli.common import add_executor_options, agent_config_arg, positive_int
 from flexdisassembly.experiments.protocol import TARGETS
 
 
 def register(sub) -> None:
-    from flexdisassembly.experiments.executors import EXECUTORS
-
     p = sub.add_parser("reproduce", help="run the paper's protocol: Table 2, Figures 2, 6-10, a report")
     p.add_argument("target", choices=TARGETS + ("all",), help="what to reproduce")
     p.add_argument("--out", required=True, help="output folder (runs, tables, figures, report.md)")
@@ -21,8 +19,9 @@ def register(sub) -> None:
     p.add_argument("--episodes", type=positive_int("--episodes"), default=None, help="test episodes per run and test (100; quick 20)")
     p.add_argument("--algos", default=None, help=f"comma-separated subset of {','.join(ALGOS)} (all)")
     p.add_argument("--backend", choices=BACKENDS, default="sb3", help="training backend (sb3)")
-    p.add_argument("--workers", type=positive_int("--workers"), default=None, help="parallel processes (all cores)")
-    p.add_argument("--executor", choices=EXECUTORS, default="local", help="where jobs run (local)")
+    p.add_argument("--config", type=agent_config_arg, action="append", default=[], metavar="ALGO=FILE",
+                   help="agent config of one algorithm (repeatable), e.g. ppo=configs/agents/ppo_tuned.yaml")
+    add_executor_options(p, "parallel processes, or Ray CPUs (all cores)")
     p.add_argument("--quick", action="store_true", help="a small preset that finishes in minutes")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.set_defaults(func=run)
@@ -34,20 +33,22 @@ def build_protocol(args):
     from flexdisassembly.experiments.protocol import Protocol
 
     algos = tuple(a.strip() for a in args.algos.split(",")) if args.algos else None
-    sizes = {"seeds": args.seeds, "steps": args.steps, "episodes": args.episodes, "algos": algos, "backend": args.backend}
+    sizes = {"seeds": args.seeds, "steps": args.steps, "episodes": args.episodes, "algos": algos, "backend": args.backend,
+             "hyperparameters": dict(args.config) or None}
     if args.quick:
         return Protocol.quick_preset(Path(args.out), **sizes)
     return Protocol(out=Path(args.out), **{k: v for k, v in sizes.items() if v is not None})
 
 
 def run(args) -> int:
-    from flexdisassembly.experiments.executors import make_executor
+    from flexdisassembly.cli.common import executor_from_args
     from flexdisassembly.experiments.report import write_report
 
     proto = build_protocol(args)
     targets = TARGETS if args.target == "all" else (args.target,)
     print(f"reproduce {args.target}: {proto.describe()} -> {proto.out}", flush=True)
-    result = proto.run(targets, make_executor(args.executor, args.workers))
+    with executor_from_args(args) as executor:
+        result = proto.run(targets, executor)
     for name, md in result["sections"].items():
         print(md.split("\n\n")[0].lstrip("# "), "->", proto.out)
     if args.target == "all":

@@ -30,6 +30,50 @@ def positive_int(name: str):
     return parse
 
 
+def add_executor_options(parser: argparse.ArgumentParser, workers_help: str = "parallel processes (all cores)") -> None:
+    """``--executor``, ``--workers``, ``--ray-address``: where the many trainings run."""
+    from flexdisassembly.experiments.executors import EXECUTORS
+
+    g = parser.add_argument_group("executor")
+    g.add_argument("--executor", choices=EXECUTORS, default="local",
+                   help="local: a process pool here; ray: tasks on a Ray cluster (local)")
+    g.add_argument("--workers", type=positive_int("--workers"), default=None, help=workers_help)
+    g.add_argument("--ray-address", default=None, metavar="ADDRESS",
+                   help="with --executor ray: a running cluster (auto, ray://HOST:10001); default: start a local one")
+
+
+def executor_from_args(args: argparse.Namespace, workers: int | None = None):
+    from flexdisassembly.experiments.executors import make_executor
+
+    return make_executor(args.executor, args.workers if workers is None else workers, ray_address=args.ray_address)
+
+
+def agent_config_arg(text: str) -> tuple[str, dict[str, Any]]:
+    """argparse type for ``ALGO=FILE``: an agent config (e.g. from ``flexdis tune --export``)."""
+    from pathlib import Path
+
+    import yaml
+
+    from flexdisassembly.agents.run_config import ALGOS
+
+    algo, sep, path = text.partition("=")
+    if not sep or algo not in ALGOS:
+        raise argparse.ArgumentTypeError(f"--config: {text!r} is not ALGO=FILE with ALGO one of {', '.join(ALGOS)}")
+    file = Path(path)
+    if not file.is_file():
+        raise argparse.ArgumentTypeError(f"--config: {path!r} does not exist")
+    data = yaml.safe_load(file.read_text()) or {}
+    if not isinstance(data, dict) or "algo" in data:
+        raise argparse.ArgumentTypeError(f"--config: {path!r} must be an agent config (a mapping of hyperparameters)")
+    from flexdisassembly.agents.sb3_backend import check_hyperparameters
+
+    try:
+        check_hyperparameters(algo, data)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"--config {path}: {exc}") from None
+    return algo, data
+
+
 def add_task_options(parser: argparse.ArgumentParser) -> None:
     """Task settings that commands expose (the rest keep SPEC.md defaults)."""
     g = parser.add_argument_group("task settings")

@@ -1,8 +1,10 @@
 """Executors run a list of jobs and return their results in order.
 
-``local`` is a pool of worker processes on this machine. Jobs persist their own
-results, so an interrupted run keeps every job that finished; failures are collected
-and reported after the other jobs are done, never silently dropped.
+``local`` is a pool of worker processes on this machine; ``ray``
+(:mod:`flexdisassembly.experiments.ray_executor`) submits the same jobs to a Ray
+cluster. Jobs persist their own results, so an interrupted run keeps every job that
+finished; failures are collected and reported after the other jobs are done, never
+silently dropped. Every executor has ``map(fn, jobs, label)`` and ``close()``.
 """
 
 from __future__ import annotations
@@ -53,6 +55,15 @@ class LocalExecutor:
         if not isinstance(workers, int) or workers < 1:
             raise ValueError(f"--workers: must be an integer >= 1, got {workers!r}")
         self.workers = workers
+
+    def close(self) -> None:
+        """Nothing to release (the pool lives only inside :meth:`map`)."""
+
+    def __enter__(self) -> "LocalExecutor":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
 
     def map(self, fn: Callable[[Any], Any], jobs: Sequence[Any], label: str = "jobs") -> list[Any]:
         results: list[Any] = [None] * len(jobs)
@@ -107,11 +118,20 @@ def raise_failures(results: list[Any]) -> None:
         raise JobsFailed(failures)
 
 
-EXECUTORS = ("local",)
+EXECUTORS = ("local", "ray")
 
 
-def make_executor(name: str = "local", workers: int | None = None, **kwargs: Any):
-    """An executor by name (``local``; issue 7 adds ``ray``)."""
+def make_executor(name: str = "local", workers: int | None = None, *, ray_address: str | None = None,
+                  max_retries: int | None = None):
+    """An executor by name: ``local`` (a process pool) or ``ray`` (a Ray cluster;
+    ``ray_address=None`` starts a local one). Use it as a context manager, or call
+    ``close()``, so a Ray cluster it started is stopped."""
     if name == "local":
+        if ray_address:
+            raise ValueError("--ray-address: only with --executor ray")
         return LocalExecutor(workers)
+    if name == "ray":
+        from flexdisassembly.experiments.ray_executor import DEFAULT_MAX_RETRIES, RayExecutor
+
+        return RayExecutor(workers, ray_address, DEFAULT_MAX_RETRIES if max_retries is None else max_retries)
     raise ValueError(f"--executor: unknown executor {name!r}; allowed: {', '.join(EXECUTORS)}")
