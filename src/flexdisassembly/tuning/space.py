@@ -1,0 +1,222 @@
+"""Search spaces: which hyperparameters a study samples, and how.
+
+A search space is a YAML file (shipped: ``configs/tuning/<algo>.yaml``; any other with
+``flexdis tune --space FILE``)::
+
+    params:                      # sampled; only keys the SB3 backend accepts for the algo
+      learning_rate: {type: float, low: 1.0e-4, high: 1.0e-2, log: true}
+      n_epochs:      {type: int, low: 3, high: 20}
+      batch_size:    {type: categorical, choices: [32, 64, 128, 256]}
+    fixed: {n_steps: 256}        # optional: set, not sampled (the rest: configs/agents/<algo>.yaml)
+    sampler: {n_startup_trials: 5}                       # TPE: random trials before modelling
+    pruner:  {n_startup_trials: 3, n_warmup_evaluations: 1}  # median pruner
+
+The algorithm's shipped config (the paper's Table 1) must lie inside the space: a
+study's first trial is that config, so every study measures the baseline on its own
+budget.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from flexdisassembly.agents.run_config import ALGOS, default_hyperparameters
+
+PARAM_TYPES = ("float", "int", "categorical")
+SECTIONS = ("params", "fixed", "sampler", "pruner")
+SAMPLER_KEYS = {"n_startup_trials": 5}
+PRUNER_KEYS = {"n_startup_trials": 3, "n_warmup_evaluations": 1}
+
+
+def tuning_config_dir() -> Path:
+    """The shipped search spaces (``configs/tuning`` in the source tree, packaged copy)."""
+    repo = Path(__file__).resolve().parents[3] / "configs" / "tuning"
+    if repo.is_dir():
+        return repo
+    return Path(str(resources.files("flexdisassembly") / "data" / "tuning"))
+
+
+@dataclass(frozen=True)
+class Param:
+    """One sampled hyperparameter."""
+
+    name: str
+    type: str
+    low: float | int | None = None
+    high: float | int | None = None
+    log: bool = False
+    choices: tuple[Any, ...] = ()
+
+    def suggest(self, trial: Any) -> Any:
+        if self.type == "float":
+            return trial.suggest_float(self.name, self.low, self.high, log=self.log)
+        if self.type == "int":
+            return trial.suggest_int(self.name, self.low, self.high, log=self.log)
+        return trial.suggest_categorical(self.name, list(self.choices))
+
+    def contains(self, value: Any) -> bool:
+        if self.type == "categorical":
+            return value in self.choices
+        try:
+            return self.low <= value <= self.high
+        except TypeError:
+            return False
+
+    def describe(self) -> str:
+        if self.type == "categorical":
+            return f"one of {list(self.choices)}"
+        return f"[{self.low}, {self.high}]" + (" (log)" if self.log else "")
+
+
+@dataclass(frozen=True)
+class SearchSpace:
+    algo: str
+    params: tuple[Param, ...]
+    fixed: dict[str, Any] = field(default_factory=dict)
+    sampler: dict[str, int] = field(default_factory=lambda: dict(SAMPLER_KEYS))
+    pruner: dict[str, int] = field(default_factory=lambda: dict(PRUNER_KEYS))
+    source: str = ""
+
+    def suggest(self, trial: Any) -> dict[str, Any]:
+        """The trial's hyperparameters: ``fixed`` plus one sampled value per param."""
+        hp = dict(self.fixed)
+        for p in self.params:
+            hp[p.name] = p.suggest(trial)
+        return hp
+
+    def baseline(self) -> dict[str, Any]:
+        """The shipped config's value of every sampled param (the study's trial 0)."""
+        defaults = default_hyperparameters(self.algo)
+        return {p.name: defaults[p.name] for p in self.params}
+
+    def to_dict(self) -> dict[str, Any]:
+        """The space as plain data (travels to workers, stored with the study)."""
+        params = {}
+        for p in self.params:
+            d: dict[str, Any] = {"type": p.type}
+            if p.type == "categorical":
+                d["choices"] = list(p.choices)
+            else:
+                d.update(low=p.low, high=p.high, log=p.log)
+            params[p.name] = d
+        return {"params": params, "fixed": dict(self.fixed), "sampler": dict(self.sampler), "pruner": dict(self.pruner)}
+
+    @classmethod
+    def from_dict(cls, algo: str, data: Any, source: str = "<dict>") -> "SearchSpace":
+        return _parse(algo, data, source)
+
+
+def load_space(algo: str, path: str | Path | None = None) -> SearchSpace:
+    """The search space of ``algo``: ``path``, or the shipped ``configs/tuning/<algo>.yaml``."""
+    if algo not in ALGOS:
+        raise ValueError(f"algo: unknown algorithm {algo!r}; allowed: {', '.join(ALGOS)}")
+    file = Path(path) if path is not None else tuning_config_dir() / f"{algo}.yaml"
+    if not file.is_file():
+        raise FileNotFoundError(f"--space: {str(file)!r} does not exist")
+    try:
+        data = yaml.safe_load(file.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f"--space {file}: not valid YAML ({exc})") from None
+    return _parse(algo, data, str(file))
+
+
+def _number(value: Any, where: str, integer: bool) -> float | int:
+    if isinstance(value, str):  # YAML 1.1 reads 1e-4 (no dot) as a string
+        try:
+            value = float(value)
+        except ValueError:
+            pass
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{where}: {value!r} is not a finite number")
+    if integer:
+        if float(value) != int(value):
+            raise ValueError(f"{where}: {value!r} is not an integer (type int)")
+        return int(value)
+    return float(value)
+
+
+def _parse(algo: str, data: Any, source: str) -> SearchSpace:
+    from flexdisassembly.agents.sb3_backend import ALGO_KEYS, COMMON_KEYS, check_hyperparameters
+
+    if not isinstance(data, dict):
+        raise ValueError(f"search space {source}: must be a mapping with keys {', '.join(SECTIONS)}")
+    for key in data:
+        if key not in SECTIONS:
+            raise ValueError(f"search space {source}: unknown section {key!r}; allowed: {', '.join(SECTIONS)}")
+    raw = data.get("params") or {}
+    if not isinstance(raw, dict) or not raw:
+        raise ValueError(f"search space {source}: 'params' must map at least one hyperparameter to its range")
+    allowed = sorted(COMMON_KEYS | ALGO_KEYS[algo])
+    params = []
+    for name, spec in raw.items():
+        where = f"search space {source}: params.{name}"
+        if name not in allowed:
+            raise ValueError(f"{where}: not a {algo} setting; allowed: {', '.join(allowed)}")
+        if not isinstance(spec, dict):
+            raise ValueError(f"{where}: must be a mapping like {{type: float, low: 0.1, high: 1}}")
+        kind = spec.get("type")
+        if kind not in PARAM_TYPES:
+            raise ValueError(f"{where}.type: {kind!r}; allowed: {', '.join(PARAM_TYPES)}")
+        extra = set(spec) - ({"type", "choices"} if kind == "categorical" else {"type", "low", "high", "log"})
+        if extra:
+            raise ValueError(f"{where}: unknown key(s) {', '.join(sorted(extra))} for type {kind}")
+        if kind == "categorical":
+            choices = spec.get("choices")
+            if not isinstance(choices, list) or not choices:
+                raise ValueError(f"{where}.choices: must be a non-empty list")
+            for c in choices:
+                if c is not None and not isinstance(c, (bool, int, float, str)):
+                    raise ValueError(f"{where}.choices: {c!r} is not a number, string, bool or null")
+            params.append(Param(name, kind, choices=tuple(choices)))
+            continue
+        if "low" not in spec or "high" not in spec:
+            raise ValueError(f"{where}: needs low and high")
+        low = _number(spec["low"], f"{where}.low", kind == "int")
+        high = _number(spec["high"], f"{where}.high", kind == "int")
+        log = spec.get("log", False)
+        if not isinstance(log, bool):
+            raise ValueError(f"{where}.log: must be true or false, got {log!r}")
+        if not low < high:
+            raise ValueError(f"{where}: low ({low}) must be below high ({high})")
+        if log and low <= 0:
+            raise ValueError(f"{where}.low: {low} must be > 0 with log: true")
+        params.append(Param(name, kind, low, high, log))
+    fixed = data.get("fixed") or {}
+    if not isinstance(fixed, dict):
+        raise ValueError(f"search space {source}: 'fixed' must be a mapping of hyperparameters")
+    both = set(fixed) & set(raw)
+    if both:
+        raise ValueError(f"search space {source}: {', '.join(sorted(both))} both fixed and sampled")
+    try:
+        check_hyperparameters(algo, fixed)
+    except ValueError as exc:
+        raise ValueError(f"search space {source}: fixed: {exc}") from None
+    sections = {}
+    for section, defaults in (("sampler", SAMPLER_KEYS), ("pruner", PRUNER_KEYS)):
+        given = data.get(section) or {}
+        if not isinstance(given, dict):
+            raise ValueError(f"search space {source}: {section!r} must be a mapping")
+        values = dict(defaults)
+        for key, value in given.items():
+            if key not in defaults:
+                raise ValueError(f"search space {source}: {section}.{key}: unknown; allowed: {', '.join(defaults)}")
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ValueError(f"search space {source}: {section}.{key}: must be an integer >= 0, got {value!r}")
+            values[key] = value
+        sections[section] = values
+    space = SearchSpace(algo, tuple(params), dict(fixed), sections["sampler"], sections["pruner"], source)
+    defaults = default_hyperparameters(algo)
+    for p in space.params:
+        if p.name not in defaults:
+            raise ValueError(f"search space {source}: params.{p.name}: configs/agents/{algo}.yaml has no value for it "
+                             "(the study's first trial is the shipped config)")
+        if not p.contains(defaults[p.name]):
+            raise ValueError(f"search space {source}: params.{p.name}: the shipped value {defaults[p.name]!r} "
+                             f"(Table 1 / configs/agents/{algo}.yaml) is outside {p.describe()}")
+    return space
