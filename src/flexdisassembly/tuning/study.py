@@ -111,6 +111,15 @@ def _pruner(job: TuneJob, space: SearchSpace):
                                        n_warmup_steps=warmup * job.eval_every + 1)
 
 
+def fail_stale(study: Any) -> None:
+    """Fail the running trials whose worker stopped sending heartbeats (then :func:`plan` retries them)."""
+    import optuna
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        optuna.storages.fail_stale_trials(study)
+
+
 def open_study(job: TuneJob, create: bool = False):
     """The study of ``job`` (created, with the Table 1 baseline queued, if ``create``)."""
     import optuna
@@ -141,6 +150,7 @@ def open_study(job: TuneJob, create: bool = False):
                 detail = "; ".join(f"{k}: study has {stored.get(k)!r}, this command {mine[k]!r}" for k in diff)
                 raise ValueError(f"--study: {job.study!r} was created with other settings ({detail}); "
                                  "rerun with the same settings to resume it, or use another --study")
+            fail_stale(study)
     finally:
         lock.close()
     return study
@@ -187,9 +197,7 @@ def run_worker(job: TuneJob) -> dict[str, Any]:
                     raise
 
             try:
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-                    optuna.storages.fail_stale_trials(study)
+                fail_stale(study)
                 next_trial = plan(study.get_trials(deepcopy=False), job.trials)
                 if next_trial is None:
                     break
