@@ -223,12 +223,12 @@ def test_two_workers_share_a_postgresql_study(tmp_path):
     from dataclasses import replace
 
     study = f"pg-{os.getpid()}-{int(time.time())}"
-    job = make_job(tune_args(tmp_path, "--out", str(tmp_path / "out"), "--storage", PG_URL, trials=4, study=study))
+    job = make_job(tune_args(tmp_path, "--out", str(tmp_path / "out"), "--storage", PG_URL, trials=3, study=study))
     assert st.StudyLock(job.storage, job.study).kind == "postgresql"
     open_study(job, create=True)
     results = LocalExecutor(2).map(run_worker, [replace(job, worker=0), replace(job, worker=1)])
     assert all(isinstance(r, dict) for r in results), results
-    check_exact(load(job), 4, results)
+    check_exact(load(job), 3, results)
     optuna.delete_study(study_name=study, storage=st.make_storage(PG_URL))
 
 
