@@ -46,7 +46,12 @@ def _call(fn: Callable[[Any], Any], job: Any) -> Any:
 
 
 class LocalExecutor:
-    """Run jobs in ``workers`` processes (``workers=1``: in this process, no pool)."""
+    """Run jobs in ``workers`` processes (``workers=1``: in this process, no pool).
+
+    Used as a context manager (as the commands do), one pool serves every :meth:`map`
+    until the ``with`` block ends, so the workers start (and import torch) once per
+    command instead of once per stage; otherwise each :meth:`map` has its own pool.
+    """
 
     name = "local"
 
@@ -55,22 +60,32 @@ class LocalExecutor:
         if not isinstance(workers, int) or workers < 1:
             raise ValueError(f"--workers: must be an integer >= 1, got {workers!r}")
         self.workers = workers
+        self._keep = False
+        self._pool: cf.ProcessPoolExecutor | None = None
 
-    def close(self) -> None:
-        """Nothing to release (the pool lives only inside :meth:`map`)."""
+    def close(self, wait: bool = True) -> None:
+        """Stop the kept pool's workers (if any)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=wait, cancel_futures=True)
+            self._pool = None
 
     def __enter__(self) -> "LocalExecutor":
+        self._keep = True
         return self
 
-    def __exit__(self, *exc: Any) -> None:
-        self.close()
+    def __exit__(self, exc_type: Any, *exc: Any) -> None:
+        self._keep = False
+        self.close(wait=exc_type is None)
+
+    def _new_pool(self, size: int) -> cf.ProcessPoolExecutor:
+        return cf.ProcessPoolExecutor(max_workers=size, mp_context=mp.get_context("spawn"))
 
     def map(self, fn: Callable[[Any], Any], jobs: Sequence[Any], label: str = "jobs") -> list[Any]:
         results: list[Any] = [None] * len(jobs)
         if not jobs:
             return results
         progress = _Progress(label, len(jobs))
-        if self.workers == 1 or len(jobs) == 1:
+        if self.workers == 1 or (len(jobs) == 1 and self._pool is None):
             for i, job in enumerate(jobs):
                 try:
                     results[i] = fn(job)
@@ -80,21 +95,33 @@ class LocalExecutor:
                     results[i] = JobFailure(getattr(job, "name", str(job)), traceback.format_exc())
                 progress.done(getattr(job, "name", ""))
             return results
-        ctx = mp.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=min(self.workers, len(jobs)), mp_context=ctx) as pool:
+        if self._keep:
+            if self._pool is None:
+                self._pool = self._new_pool(self.workers)
+            pool, own = self._pool, False
+        else:
+            pool, own = self._new_pool(min(self.workers, len(jobs))), True
+        broken = False
+        try:
             futures = {pool.submit(_call, fn, job): i for i, job in enumerate(jobs)}
             try:
                 for fut in cf.as_completed(futures):
                     i = futures[fut]
                     try:
                         results[i] = fut.result()
-                    except Exception:
+                    except Exception as exc:
+                        broken = broken or isinstance(exc, cf.process.BrokenProcessPool)
                         results[i] = JobFailure(getattr(jobs[i], "name", str(jobs[i])), traceback.format_exc())
                     progress.done(getattr(jobs[i], "name", ""))
             except KeyboardInterrupt:
                 for fut in futures:
                     fut.cancel()
                 raise
+        finally:
+            if own:
+                pool.shutdown(wait=True)
+            elif broken:  # a worker died: the next map gets a fresh pool
+                self.close(wait=False)
         return results
 
 
