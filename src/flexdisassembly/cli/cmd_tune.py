@@ -90,6 +90,7 @@ def print_study(study, job) -> dict:
     info = summarize(study)
     trials = study.get_trials(deepcopy=False)
     ranked = sorted(trials, key=lambda t: (t.value is None, -(t.value or 0.0), t.number))[:10]
+    ranked += [t for t in trials if "baseline" in t.user_attrs and t not in ranked]  # always show Table 1
     rows = []
     for t in ranked:
         a = t.user_attrs
@@ -99,7 +100,7 @@ def print_study(study, job) -> dict:
         rows.append([t.number, t.state.name, t.value if t.value is not None else float("nan"),
                      a.get("mean_reward", float("nan")), a.get("success_rate", float("nan")), note, _params(t.params)])
     print_table(f"study {job.study}: {info['slots']} of {job.trials} trials "
-                f"({', '.join(f'{v} {k.lower()}' for k, v in info['counts'].items())}); best 10",
+                f"({', '.join(f'{v} {k.lower()}' for k, v in info['counts'].items())}); best 10 and the baseline",
                 ["trial", "state", "score", "mean reward", "success", "note", "parameters"], rows)
     return info
 
