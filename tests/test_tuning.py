@@ -239,3 +239,15 @@ def test_storage_urls_are_checked():
         st.sqlite_path("not a url")
     assert st.normalize("sqlite:///rel/study.db") == "sqlite:///" + str(Path("rel/study.db").resolve())
     assert st.describe("postgresql+psycopg2://u:secret@127.0.0.1:5/db") == "postgresql+psycopg2://u:***@127.0.0.1:5/db"
+
+
+def test_the_shipped_tuned_config_is_an_agent_config_train_and_reproduce_accept():
+    from flexdisassembly.agents import RunConfig
+    from flexdisassembly.agents.run_config import agent_config_dir
+    from flexdisassembly.cli.common import agent_config_arg
+
+    path = agent_config_dir() / "ppo_tuned.yaml"
+    algo, hp = agent_config_arg(f"ppo={path}")
+    space = load_space("ppo")
+    assert all(p.contains(hp[p.name]) for p in space.params)
+    assert RunConfig(algo="ppo", scenario="OO", hyperparameters=hp).hyperparameters == hp
