@@ -59,19 +59,31 @@ class Pruned(Exception):
 
 
 class LivePolicy:
-    """The model being trained as a batched deterministic policy (current normalisation)."""
+    """The model being trained as a batched deterministic policy: the run's observation
+    features and the current normalisation statistics, applied as
+    :class:`~flexdisassembly.agents.sb3_backend.SB3Policy` applies the saved ones."""
 
-    def __init__(self, model: Any):
+    def __init__(self, model: Any, rc: Any):
+        from flexdisassembly.agents.features import make_features
+
         self.model = model
         self.venv = model.get_vec_normalize_env()
+        self._features = make_features(rc.hyperparameters.get("features"), rc.task_config.horizon)
+        self._fresh = True
 
     def reset(self, n: int) -> None:
-        pass
+        self._fresh = True
 
     def __call__(self, obs: np.ndarray, info: Any = None) -> np.ndarray:
-        x = self.venv.normalize_obs(obs) if self.venv is not None else obs
+        x = obs
+        if self._features is not None:
+            x = self._features.reset(obs) if self._fresh else self._features.push(obs)
+        self._fresh = False
+        if self.venv is not None:
+            x = self.venv.normalize_obs(x)
         actions, _ = self.model.predict(np.asarray(x, dtype=np.float32), deterministic=True)
-        return np.asarray(actions, dtype=np.float32).reshape(obs.shape[0], 3)
+        actions = np.asarray(actions, dtype=np.float32).reshape(obs.shape[0], 3)
+        return actions if self._features is None else self._features.to_world(actions)
 
 
 def pruning_callback(trial: Any, rc: Any, every: int, episodes: int, seed: int = VALIDATION_SEED):
@@ -91,7 +103,7 @@ def pruning_callback(trial: Any, rc: Any, every: int, episodes: int, seed: int =
             while self.model.num_timesteps >= self.next_k * every and self.next_k * every < rc.steps:
                 step = self.next_k * every
                 self.next_k += 1
-                metrics, _ = evaluate_policy(LivePolicy(self.model), rc.scenario, episodes, seed=seed, config=cfg)
+                metrics, _ = evaluate_policy(LivePolicy(self.model, rc), rc.scenario, episodes, seed=seed, config=cfg)
                 value = objective_value(metrics)
                 trial.report(value, step)
                 if trial.should_prune():
