@@ -6,8 +6,9 @@ fresh output folder, one after another in this run.
     python benchmarks/executors.py --steps 2048 --algos ppo --ray   # a smoke test of the script
 
 Prints each configuration's wall time, the speed-up of each over ``local`` with one
-worker measured in the same run, the 1-minute load average before and after each
-(the machine may be shared), and what a job sends and returns (pickled job size,
+worker measured in the same run, the CPU seconds it used (this process's children:
+Ray's workers are not all counted) and so the cores it got on average, the 1-minute
+load average before and after each (the machine may be shared), and what a job sends and returns (pickled job size,
 result size, run-folder size) for the scale-out estimate in docs/benchmarks.md.
 """
 
@@ -17,6 +18,7 @@ import argparse
 import json
 import os
 import pickle
+import resource
 import shutil
 import subprocess
 import sys
@@ -29,13 +31,16 @@ def run(target: str, out: Path, workers: int, executor: str, extra: list[str]) -
     cmd = [sys.executable, "-m", "flexdisassembly.cli.main", "reproduce", target, "--quick", "--out", str(out),
            "--workers", str(workers), "--executor", executor, *extra]
     load_before = os.getloadavg()[0]
+    cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     done = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - t0
+    cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
     if done.returncode != 0:
         sys.exit(f"{' '.join(cmd)} failed:\n{done.stderr[-3000:]}")
     return {"command": "flexdis " + " ".join(cmd[3:]), "executor": executor, "workers": workers, "wall_s": wall,
-            "load1_before": load_before, "load1_after": os.getloadavg()[0]}
+            "cpu_s": cpu, "cores_used": cpu / wall, "load1_before": load_before, "load1_after": os.getloadavg()[0]}
 
 
 def job_sizes(out: Path) -> dict:
@@ -76,8 +81,8 @@ def main() -> None:
             extra = (["--steps", args.steps] if args.steps else []) + (["--algos", args.algos] if args.algos else [])
             row = run(args.target, out, workers, executor, extra)
             rows.append(row)
-            print(f"{row['command']}: {row['wall_s']:.1f} s (load1 {row['load1_before']:.2f} -> {row['load1_after']:.2f})",
-                  flush=True)
+            print(f"{row['command']}: {row['wall_s']:.1f} s wall, {row['cpu_s']:.1f} CPU s ({row['cores_used']:.2f} cores "
+                  f"on average; load1 {row['load1_before']:.2f} -> {row['load1_after']:.2f})", flush=True)
         sizes = job_sizes(base / "local-1")
     finally:
         if not args.keep:
