@@ -118,6 +118,9 @@ def run(args) -> int:
     print(f"tune {job.algo} on {job.scenario}: study {job.study!r} in {st.describe(job.storage)}, "
           f"{len(study.trials)} trial(s) so far, target {job.trials}; {job.steps:,} steps per trial; runs in {job.out}",
           flush=True)
+    if args.executor == "ray" and args.ray_address and st.sqlite_path(job.storage) is not None:
+        print("warning: an SQLite study on a Ray cluster works only if every node sees this file (and SQLite over a "
+              "network filesystem is fragile); give the workers a PostgreSQL --storage", file=sys.stderr)
     failures = []
     if have is not None:
         workers = args.workers or 1
