@@ -21,7 +21,7 @@ from flexdisassembly.experiments.sweep import Sweep, Variant
 from flexdisassembly.io import atomic_write_json, atomic_write_text
 from flexdisassembly.scenarios import TABLE2_TEST
 
-LOCAL_DELTA = {"features": {"type": "local_delta", "history": 4}, "net_arch": [128, 128], "learning_rate": 0.0003}
+LOCAL_DELTA = {"features": {"type": "local_delta", "history": 4, "clock": False}, "net_arch": [128, 128], "learning_rate": 0.0003}
 
 
 def main() -> None:
