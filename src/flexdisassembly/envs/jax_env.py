@@ -1,0 +1,160 @@
+"""The extraction task as a functional JAX environment (for ``jit``/``vmap``-ed training).
+
+Same MDP as :class:`~flexdisassembly.envs.FlexibleExtractionEnv`, written as pure
+functions of an explicit :class:`EnvState` (gymnax / Gymnasium ``FuncEnv`` style), and
+evaluated by the *same* formula code: :func:`~flexdisassembly.physics.force.force_components`,
+:func:`~flexdisassembly.physics.force.preferred_direction`,
+:func:`~flexdisassembly.physics.force.sensed_force`, :class:`~flexdisassembly.rewards.RewardSpec`
+and :func:`~flexdisassembly.task.move` / :func:`~flexdisassembly.task.success`, which pick
+``jax.numpy`` when handed JAX arrays. Nothing here re-states a formula.
+
+Differences from the numpy env, all in how, never in what:
+
+* randomness comes from ``jax.random`` keys (the numpy env's generator stream is not
+  reproduced; tests feed both envs the same elements through ``reset_to`` / reset
+  options ``k``, ``phi_deg``, ``offset``);
+* arithmetic is float32 (the numpy env computes in float64 and returns float32
+  observations); the equivalence test bounds the difference at 1e-5;
+* :meth:`JaxExtractionEnv.step_autoreset` resets a finished element *in the same step*
+  (the Stable-Baselines3 VecEnv convention used by both training backends) and returns
+  the true last observation separately.
+
+Observation ``[ex, ey, ez, F_ee, d]``, action in ``[-1, 1]^3`` scaled to ``max_step``,
+reward the normalised reward of SPEC.md, truncation at ``horizon``; optional
+terminations ``terminate_on_success`` and ``force_limit`` as in the numpy env.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from flexdisassembly import scenarios
+from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
+from flexdisassembly.rewards import RewardCoefficients
+from flexdisassembly.task import TaskConfig, move, success
+
+
+class EnvState(NamedTuple):
+    """One element's episode (batch it with ``vmap``)."""
+
+    e: jax.Array  # (3,) end-effector position relative to G (m)
+    p: jax.Array  # (3,) unit preferred direction
+    k: jax.Array  # () elastic constant (N/m)
+    phi_deg: jax.Array  # () extraction angle (deg)
+    coeffs: RewardCoefficients  # alpha, R_min, R_max of this element
+    noise: jax.Array  # (horizon + 1,) standard normals of the force sensor (zeros without noise)
+    t: jax.Array  # () int32 steps taken
+
+
+class StepInfo(NamedTuple):
+    """What a step reports besides observation and reward (all of the step's last state)."""
+
+    force: jax.Array  # true F_ee (N)
+    distance: jax.Array  # d (m)
+    theta_deg: jax.Array  # angle to p (deg)
+    success: jax.Array  # bool: success condition at this step (meaningful when done)
+    done: jax.Array  # bool: terminated | truncated
+
+
+class JaxExtractionEnv:
+    """Functional extraction task for one element; ``jax.vmap`` it for a batch.
+
+    Args:
+        scenario: any scenario form (``"SS"``, ``"OO"``, ``"k=200:700,phi=-30:30"``, ...).
+        config: :class:`~flexdisassembly.task.TaskConfig` (default: SPEC.md's); keyword
+            task settings may be given instead, as for the numpy env.
+    """
+
+    obs_dim = 5
+    action_dim = 3
+
+    def __init__(self, scenario: Any = "S", config: TaskConfig | None = None, **task_settings: Any):
+        if config is not None and task_settings:
+            raise TypeError("give either config or task settings, not both")
+        self.scenario = scenarios.parse(scenario)
+        self.config = config if config is not None else TaskConfig.from_kwargs(**task_settings)
+        self.reward_spec = self.config.reward_spec()
+
+    # -- episode starts -------------------------------------------------------------
+    def reset_to(self, k: Any, phi_deg: Any, offset: Any, noise: Any = None) -> tuple[jax.Array, EnvState]:
+        """Start an episode on a given element and start offset (deterministic)."""
+        cfg = self.config
+        k = jnp.asarray(k, jnp.float32)
+        phi_deg = jnp.asarray(phi_deg, jnp.float32)
+        p = preferred_direction(jnp.deg2rad(phi_deg))
+        if noise is None:
+            noise = jnp.zeros(cfg.horizon + 1, jnp.float32)
+        state = EnvState(
+            e=jnp.asarray(offset, jnp.float32).reshape(3),
+            p=p,
+            k=k,
+            phi_deg=phi_deg,
+            coeffs=RewardCoefficients(*(jnp.asarray(c, jnp.float32) for c in self.reward_spec.coefficients(k))),
+            noise=jnp.asarray(noise, jnp.float32),
+            t=jnp.zeros((), jnp.int32),
+        )
+        obs, _ = self._observe(state)
+        return obs, state
+
+    def reset(self, key: jax.Array) -> tuple[jax.Array, EnvState]:
+        """Draw an element from the scenario and a start offset, as the numpy env does
+        (``k, phi = scenario.sample(u_k, u_phi)``, offset ``start_offset * (2u - 1)``)."""
+        cfg = self.config
+        key_u, key_n = jax.random.split(key)
+        u = jax.random.uniform(key_u, (5,), jnp.float32)
+        k, phi_deg = self.scenario.sample(u[0], u[1])
+        offset = cfg.start_offset * (2.0 * u[2:5] - 1.0)
+        noise = None
+        if cfg.force_noise_std > 0:
+            noise = jax.random.normal(key_n, (cfg.horizon + 1,), jnp.float32)
+        return self.reset_to(k, phi_deg, offset, noise)
+
+    # -- dynamics -------------------------------------------------------------------
+    def _forces(self, state: EnvState):
+        e, p = state.e, state.p
+        return force_components(e[0], e[1], e[2], p[0], p[1], p[2], state.k, self.config.constraint_force)
+
+    def _observe(self, state: EnvState):
+        fs = self._forces(state)
+        sensed = fs.total
+        if self.config.force_noise_std > 0:
+            sensed = sensed_force(fs.total, self.config.force_noise_std, state.noise[state.t])
+        obs = jnp.stack([state.e[0], state.e[1], state.e[2], sensed, fs.distance]).astype(jnp.float32)
+        return obs, fs
+
+    def step(self, state: EnvState, action: jax.Array):
+        """One step: ``(obs, state, reward, terminated, truncated, info)``; no autoreset."""
+        cfg = self.config
+        a = jnp.asarray(action, jnp.float32)
+        ex, ey, ez = move(state.e[0], state.e[1], state.e[2], a[0], a[1], a[2], cfg.max_step, cfg.workspace_radius)
+        state = state._replace(e=jnp.stack([ex, ey, ez]), t=state.t + 1)
+        obs, fs = self._observe(state)
+        reward = self.reward_spec(fs.distance, fs.total, state.coeffs)
+        ok = success(fs.distance, fs.along, cfg)
+        terminated = jnp.zeros((), bool)
+        if cfg.force_limit is not None:
+            damaged = fs.total > cfg.force_limit
+            terminated = terminated | damaged
+            ok = ok & ~damaged
+        if cfg.terminate_on_success:
+            terminated = terminated | ok
+        truncated = ~terminated & (state.t >= cfg.horizon)
+        info = StepInfo(fs.total, fs.distance, jnp.rad2deg(fs.theta), ok, terminated | truncated)
+        return obs, state, reward.astype(jnp.float32), terminated, truncated, info
+
+    def step_autoreset(self, key: jax.Array, state: EnvState, action: jax.Array):
+        """Step, and where the episode ended start a new one at once.
+
+        Returns ``(obs, state, reward, terminated, truncated, info, last_obs)``: ``obs``
+        and ``state`` are the new episode's where it ended, ``last_obs`` always the true
+        observation after this step (what a replay buffer stores as next observation).
+        """
+        last_obs, stepped, reward, terminated, truncated, info = self.step(state, action)
+        new_obs, fresh = self.reset(key)
+        done = info.done
+        obs = jnp.where(done, new_obs, last_obs)
+        state = jax.tree_util.tree_map(lambda a, b: jnp.where(done, a, b), fresh, stepped)
+        return obs, state, reward, terminated, truncated, info, last_obs
