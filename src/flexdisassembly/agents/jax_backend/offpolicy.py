@@ -1,0 +1,149 @@
+"""The off-policy training loop shared by SAC and DDPG (one seed; vmapped by the trainer).
+
+One *iteration* is one vector step of ``n_envs`` envs, as in Stable-Baselines3 with
+``train_freq=1``: act, step every env (same-step autoreset), store the transitions,
+update the observation statistics, then ``gradient_steps`` updates once more than
+``learning_starts`` env steps were taken. Until ``learning_starts`` env steps were
+taken, actions are uniform in [-1, 1] (SB3's warm-up). Timeouts are not terminal: the
+buffer's ``terminated`` excludes truncation, so targets bootstrap through the horizon
+(SB3's ``handle_timeout_termination``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from flexdisassembly.agents.jax_backend.common import (
+    EpisodeStats,
+    RunningMeanStd,
+    normalize,
+    rms_init,
+    rms_update,
+    stats_init,
+    stats_update,
+)
+from flexdisassembly.agents.jax_backend.replay import Replay, capacity, replay_add, replay_init, replay_sample
+from flexdisassembly.envs.jax_env import EnvState, JaxExtractionEnv
+
+
+class OffPolicyState(NamedTuple):
+    key: jax.Array
+    env_state: EnvState  # batched over n_envs
+    obs: jax.Array  # (n_envs, obs_dim) raw observations
+    rms: RunningMeanStd
+    replay: Replay
+    stats: EpisodeStats
+    learner: Any  # the algorithm's parameters, targets and optimiser states
+
+
+class OffPolicyAgent:
+    """Base of :class:`~.sac.SAC` and :class:`~.ddpg.DDPG`: subclasses provide
+    ``learner_init(key)``, ``explore(learner, obs_norm, key)`` and
+    ``update(learner, batch, key)`` and ``policy_arrays(learner)``."""
+
+    #: hyperparameter keys this backend reads (all others are refused)
+    keys: tuple[str, ...] = ()
+
+    def __init__(self, hp: dict[str, Any], env: JaxExtractionEnv, steps: int):
+        unknown = sorted(set(hp) - set(self.keys))
+        if unknown:
+            raise ValueError(
+                f"hyperparameters: {unknown[0]!r} is not read by the JAX backend; allowed: {', '.join(self.keys)}"
+            )
+        self.hp = hp
+        self.env = env
+        self.n_envs = int(hp["n_envs"])
+        if int(hp.get("train_freq", 1)) != 1:
+            raise ValueError("train_freq: the JAX backend supports train_freq 1 (one update block per vector step)")
+        self.gradient_steps = int(hp.get("gradient_steps", 1))
+        self.batch_size = int(hp["batch_size"])
+        self.gamma = float(hp["gamma"])
+        self.tau = float(hp["tau"])
+        self.lr = float(hp["learning_rate"])
+        self.net_arch = [int(x) for x in hp["net_arch"]]
+        self.normalize_obs = bool(hp.get("normalize_observations", True))
+        self.steps_per_iter = self.n_envs
+        self.total_iters = math.ceil(steps / self.n_envs)
+        self.total_steps = self.total_iters * self.n_envs
+        ls = int(hp.get("learning_starts", 0))
+        # SB3: random actions while num_timesteps < learning_starts (checked before the
+        # step), training after a step once num_timesteps > learning_starts.
+        self.random_until = math.ceil(ls / self.n_envs)
+        self.train_from = ls // self.n_envs
+        self.capacity = capacity(int(hp["buffer_size"]), self.n_envs, self.total_iters)
+
+    # -- for subclasses ----------------------------------------------------------------
+    def learner_init(self, key: jax.Array) -> Any:
+        raise NotImplementedError
+
+    def explore(self, learner: Any, obs: jax.Array, key: jax.Array) -> jax.Array:
+        raise NotImplementedError
+
+    def update(self, learner: Any, batch: Any, key: jax.Array) -> Any:
+        raise NotImplementedError
+
+    def policy_arrays(self, learner: Any) -> dict[str, Any]:
+        raise NotImplementedError
+
+    # -- the loop -------------------------------------------------------------------------
+    def init(self, key: jax.Array) -> OffPolicyState:
+        k_learn, k_env, key = jax.random.split(key, 3)
+        obs, env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.n_envs))
+        rms = rms_init(self.env.obs_dim)
+        if self.normalize_obs:
+            rms = rms_update(rms, obs)
+        return OffPolicyState(
+            key,
+            env_state,
+            obs,
+            rms,
+            replay_init(self.capacity, self.n_envs, self.env.obs_dim, self.env.action_dim),
+            stats_init(self.n_envs),
+            self.learner_init(k_learn),
+        )
+
+    def iteration(self, s: OffPolicyState, t: jax.Array) -> OffPolicyState:
+        key, k_act, k_rand, k_env, k_train = jax.random.split(s.key, 5)
+        obs_n = normalize(s.rms, s.obs, self.normalize_obs)
+        action = self.explore(s.learner, obs_n, k_act)
+        random_action = jax.random.uniform(k_rand, action.shape, jnp.float32, -1.0, 1.0)
+        action = jnp.where(t < self.random_until, random_action, action)
+        next_obs, env_state, reward, terminated, truncated, info, last_obs = jax.vmap(self.env.step_autoreset)(
+            jax.random.split(k_env, self.n_envs), s.env_state, action
+        )
+        replay = replay_add(s.replay, t, s.obs, action, reward, last_obs, terminated)
+        rms = rms_update(s.rms, next_obs) if self.normalize_obs else s.rms
+        stats = stats_update(s.stats, reward, info.done, info.success)
+
+        def train(learner):
+            def one(learner, k):
+                kb, ku = jax.random.split(k)
+                b = replay_sample(replay, kb, t, self.batch_size)
+                b = b._replace(
+                    obs=normalize(rms, b.obs, self.normalize_obs),
+                    next_obs=normalize(rms, b.next_obs, self.normalize_obs),
+                )
+                return self.update(learner, b, ku), None
+
+            learner, _ = jax.lax.scan(one, learner, jax.random.split(k_train, self.gradient_steps))
+            return learner
+
+        learner = jax.lax.cond(t >= self.train_from, train, lambda learner: learner, s.learner)
+        return OffPolicyState(key, env_state, next_obs, rms, replay, stats, learner)
+
+    def policy(self, s: OffPolicyState) -> dict[str, Any]:
+        """Arrays of ``policy.npz`` (without the kind): actor layers and obs statistics."""
+        out = self.policy_arrays(s.learner)
+        out["obs_mean"] = s.rms.mean
+        out["obs_var"] = s.rms.var
+        out["obs_count"] = s.rms.count
+        return out
+
+
+def soft_update(target: Any, online: Any, tau: float) -> Any:
+    """Polyak averaging ``target <- (1 - tau) target + tau online``."""
+    return jax.tree_util.tree_map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)

@@ -1,0 +1,205 @@
+"""Proximal Policy Optimization (Schulman et al. 2017) as Stable-Baselines3 2.x
+implements it (one seed; vmapped by the trainer).
+
+Separate tanh MLPs for the Gaussian policy mean and the value (``net_arch``), a
+state-independent ``log_std`` starting at 0, orthogonal init; one *iteration* = a
+rollout of ``n_steps`` x ``n_envs`` steps (actions clipped to the box for the env, the
+unclipped sample stored) then ``n_epochs`` passes over a random permutation in
+minibatches of ``batch_size``: clipped surrogate with per-minibatch advantage
+normalisation, unclipped value MSE weighted by ``vf_coef``, entropy bonus ``ent_coef``,
+global gradient clipping at ``max_grad_norm``, Adam (eps 1e-5). GAE(lambda) with
+timeouts bootstrapped by adding ``gamma V(last obs)`` to the last reward (SB3's
+handling of ``TimeLimit.truncated``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from flexdisassembly.agents.jax_backend.common import (
+    EpisodeStats,
+    RunningMeanStd,
+    flatten_params,
+    mlp_apply,
+    mlp_init,
+    normalize,
+    rms_init,
+    rms_update,
+    stats_init,
+    stats_update,
+)
+from flexdisassembly.envs.jax_env import EnvState, JaxExtractionEnv
+
+
+class PPOState(NamedTuple):
+    key: jax.Array
+    env_state: EnvState
+    obs: jax.Array  # (n_envs, obs_dim) raw
+    episode_start: jax.Array  # (n_envs,) float
+    rms: RunningMeanStd
+    stats: EpisodeStats
+    params: Any  # {"actor", "log_std", "critic"}
+    opt_state: Any
+
+
+class Rollout(NamedTuple):
+    obs: jax.Array
+    action: jax.Array
+    reward: jax.Array
+    episode_start: jax.Array
+    value: jax.Array
+    logp: jax.Array
+
+
+def gaussian_logp(mean: jax.Array, log_std: jax.Array, a: jax.Array) -> jax.Array:
+    z = (a - mean) / jnp.exp(log_std)
+    return jnp.sum(-0.5 * z * z - log_std - 0.5 * math.log(2 * math.pi), axis=-1)
+
+
+class PPO:
+    keys = (
+        "learning_rate", "batch_size", "gamma", "gae_lambda", "n_envs", "n_steps", "n_epochs", "clip_range",
+        "ent_coef", "vf_coef", "max_grad_norm", "net_arch", "normalize_observations", "normalize_advantage",
+    )  # fmt: skip
+
+    def __init__(self, hp: dict[str, Any], env: JaxExtractionEnv, steps: int):
+        unknown = sorted(set(hp) - set(self.keys))
+        if unknown:
+            raise ValueError(
+                f"hyperparameters: {unknown[0]!r} is not read by the JAX backend; allowed: {', '.join(self.keys)}"
+            )
+        self.env = env
+        self.n_envs = int(hp["n_envs"])
+        self.n_steps = int(hp["n_steps"])
+        self.batch_size = int(hp["batch_size"])
+        self.n_epochs = int(hp["n_epochs"])
+        self.gamma = float(hp["gamma"])
+        self.lam = float(hp["gae_lambda"])
+        self.clip = float(hp["clip_range"])
+        self.ent_coef = float(hp["ent_coef"])
+        self.vf_coef = float(hp["vf_coef"])
+        self.net_arch = [int(x) for x in hp["net_arch"]]
+        self.normalize_obs = bool(hp.get("normalize_observations", True))
+        self.normalize_adv = bool(hp.get("normalize_advantage", True))
+        self.rollout_size = self.n_envs * self.n_steps
+        self.n_minibatches = math.ceil(self.rollout_size / self.batch_size)
+        self.steps_per_iter = self.rollout_size
+        # SB3 collects whole rollouts until num_timesteps >= total_timesteps
+        self.total_iters = math.ceil(steps / self.rollout_size)
+        self.total_steps = self.total_iters * self.rollout_size
+        self.opt = optax.chain(
+            optax.clip_by_global_norm(float(hp["max_grad_norm"])),
+            optax.adam(float(hp["learning_rate"]), eps=1e-5),
+        )
+
+    def init(self, key: jax.Array) -> PPOState:
+        ka, kc, ke, key = jax.random.split(key, 4)
+        od, ad, h = self.env.obs_dim, self.env.action_dim, self.net_arch
+        params = {
+            "actor": mlp_init(ka, [od] + h + [ad], "orthogonal", out_gain=0.01),
+            "log_std": jnp.zeros(ad, jnp.float32),
+            "critic": mlp_init(kc, [od] + h + [1], "orthogonal", out_gain=1.0),
+        }
+        obs, env_state = jax.vmap(self.env.reset)(jax.random.split(ke, self.n_envs))
+        rms = rms_init(od)
+        if self.normalize_obs:
+            rms = rms_update(rms, obs)
+        return PPOState(
+            key, env_state, obs, jnp.ones(self.n_envs, jnp.float32), rms, stats_init(self.n_envs), params,
+            self.opt.init(params),
+        )  # fmt: skip
+
+    def value(self, params, obs_n):
+        return mlp_apply(params["critic"], obs_n, "tanh")[..., 0]
+
+    def iteration(self, s: PPOState, t: jax.Array) -> PPOState:
+        del t
+
+        def env_step(carry, key):
+            env_state, obs, start, rms, stats = carry
+            k_a, k_e = jax.random.split(key)
+            obs_n = normalize(rms, obs, self.normalize_obs)
+            mean = mlp_apply(s.params["actor"], obs_n, "tanh")
+            log_std = s.params["log_std"]
+            action = mean + jnp.exp(log_std) * jax.random.normal(k_a, mean.shape, jnp.float32)
+            logp = gaussian_logp(mean, log_std, action)
+            value = self.value(s.params, obs_n)
+            next_obs, env_state, reward, terminated, truncated, info, last_obs = jax.vmap(self.env.step_autoreset)(
+                jax.random.split(k_e, self.n_envs), env_state, jnp.clip(action, -1.0, 1.0)
+            )
+            stats = stats_update(stats, reward, info.done, info.success)
+            rms = rms_update(rms, next_obs) if self.normalize_obs else rms
+            # timeout: bootstrap from the true last observation (normalised with the updated stats)
+            v_last = self.value(s.params, normalize(rms, last_obs, self.normalize_obs))
+            reward_b = reward + jnp.where(truncated, self.gamma * v_last, 0.0)
+            done = info.done.astype(jnp.float32)
+            return (env_state, next_obs, done, rms, stats), Rollout(obs_n, action, reward_b, start, value, logp)
+
+        key, k_roll, k_perm = jax.random.split(s.key, 3)
+        (env_state, obs, start, rms, stats), ro = jax.lax.scan(
+            env_step, (s.env_state, s.obs, s.episode_start, s.rms, s.stats), jax.random.split(k_roll, self.n_steps)
+        )
+        last_value = self.value(s.params, normalize(rms, obs, self.normalize_obs))
+
+        # GAE, SB3's compute_returns_and_advantage
+        next_non_terminal = jnp.concatenate([1.0 - ro.episode_start[1:], (1.0 - start)[None]], axis=0)
+        next_values = jnp.concatenate([ro.value[1:], last_value[None]], axis=0)
+        deltas = ro.reward + self.gamma * next_values * next_non_terminal - ro.value
+
+        def gae(last, x):
+            delta, nnt = x
+            last = delta + self.gamma * self.lam * nnt * last
+            return last, last
+
+        _, adv = jax.lax.scan(gae, jnp.zeros(self.n_envs, jnp.float32), (deltas, next_non_terminal), reverse=True)
+        returns = adv + ro.value
+
+        flat = jax.tree_util.tree_map(lambda x: x.reshape((self.rollout_size,) + x.shape[2:]), ro)
+        adv_f, ret_f = adv.reshape(-1), returns.reshape(-1)
+
+        def loss_fn(params, idx):
+            obs_b, act_b, old_logp = flat.obs[idx], flat.action[idx], flat.logp[idx]
+            a = adv_f[idx]
+            if self.normalize_adv:
+                a = (a - a.mean()) / (a.std(ddof=1) + 1e-8)
+            mean = mlp_apply(params["actor"], obs_b, "tanh")
+            logp = gaussian_logp(mean, params["log_std"], act_b)
+            ratio = jnp.exp(logp - old_logp)
+            pg = -jnp.mean(jnp.minimum(a * ratio, a * jnp.clip(ratio, 1.0 - self.clip, 1.0 + self.clip)))
+            v = self.value(params, obs_b)
+            v_loss = jnp.mean((ret_f[idx] - v) ** 2)
+            entropy = jnp.sum(params["log_std"] + 0.5 * math.log(2 * math.pi * math.e))
+            return pg - self.ent_coef * entropy + self.vf_coef * v_loss
+
+        def epoch(carry, key):
+            params, opt_state = carry
+            perm = jax.random.permutation(key, self.rollout_size)
+            pad = self.n_minibatches * self.batch_size - self.rollout_size
+            if pad:  # SB3's last, shorter minibatch is not reproduced: wrap around instead
+                perm = jnp.concatenate([perm, perm[:pad]])
+            batches = perm.reshape(self.n_minibatches, self.batch_size)
+
+            def minibatch(carry, idx):
+                params, opt_state = carry
+                g = jax.grad(loss_fn)(params, idx)
+                upd, opt_state = self.opt.update(g, opt_state, params)
+                return (optax.apply_updates(params, upd), opt_state), None
+
+            (params, opt_state), _ = jax.lax.scan(minibatch, (params, opt_state), batches)
+            return (params, opt_state), None
+
+        (params, opt_state), _ = jax.lax.scan(epoch, (s.params, s.opt_state), jax.random.split(k_perm, self.n_epochs))
+        return PPOState(key, env_state, obs, start, rms, stats, params, opt_state)
+
+    def policy(self, s: PPOState) -> dict[str, Any]:
+        out = flatten_params(s.params["actor"], "actor")
+        out["log_std"] = s.params["log_std"]
+        out["obs_mean"] = s.rms.mean
+        out["obs_var"] = s.rms.var
+        out["obs_count"] = s.rms.count
+        return out

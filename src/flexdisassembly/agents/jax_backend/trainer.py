@@ -1,0 +1,256 @@
+"""Train every seed of one (algorithm, scenario, configuration) in ONE compiled program.
+
+:func:`train_seeds` builds the agent for the shared configuration, ``jax.vmap``-s its
+``init`` and its training iteration over the seeds, and runs the iterations in chunks
+of one logging interval each: a chunk is a ``jax.lax.scan`` over iterations inside one
+``jax.jit``-compiled, vmapped function (compiled once; the iteration index is shared by
+all seeds, so warm-up switches are real branches, not masks). Between chunks the
+trainer logs the learning curve and, every ``checkpoint_every_s`` seconds, saves each
+seed's full training state into its run folder so an interrupted run resumes from the
+last checkpoint (``jax_checkpoint.npz``, removed when the run finishes).
+
+Each seed's run folder follows the contract of :mod:`flexdisassembly.agents.run_config`:
+``run.yaml``, ``policy.npz``, ``curve.csv`` and, last and atomically, ``result.json``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from flexdisassembly.agents.jax_backend.common import stats_clear
+from flexdisassembly.agents.jax_backend.ddpg import DDPG
+from flexdisassembly.agents.jax_backend.ppo import PPO
+from flexdisassembly.agents.jax_backend.sac import SAC
+from flexdisassembly.agents.run_config import CURVE_COLUMNS, CURVE_FILE, RESULT_FILE, RunConfig
+from flexdisassembly.envs.jax_env import JaxExtractionEnv
+from flexdisassembly.io import atomic_write_bytes, atomic_write_json, atomic_write_text
+
+AGENTS = {"sac": SAC, "ddpg": DDPG, "ppo": PPO}
+POLICY_FILE = "policy.npz"
+CHECKPOINT_FILE = "jax_checkpoint.npz"
+#: Learning-curve interval (env steps per seed), as the SB3 backend's logging interval.
+DEFAULT_LOG_EVERY = 10_000
+DEFAULT_CHECKPOINT_EVERY_S = 600.0
+#: How the saved actor turns an observation into an action (read by the policy adapter).
+POLICY_KIND = {
+    "sac": ("relu", "tanh"),  # tanh of the Gaussian mean
+    "ddpg": ("relu", "tanh"),
+    "ppo": ("tanh", "clip"),  # Gaussian mean clipped to the action box
+}
+
+
+def make_agent(rc: RunConfig):
+    env = JaxExtractionEnv(rc.scenario_obj, rc.task_config)
+    return AGENTS[rc.algo](dict(rc.hyperparameters), env, rc.steps)
+
+
+def _check_group(run_configs: list[RunConfig], run_dirs: list[Path]) -> None:
+    if not run_configs:
+        raise ValueError("train_seeds: no run configs given")
+    if len(run_configs) != len(run_dirs):
+        raise ValueError(f"train_seeds: {len(run_configs)} configs but {len(run_dirs)} run folders")
+    base = run_configs[0].to_dict()
+    base.pop("seed")
+    for rc in run_configs:
+        if rc.backend != "jax":
+            raise ValueError(f"backend: train_seeds trains backend 'jax' runs, got {rc.backend!r}")
+        other = rc.to_dict()
+        other.pop("seed")
+        if other != base:
+            raise ValueError("train_seeds: the run configs must be identical except for the seed")
+    seeds = [rc.seed for rc in run_configs]
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"train_seeds: seeds must be distinct, got {seeds}")
+    if len({str(Path(d).resolve()) for d in run_dirs}) != len(run_dirs):
+        raise ValueError("train_seeds: run folders must be distinct")
+
+
+def _save_checkpoint(run_dirs, state, chunk_done: int, curves, cfgs) -> None:
+    leaves = jax.tree_util.tree_leaves(jax.device_get(state))
+    for i, d in enumerate(run_dirs):
+        buf = io.BytesIO()
+        np.savez(
+            buf,
+            chunk_done=np.asarray(chunk_done),
+            seed=np.asarray(cfgs[i].seed),
+            curve=np.asarray(curves[i], dtype=np.float64).reshape(-1, len(CURVE_COLUMNS)),
+            **{f"leaf{j}": np.asarray(leaf[i]) for j, leaf in enumerate(leaves)},
+        )
+        atomic_write_bytes(Path(d) / CHECKPOINT_FILE, buf.getvalue())
+
+
+def _load_checkpoint(run_dirs, state, cfgs):
+    """``(state, chunk_done, curves)`` if every seed has a checkpoint of the same chunk."""
+    paths = [Path(d) / CHECKPOINT_FILE for d in run_dirs]
+    if not all(p.is_file() for p in paths):
+        return None
+    for d, rc in zip(run_dirs, cfgs):
+        if not (Path(d) / "run.yaml").is_file() or not RunConfig.load(d).same_run(rc):
+            return None
+    files = [np.load(p) for p in paths]
+    chunks = {int(f["chunk_done"]) for f in files}
+    if len(chunks) != 1 or any(int(f["seed"]) != rc.seed for f, rc in zip(files, cfgs)):
+        return None
+    leaves, treedef = jax.tree_util.tree_flatten(state)
+    restored = []
+    for j, leaf in enumerate(leaves):
+        stacked = np.stack([f[f"leaf{j}"] for f in files])
+        if stacked.shape != leaf.shape:
+            return None
+        restored.append(jnp.asarray(stacked, dtype=leaf.dtype))
+    curves = [[tuple(row) for row in f["curve"]] for f in files]
+    return jax.tree_util.tree_unflatten(treedef, restored), chunks.pop(), curves
+
+
+def _write_curve(path: Path, rows: list[tuple]) -> None:
+    out = io.StringIO()
+    w = csv.writer(out, lineterminator="\n")
+    w.writerow(CURVE_COLUMNS)
+    for step, episodes, mean_reward, success in rows:
+        w.writerow([int(step), int(episodes), _num(mean_reward), _num(success)])
+    atomic_write_text(path, out.getvalue())
+
+
+def _num(x: float) -> str:
+    return "" if not math.isfinite(x) else f"{x:.6g}"
+
+
+def save_policy(path: Path, algo: str, arrays: dict[str, np.ndarray], normalize: bool) -> None:
+    activation, squash = POLICY_KIND[algo]
+    buf = io.BytesIO()
+    np.savez(
+        buf,
+        algo=np.asarray(algo),
+        activation=np.asarray(activation),
+        squash=np.asarray(squash),
+        normalize_observations=np.asarray(normalize),
+        **{k: np.asarray(v) for k, v in arrays.items()},
+    )
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def train_seeds(
+    run_configs: list[RunConfig],
+    run_dirs: list[str | Path],
+    *,
+    log_every: int = DEFAULT_LOG_EVERY,
+    checkpoint_every_s: float = DEFAULT_CHECKPOINT_EVERY_S,
+    progress: Callable[[str], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Train all ``run_configs`` (identical except ``seed``) in one jit+vmap program.
+
+    Writes each seed's run folder (``run.yaml``, ``policy.npz``, ``curve.csv``,
+    ``result.json``) and returns the results, in order. ``log_every``: env steps per
+    seed between learning-curve rows. ``progress``: called with a line per chunk.
+    """
+    run_dirs = [Path(d) for d in run_dirs]
+    _check_group(run_configs, run_dirs)
+    say = progress or (lambda line: None)
+    rc0 = run_configs[0]
+    agent = make_agent(rc0)
+    n = len(run_configs)
+    iters_per_chunk = max(1, round(log_every / agent.steps_per_iter))
+    n_chunks = math.ceil(agent.total_iters / iters_per_chunk)
+    total_iters = agent.total_iters
+
+    def chunk_fn(state, t0):
+        state = state._replace(stats=stats_clear(state.stats))
+
+        def body(s, i):
+            t = t0 + i
+            s = jax.lax.cond(t < total_iters, lambda s: agent.iteration(s, t), lambda s: s, s)
+            return s, None
+
+        state, _ = jax.lax.scan(body, state, jnp.arange(iters_per_chunk, dtype=jnp.int32))
+        return state
+
+    t_start = time.perf_counter()
+    seeds = jnp.asarray([rc.seed for rc in run_configs], jnp.uint32)
+    state = jax.jit(jax.vmap(lambda s: agent.init(jax.random.PRNGKey(s))))(seeds)
+
+    curves: list[list[tuple]] = [[] for _ in range(n)]
+    chunk_done = 0
+    resumed = _load_checkpoint(run_dirs, state, run_configs)
+    if resumed is not None:
+        state, chunk_done, curves = resumed
+        say(f"resumed from checkpoint after {chunk_done * iters_per_chunk * agent.steps_per_iter} steps per seed")
+    for rc, d in zip(run_configs, run_dirs):
+        d.mkdir(parents=True, exist_ok=True)
+        rc.save(d)
+
+    compiled = (
+        jax.jit(jax.vmap(chunk_fn, in_axes=(0, None)), donate_argnums=0)
+        .lower(state, jnp.asarray(0, jnp.int32))
+        .compile()
+    )
+    compile_s = time.perf_counter() - t_start
+    say(f"{rc0.algo} {rc0.scenario}: {n} seeds, compiled in {compile_s:.1f} s; {n_chunks} chunks of "
+        f"{iters_per_chunk * agent.steps_per_iter} steps per seed")
+
+    t_train = time.perf_counter()
+    steps_this_session = 0
+    last_ckpt = time.perf_counter()
+    for c in range(chunk_done, n_chunks):
+        t0 = c * iters_per_chunk
+        state = compiled(state, jnp.asarray(t0, jnp.int32))
+        st = jax.device_get(state.stats)
+        step = min((c + 1) * iters_per_chunk, total_iters) * agent.steps_per_iter
+        steps_this_session += (min((c + 1) * iters_per_chunk, total_iters) - t0) * agent.steps_per_iter
+        for i in range(n):
+            eps = float(st.episodes[i])
+            mr = float(st.mean_reward_sum[i]) / eps if eps else float("nan")
+            sr = float(st.success_sum[i]) / eps if eps else float("nan")
+            curves[i].append((step, eps, mr, sr))
+        elapsed = time.perf_counter() - t_train
+        mean_sr = np.nanmean([row[-1][3] for row in curves]) if n else float("nan")
+        say(f"  step {step}/{agent.total_steps} per seed, {n * steps_this_session / max(elapsed, 1e-9):,.0f} "
+            f"env steps/s, training success {mean_sr:.2f}")
+        if checkpoint_every_s is not None and c + 1 < n_chunks and time.perf_counter() - last_ckpt >= checkpoint_every_s:
+            _save_checkpoint(run_dirs, state, c + 1, curves, run_configs)
+            last_ckpt = time.perf_counter()
+    jax.block_until_ready(state)
+    train_s = time.perf_counter() - t_train
+    wall_s = time.perf_counter() - t_start
+
+    arrays = jax.device_get(jax.vmap(agent.policy)(state))
+    results = []
+    for i, (rc, d) in enumerate(zip(run_configs, run_dirs)):
+        save_policy(d / POLICY_FILE, rc.algo, {k: v[i] for k, v in arrays.items()}, agent.normalize_obs)
+        _write_curve(d / CURVE_FILE, curves[i])
+        last = curves[i][-1] if curves[i] else (0, 0, float("nan"), float("nan"))
+        result = {
+            "algo": rc.algo,
+            "scenario": rc.scenario,
+            "seed": rc.seed,
+            "backend": "jax",
+            "steps": agent.total_steps,
+            "wall_s": wall_s,
+            "steps_per_s": agent.total_steps / wall_s,
+            "seeds_in_program": n,
+            "aggregate_steps_per_s": n * steps_this_session / max(train_s, 1e-9),
+            "compile_s": compile_s,
+            "train_s": train_s,
+            "resumed_from_step": chunk_done * iters_per_chunk * agent.steps_per_iter,
+            "final_training_success_rate": last[3],
+            "final_training_mean_reward": last[2],
+        }
+        atomic_write_json(d / RESULT_FILE, result)
+        ck = d / CHECKPOINT_FILE
+        if ck.exists():
+            ck.unlink()
+        results.append(result)
+    return results
+
+
+def stderr_progress(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
