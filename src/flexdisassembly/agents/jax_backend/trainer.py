@@ -31,15 +31,13 @@ from flexdisassembly.agents.jax_backend.common import stats_clear
 from flexdisassembly.agents.jax_backend.ddpg import DDPG
 from flexdisassembly.agents.jax_backend.ppo import PPO
 from flexdisassembly.agents.jax_backend.sac import SAC
-from flexdisassembly.agents.run_config import CURVE_COLUMNS, CURVE_FILE, RESULT_FILE, RunConfig
+from flexdisassembly.agents.run_config import CURVE_COLUMNS, CURVE_FILE, RESULT_FILE, RunConfig, is_finished
 from flexdisassembly.envs.jax_env import JaxExtractionEnv
-from flexdisassembly.io import atomic_write_bytes, atomic_write_json, atomic_write_text
+from flexdisassembly.io import atomic_write_bytes, atomic_write_json, atomic_write_text, read_json
 
 AGENTS = {"sac": SAC, "ddpg": DDPG, "ppo": PPO}
 POLICY_FILE = "policy.npz"
 CHECKPOINT_FILE = "jax_checkpoint.npz"
-#: Learning-curve interval (env steps per seed), as the SB3 backend's logging interval.
-DEFAULT_LOG_EVERY = 10_000
 DEFAULT_CHECKPOINT_EVERY_S = 600.0
 #: How the saved actor turns an observation into an action (read by the policy adapter).
 POLICY_KIND = {
@@ -47,6 +45,11 @@ POLICY_KIND = {
     "ddpg": ("relu", "tanh"),
     "ppo": ("tanh", "clip"),  # Gaussian mean clipped to the action box
 }
+
+
+def default_log_every(steps: int) -> int:
+    """Learning-curve interval (env steps per seed): the SB3 backend's rule."""
+    return max(1_000, min(10_000, steps // 50))
 
 
 def make_agent(rc: RunConfig):
@@ -117,6 +120,8 @@ def _write_curve(path: Path, rows: list[tuple]) -> None:
     w = csv.writer(out, lineterminator="\n")
     w.writerow(CURVE_COLUMNS)
     for step, episodes, mean_reward, success in rows:
+        if not episodes:  # as the SB3 backend's curve: intervals without a finished episode add no row
+            continue
         w.writerow([int(step), int(episodes), _num(mean_reward), _num(success)])
     atomic_write_text(path, out.getvalue())
 
@@ -143,22 +148,39 @@ def train_seeds(
     run_configs: list[RunConfig],
     run_dirs: list[str | Path],
     *,
-    log_every: int = DEFAULT_LOG_EVERY,
+    log_every: int | None = None,
     checkpoint_every_s: float = DEFAULT_CHECKPOINT_EVERY_S,
     progress: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Train all ``run_configs`` (identical except ``seed``) in one jit+vmap program.
 
     Writes each seed's run folder (``run.yaml``, ``policy.npz``, ``curve.csv``,
-    ``result.json``) and returns the results, in order. ``log_every``: env steps per
-    seed between learning-curve rows. ``progress``: called with a line per chunk.
+    ``result.json``) and returns the results, in order. Finished runs (``result.json``
+    present) are not retrained: their results are returned as they are, and the others
+    are trained together. ``log_every``: env steps per seed between learning-curve rows
+    (default: the SB3 backend's interval). ``progress``: called with a line per chunk.
     """
     run_dirs = [Path(d) for d in run_dirs]
     _check_group(run_configs, run_dirs)
+    for rc, d in zip(run_configs, run_dirs):
+        if (d / "run.yaml").is_file() and not RunConfig.load(d).same_run(rc):
+            raise ValueError(f"run folder: {str(d)!r} holds a different run (see its run.yaml); use another --out or delete it")
+    todo = [i for i, d in enumerate(run_dirs) if not is_finished(d)]
+    results: list[Any] = [None if i in todo else read_json(d / RESULT_FILE) for i, d in enumerate(run_dirs)]
+    if todo:
+        trained = _train_group([run_configs[i] for i in todo], [run_dirs[i] for i in todo], log_every,
+                               checkpoint_every_s, progress)
+        for i, r in zip(todo, trained):
+            results[i] = r
+    return results
+
+
+def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress) -> list[dict[str, Any]]:
     say = progress or (lambda line: None)
     rc0 = run_configs[0]
     agent = make_agent(rc0)
     n = len(run_configs)
+    log_every = log_every or default_log_every(rc0.steps)
     iters_per_chunk = max(1, round(log_every / agent.steps_per_iter))
     n_chunks = math.ceil(agent.total_iters / iters_per_chunk)
     total_iters = agent.total_iters
@@ -212,12 +234,13 @@ def train_seeds(
             sr = float(st.success_sum[i]) / eps if eps else float("nan")
             curves[i].append((step, eps, mr, sr))
         elapsed = time.perf_counter() - t_train
-        mean_sr = np.nanmean([row[-1][3] for row in curves]) if n else float("nan")
-        say(f"  step {step}/{agent.total_steps} per seed, {n * steps_this_session / max(elapsed, 1e-9):,.0f} "
-            f"env steps/s, training success {mean_sr:.2f}")
         if checkpoint_every_s is not None and c + 1 < n_chunks and time.perf_counter() - last_ckpt >= checkpoint_every_s:
             _save_checkpoint(run_dirs, state, c + 1, curves, run_configs)
             last_ckpt = time.perf_counter()
+        srs = [row[-1][3] for row in curves if math.isfinite(row[-1][3])]
+        mean_sr = f"{sum(srs) / len(srs):.2f}" if srs else "-"
+        say(f"  step {step}/{agent.total_steps} per seed, {n * steps_this_session / max(elapsed, 1e-9):,.0f} "
+            f"env steps/s, training success {mean_sr}")
     jax.block_until_ready(state)
     train_s = time.perf_counter() - t_train
     wall_s = time.perf_counter() - t_start
