@@ -120,7 +120,7 @@ def test_killed_reproduce_loses_no_finished_seed(tmp_path):
     """SIGKILL a real `flexdis reproduce` between seeds; the rerun keeps the finished one."""
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "flexdisassembly.cli.main", "reproduce", "table2", "--algos", "ppo", "--seeds", "3",
-           "--steps", "2048", "--episodes", "5", "--workers", "1", "--out", str(out)]
+           "--steps", "2048", "--episodes", "5", "--workers", "1", "--backend", "sb3", "--out", str(out)]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     first = out / "runs" / "ppo-sb3" / "SS" / "seed_000" / "result.json"

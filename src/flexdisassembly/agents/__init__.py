@@ -15,6 +15,14 @@ from typing import Any
 from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, default_hyperparameters, is_finished
 
 
+def fastest_backend() -> str:
+    """``jax`` where JAX is installed (about 100x SB3's throughput on the whole protocol,
+    with equal results; docs/benchmarks.md), else ``sb3``."""
+    import importlib.util
+
+    return "jax" if importlib.util.find_spec("jax") is not None and importlib.util.find_spec("optax") is not None else "sb3"
+
+
 def train(rc: RunConfig, run_dir: str | Path, **kwargs: Any) -> dict[str, Any]:
     """Train ``rc`` into ``run_dir`` with its backend; returns ``result.json``'s content."""
     if rc.backend == "sb3":
@@ -45,4 +53,6 @@ def load_policy(run_dir: str | Path):
     return jax_backend.load_jax_policy(run_dir)
 
 
-__all__ = ["ALGOS", "BACKENDS", "RunConfig", "default_hyperparameters", "is_finished", "load_policy", "train"]
+__all__ = [
+    "ALGOS", "BACKENDS", "RunConfig", "default_hyperparameters", "fastest_backend", "is_finished", "load_policy", "train",
+]

@@ -20,7 +20,8 @@ def register(sub) -> None:
     p.add_argument("--steps", type=positive_int("--steps"), default=None, help="training steps per run (300000; quick 30000)")
     p.add_argument("--episodes", type=positive_int("--episodes"), default=None, help="test episodes per run and test (100; quick 20)")
     p.add_argument("--algos", default=None, help=f"comma-separated subset of {','.join(ALGOS)} (all)")
-    p.add_argument("--backend", choices=BACKENDS, default="sb3", help="training backend (sb3)")
+    p.add_argument("--backend", choices=BACKENDS, default=None,
+                   help="training backend (default: the fastest installed: jax if JAX is installed, else sb3)")
     p.add_argument("--workers", type=positive_int("--workers"), default=None, help="parallel processes (all cores)")
     p.add_argument("--executor", choices=EXECUTORS, default="local", help="where jobs run (local)")
     p.add_argument("--quick", action="store_true", help="a small preset that finishes in minutes")
@@ -33,6 +34,10 @@ def build_protocol(args):
 
     from flexdisassembly.experiments.protocol import Protocol
 
+    from flexdisassembly.agents import fastest_backend
+
+    if args.backend is None:
+        args.backend = fastest_backend()
     algos = tuple(a.strip() for a in args.algos.split(",")) if args.algos else None
     sizes = {"seeds": args.seeds, "steps": args.steps, "episodes": args.episodes, "algos": algos, "backend": args.backend}
     if args.quick:

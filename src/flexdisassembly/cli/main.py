@@ -18,6 +18,7 @@ COMMANDS = (
     "cmd_train",
     "cmd_evaluate",
     "cmd_reproduce",
+    "cmd_bench",
 )
 
 

@@ -50,9 +50,19 @@ class EvalJob:
 
 
 def _limit_threads() -> None:
-    """One BLAS/torch thread per job: the executor parallelises across jobs."""
+    """One BLAS/torch thread per job: the executor parallelises across jobs.
+
+    In a pool worker that has not imported JAX yet, XLA's CPU backend is limited to
+    one thread too: one vectorised JAX program scales poorly past one core here
+    (docs/benchmarks.md), so two programs side by side use two cores better.
+    """
+    import multiprocessing
+    import sys
+
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ.setdefault(var, "1")
+    if multiprocessing.parent_process() is not None and "jax" not in sys.modules:
+        os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
     try:
         import torch
 
