@@ -81,7 +81,9 @@ def run_train_job(job: TrainJob) -> list[dict[str, Any]]:
     if configs[0].backend == "jax":
         from flexdisassembly.agents import jax_backend
 
-        return jax_backend.train_seeds(configs, dirs)
+        from flexdisassembly.agents.jax_backend.trainer import stderr_progress
+
+        return jax_backend.train_seeds(configs, dirs, progress=stderr_progress)
     return [agents.train(rc, d, progress=False) for rc, d in zip(configs, dirs)]
 
 
