@@ -88,7 +88,7 @@ def test_interrupted_group_resumes_from_its_checkpoint(tmp_path):
     calls = []
 
     def interrupt_after_two_chunks(line):
-        if line.startswith("  step"):
+        if " step " in line:
             calls.append(line)
             if len(calls) == 2:
                 raise KeyboardInterrupt

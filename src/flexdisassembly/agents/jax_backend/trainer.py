@@ -239,7 +239,7 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress)
             last_ckpt = time.perf_counter()
         srs = [row[-1][3] for row in curves if math.isfinite(row[-1][3])]
         mean_sr = f"{sum(srs) / len(srs):.2f}" if srs else "-"
-        say(f"  step {step}/{agent.total_steps} per seed, {n * steps_this_session / max(elapsed, 1e-9):,.0f} "
+        say(f"  {rc0.algo} {rc0.scenario} step {step}/{agent.total_steps} per seed, {n * steps_this_session / max(elapsed, 1e-9):,.0f} "
             f"env steps/s, training success {mean_sr}")
     jax.block_until_ready(state)
     train_s = time.perf_counter() - t_train
