@@ -40,7 +40,9 @@ def register(sub) -> None:
                    help="train only the first N seeds with SB3 (default: all); its aggregate steps/s does not "
                         "depend on the seed count beyond --workers, and the output says when this is used")
     t.add_argument("--backends", default="jax,sb3", help="comma-separated subset of jax,sb3 (both)")
-    t.add_argument("--workers", type=positive_int("--workers"), default=None, help="SB3 processes (all cores)")
+    t.add_argument("--workers", type=positive_int("--workers"), default=None,
+                   help="SB3 processes (all cores); with 1, the JAX program also runs on one XLA thread, so each "
+                        "backend uses one core (a fair comparison on a loaded machine)")
     t.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="test episodes per agent and test (100)")
     t.add_argument("--out", default=None, help="keep the run folders here (default: a temporary folder)")
     t.add_argument("--json", default=None, metavar="FILE", help="write the measurements to FILE")
@@ -54,6 +56,8 @@ def _peak_rss_mb(who: int) -> float:
 
 
 def _phase(backend: str, configs: list[dict[str, Any]], dirs: list[str], workers: int, out_json: str) -> None:
+    if backend == "jax" and workers == 1:  # one core for each backend: one XLA thread
+        os.environ["XLA_FLAGS"] = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
     rcs = [RunConfig(**c) for c in configs]
     start = time.perf_counter()
     if backend == "jax":
@@ -112,6 +116,13 @@ def _evaluate(dirs: list[str], episodes: int) -> dict[str, dict[str, float]]:
     return out
 
 
+def _loadavg() -> str:
+    try:
+        return Path("/proc/loadavg").read_text().strip()
+    except OSError:
+        return ""
+
+
 def bench_training(algo: str, seeds: int, steps: int, scenario: str = "SS", *, sb3_seeds: int | None = None,
                    backends: tuple[str, ...] = ("jax", "sb3"), workers: int | None = None, episodes: int = 100,
                    out: str | None = None) -> dict[str, Any]:
@@ -125,7 +136,8 @@ def bench_training(algo: str, seeds: int, steps: int, scenario: str = "SS", *, s
     report: dict[str, Any] = {
         "command": "flexdis " + " ".join(sys.argv[1:]),
         "algo": algo, "scenario": scenario, "seeds": seeds, "steps": steps, "episodes": episodes,
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version()},
+        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
+                    "loadavg_at_start": _loadavg()},
         "backends": {},
     }  # fmt: skip
     try:
@@ -141,6 +153,7 @@ def bench_training(algo: str, seeds: int, steps: int, scenario: str = "SS", *, s
             entry = {
                 "seeds": n,
                 "processes": 1 if backend == "jax" else min(workers, n),
+                "xla_threads": (1 if workers == 1 else "default") if backend == "jax" else None,
                 "env_steps": total,
                 "wall_s": phase["wall_s"],
                 "steps_per_s": total / phase["wall_s"],
@@ -156,6 +169,7 @@ def bench_training(algo: str, seeds: int, steps: int, scenario: str = "SS", *, s
     finally:
         if tmp is not None:
             tmp.cleanup()
+    report["machine"]["loadavg_at_end"] = _loadavg()
     b = report["backends"]
     if "jax" in b and "sb3" in b:
         report["ratio_jax_over_sb3"] = b["jax"]["steps_per_s"] / b["sb3"]["steps_per_s"]

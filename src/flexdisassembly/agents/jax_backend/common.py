@@ -27,6 +27,15 @@ NORM_EPS = 1e-8
 RMS_EPS = 1e-4
 
 
+def check_features(hp: dict[str, Any]) -> None:
+    """The JAX backend trains on the paper's observation only (``features: {type: paper}``
+    or no ``features`` key); other agent-side features are an SB3-backend extension."""
+    spec = hp.get("features")
+    kind = spec.get("type", "paper") if isinstance(spec, dict) else spec
+    if kind not in (None, "paper"):
+        raise ValueError(f"features: {kind!r} is not supported by the JAX backend; allowed: paper (or use --backend sb3)")
+
+
 # -- networks ------------------------------------------------------------------------
 def torch_linear_init(key: jax.Array, fan_in: int, fan_out: int) -> dict[str, jax.Array]:
     """PyTorch's ``nn.Linear`` default: weight and bias ~ U(-1/sqrt(fan_in), 1/sqrt(fan_in))."""

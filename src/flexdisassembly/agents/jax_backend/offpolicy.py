@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 
 from flexdisassembly.agents.jax_backend.common import (
+    check_features,
     EpisodeStats,
     RunningMeanStd,
     normalize,
@@ -55,6 +56,7 @@ class OffPolicyAgent:
                 f"hyperparameters: {unknown[0]!r} is not read by the JAX backend; allowed: {', '.join(self.keys)}"
             )
         self.hp = hp
+        check_features(hp)
         self.env = env
         self.n_envs = int(hp["n_envs"])
         if int(hp.get("train_freq", 1)) != 1:

@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import optax
 
 from flexdisassembly.agents.jax_backend.common import (
+    check_features,
     EpisodeStats,
     RunningMeanStd,
     flatten_params,
@@ -64,7 +65,7 @@ def gaussian_logp(mean: jax.Array, log_std: jax.Array, a: jax.Array) -> jax.Arra
 class PPO:
     keys = (
         "learning_rate", "batch_size", "gamma", "gae_lambda", "n_envs", "n_steps", "n_epochs", "clip_range",
-        "ent_coef", "vf_coef", "max_grad_norm", "net_arch", "normalize_observations", "normalize_advantage",
+        "ent_coef", "vf_coef", "max_grad_norm", "net_arch", "normalize_observations", "features", "normalize_advantage",
     )  # fmt: skip
 
     def __init__(self, hp: dict[str, Any], env: JaxExtractionEnv, steps: int):
@@ -74,6 +75,7 @@ class PPO:
                 f"hyperparameters: {unknown[0]!r} is not read by the JAX backend; allowed: {', '.join(self.keys)}"
             )
         self.env = env
+        check_features(hp)
         self.n_envs = int(hp["n_envs"])
         self.n_steps = int(hp["n_steps"])
         self.batch_size = int(hp["batch_size"])
