@@ -5,7 +5,8 @@ vectorised program) and with the SB3 backend (one run per seed, ``--workers``
 processes, as ``flexdis reproduce`` runs them), each backend in its own child process
 so its peak memory is its own, then evaluates every trained agent on SS and OO with the
 shared evaluation code. Prints each backend's aggregate env steps/s (all seeds
-together, wall clock including JAX compilation; also without it), the ratio, peak RSS
+together: wall clock including process start-up and JAX compilation, and training
+only), the ratios, peak RSS
 and the success rates; ``--json FILE`` keeps it all.
 """
 
@@ -163,7 +164,11 @@ def bench_training(algo: str, seeds: int, steps: int, scenario: str = "SS", *, s
             if backend == "jax":
                 r0 = phase["results"][0]
                 entry["compile_s"] = r0["compile_s"]
-                entry["steps_per_s_without_compile"] = total / r0["train_s"]
+                entry["steps_per_s_training_only"] = total / r0["train_s"]  # without start-up and compilation
+            else:  # the runs' own timers (model.learn), without process start-up and imports
+                busy = sum(float(r["wall_s"]) for r in phase["results"]) / entry["processes"]
+                entry["steps_per_s_training_only"] = total / busy
+            entry["runs"] = phase["results"]
             entry["test"] = _evaluate(dirs, episodes)
             report["backends"][backend] = entry
     finally:
@@ -173,6 +178,9 @@ def bench_training(algo: str, seeds: int, steps: int, scenario: str = "SS", *, s
     b = report["backends"]
     if "jax" in b and "sb3" in b:
         report["ratio_jax_over_sb3"] = b["jax"]["steps_per_s"] / b["sb3"]["steps_per_s"]
+        report["ratio_jax_over_sb3_training_only"] = (
+            b["jax"]["steps_per_s_training_only"] / b["sb3"]["steps_per_s_training_only"]
+        )
     return report
 
 
@@ -188,17 +196,18 @@ def run(args) -> int:
     for name, e in report["backends"].items():
         rows.append([
             name, e["seeds"], e["processes"], e["env_steps"], e["wall_s"], e["steps_per_s"],
-            e.get("steps_per_s_without_compile", float("nan")), e["peak_rss_mb"],
+            e.get("steps_per_s_training_only", float("nan")), e["peak_rss_mb"],
             e["test"]["SS"]["success_rate"], e["test"]["OO"]["success_rate"],
         ])  # fmt: skip
     print_table(
         f"training throughput: {args.algo} on {scen}, {args.steps:,} steps per seed",
-        ["backend", "seeds", "processes", "env steps", "wall s", "env steps/s", "without compile", "peak RSS MB",
+        ["backend", "seeds", "processes", "env steps", "wall s", "env steps/s", "training only", "peak RSS MB",
          "success SS", "success OO"],
         rows,
     )
     if "ratio_jax_over_sb3" in report:
-        print(f"ratio JAX / SB3 (aggregate env steps/s, wall clock): {report['ratio_jax_over_sb3']:.1f}x")
+        print(f"ratio JAX / SB3 (aggregate env steps/s, wall clock): {report['ratio_jax_over_sb3']:.1f}x; "
+              f"training only (no start-up, no compilation): {report['ratio_jax_over_sb3_training_only']:.1f}x")
     sb3 = report["backends"].get("sb3")
     if sb3 and sb3["seeds"] < args.seeds:
         print(f"note: SB3 trained {sb3['seeds']} of the {args.seeds} seeds (--sb3-seeds); its aggregate rate is "
