@@ -31,14 +31,14 @@ import numpy as np
 
 from flexdisassembly.rewards import EXTRACTION_DISTANCE
 
-FEATURES = ("paper", "local_history")
+FEATURES = ("paper", "local_history", "local_delta")
 
 
 class LocalFrameHistory:
     """Batched feature state for ``n`` episodes (see module docstring)."""
 
     def __init__(self, history: int = 6, heading_radius: float = 0.02, horizon: int = 50,
-                 scale: float = EXTRACTION_DISTANCE):
+                 scale: float = EXTRACTION_DISTANCE, clock: bool = True):
         if not isinstance(history, int) or history < 2:
             raise ValueError(f"history: must be an integer >= 2, got {history!r}")
         if not heading_radius > 0:
@@ -47,10 +47,14 @@ class LocalFrameHistory:
         self.heading_radius = float(heading_radius)
         self.horizon = int(horizon)
         self.scale = float(scale)
+        self.clock = bool(clock)
 
     @property
     def dim(self) -> int:
-        return 3 * self.history + (self.history - 1) + 2
+        return 3 * self.history + (self.history - 1) + 1 + int(self.clock)
+
+    def _clock(self) -> list[np.ndarray]:
+        return [(self.t / self.horizon)[:, None]] if self.clock else []
 
     def reset(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float64)
@@ -86,14 +90,40 @@ class LocalFrameHistory:
         f = self.force
         ratios = np.clip(np.log((f[:, 1:] + 1.0) / (f[:, :1] + 1.0)), -3.0, 3.0)
         d = np.linalg.norm(self.pos[:, 0], axis=-1) / self.scale
-        return np.concatenate(
-            [local.reshape(len(d), -1), ratios, d[:, None], (self.t / self.horizon)[:, None]], axis=1
-        ).astype(np.float32)
+        return np.concatenate([local.reshape(len(d), -1), ratios, d[:, None]] + self._clock(), axis=1).astype(np.float32)
 
     def to_world(self, local_action: np.ndarray) -> np.ndarray:
         """Turn the policy's action from the local frame back to the world frame."""
         a = self._rotate(np.asarray(local_action, dtype=np.float64), self.psi)
         return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+
+class LocalFrameDeltas(LocalFrameHistory):
+    """Like :class:`LocalFrameHistory`, but the memory is pre-digested: for each of the
+    last ``history - 1`` steps, the move made (local frame, in units of ``d_s``) and the
+    change of ``log(F / d)`` it caused. ``F / d = k (1 + sin theta)`` in front of the
+    element, so that change depends on the angle alone, not on ``k``: the signal an
+    extremum-seeking controller follows, handed to the network directly.
+    """
+
+    min_distance = 0.01  # below 1 cm, F / d is dominated by the start offset
+
+    @property
+    def dim(self) -> int:
+        return 4 * (self.history - 1) + 2 + int(self.clock)
+
+    def features(self) -> np.ndarray:
+        n = self.pos.shape[0]
+        local = self._rotate(self.pos, -self.psi[:, None]) / self.scale  # (n, H, 3), newest first
+        moves = (local[:, :-1] - local[:, 1:]).reshape(n, -1)
+        d = np.linalg.norm(self.pos, axis=-1)
+        g = np.log((self.force + 1e-6) / np.maximum(d, self.min_distance))
+        valid = (d[:, :-1] > self.min_distance) & (d[:, 1:] > self.min_distance)
+        dg = np.where(valid, np.clip(g[:, :-1] - g[:, 1:], -1.0, 1.0), 0.0)
+        elevation = self.pos[:, 0, 2] / np.maximum(d[:, 0], self.min_distance)
+        return np.concatenate(
+            [moves, dg, (d[:, 0] / self.scale)[:, None], elevation[:, None]] + self._clock(), axis=1
+        ).astype(np.float32)
 
 
 class FeatureWrapper(gym.Wrapper):
@@ -120,6 +150,7 @@ def make_features(spec: dict[str, Any] | None, horizon: int = 50) -> LocalFrameH
         return None
     spec = dict(spec)
     kind = spec.pop("type")
-    if kind != "local_history":
+    classes = {"local_history": LocalFrameHistory, "local_delta": LocalFrameDeltas}
+    if kind not in classes:
         raise ValueError(f"features: unknown type {kind!r}; allowed: {', '.join(FEATURES)}")
-    return LocalFrameHistory(horizon=horizon, **spec)
+    return classes[kind](horizon=horizon, **spec)
