@@ -18,7 +18,8 @@ def register(sub) -> None:
     p.add_argument("--steps", type=positive_int("--steps"), default=None, help="training steps per run (300000; quick 30000)")
     p.add_argument("--episodes", type=positive_int("--episodes"), default=None, help="test episodes per run and test (100; quick 20)")
     p.add_argument("--algos", default=None, help=f"comma-separated subset of {','.join(ALGOS)} (all)")
-    p.add_argument("--backend", choices=BACKENDS, default="sb3", help="training backend (sb3)")
+    p.add_argument("--backend", choices=BACKENDS, default=None,
+                   help="training backend (default: the fastest installed: jax if JAX is installed, else sb3)")
     p.add_argument("--config", type=agent_config_arg, action="append", default=[], metavar="ALGO=FILE",
                    help="agent config of one algorithm (repeatable), e.g. ppo=configs/agents/ppo_tuned.yaml")
     add_executor_options(p, "parallel processes, or Ray CPUs (all cores)")
@@ -32,6 +33,10 @@ def build_protocol(args):
 
     from flexdisassembly.experiments.protocol import Protocol
 
+    from flexdisassembly.agents import fastest_backend
+
+    if args.backend is None:
+        args.backend = fastest_backend()
     algos = tuple(a.strip() for a in args.algos.split(",")) if args.algos else None
     sizes = {"seeds": args.seeds, "steps": args.steps, "episodes": args.episodes, "algos": algos, "backend": args.backend,
              "hyperparameters": dict(args.config) or None}

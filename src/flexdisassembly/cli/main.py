@@ -20,6 +20,7 @@ COMMANDS = (
     "cmd_reproduce",
     "cmd_render",
     "cmd_tune",
+    "cmd_bench",
 )
 
 
