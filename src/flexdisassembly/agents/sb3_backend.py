@@ -32,7 +32,19 @@ NORMALIZER_FILE = "vecnormalize.pkl"
 CHECKPOINT_DIR = "checkpoint"
 
 #: Hyperparameter keys each algorithm accepts (``configs/agents/<algo>.yaml``).
-COMMON_KEYS = {"learning_rate", "gamma", "net_arch", "n_envs", "normalize_observations", "features"}
+COMMON_KEYS = {"learning_rate", "learning_rate_schedule", "gamma", "net_arch", "n_envs", "normalize_observations", "features"}
+SCHEDULES = ("constant", "linear")
+
+
+class LinearSchedule:
+    """SB3 learning-rate schedule ``lr0 * progress_remaining``, floored at 0 (SB3's last
+    rollout can overshoot the budget and make the progress slightly negative)."""
+
+    def __init__(self, initial: float):
+        self.initial = float(initial)
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.initial * max(progress_remaining, 0.0)
 ALGO_KEYS = {
     "sac": {"buffer_size", "batch_size", "tau", "learning_starts", "train_freq", "gradient_steps", "ent_coef"},
     "ddpg": {"buffer_size", "batch_size", "tau", "learning_starts", "train_freq", "gradient_steps", "action_noise_std"},
@@ -47,6 +59,9 @@ def check_hyperparameters(algo: str, hp: dict[str, Any]) -> None:
     for key in hp:
         if key not in allowed:
             raise ValueError(f"hyperparameters: {key!r} is not a {algo} setting; allowed: {', '.join(sorted(allowed))}")
+    schedule = hp.get("learning_rate_schedule", "constant")
+    if schedule not in SCHEDULES:
+        raise ValueError(f"hyperparameters: learning_rate_schedule {schedule!r} is unknown; allowed: {', '.join(SCHEDULES)}")
     n_envs = hp.get("n_envs", 1)
     if not isinstance(n_envs, int) or n_envs < 1:
         raise ValueError(f"hyperparameters: n_envs must be an integer >= 1, got {n_envs!r}")
@@ -63,6 +78,9 @@ def _model_kwargs(rc: RunConfig) -> dict[str, Any]:
     kwargs: dict[str, Any] = {k: v for k, v in hp.items() if k not in COMMON_KEYS | {"action_noise_std"}}
     kwargs.pop("features", None)
     kwargs["learning_rate"] = float(hp["learning_rate"])
+    kwargs.pop("learning_rate_schedule", None)
+    if hp.get("learning_rate_schedule", "constant") == "linear":
+        kwargs["learning_rate"] = LinearSchedule(hp["learning_rate"])
     kwargs["gamma"] = float(hp.get("gamma", 0.99))
     kwargs["policy_kwargs"] = {"net_arch": list(hp.get("net_arch", [64, 64]))}
     if rc.algo == "ddpg":

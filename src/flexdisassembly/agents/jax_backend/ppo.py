@@ -66,6 +66,7 @@ class PPO:
     keys = (
         "learning_rate", "batch_size", "gamma", "gae_lambda", "n_envs", "n_steps", "n_epochs", "clip_range",
         "ent_coef", "vf_coef", "max_grad_norm", "net_arch", "normalize_observations", "features", "normalize_advantage",
+        "learning_rate_schedule",
     )  # fmt: skip
 
     def __init__(self, hp: dict[str, Any], env: JaxExtractionEnv, steps: int):
@@ -96,8 +97,27 @@ class PPO:
         self.total_steps = self.total_iters * self.rollout_size
         self.opt = optax.chain(
             optax.clip_by_global_norm(float(hp["max_grad_norm"])),
-            optax.adam(float(hp["learning_rate"]), eps=1e-5),
+            optax.adam(self._learning_rate(hp, steps), eps=1e-5),
         )
+
+    def _learning_rate(self, hp: dict[str, Any], steps: int):
+        """A constant, or SB3's linear schedule: during iteration ``i`` (0-based) the rate is
+        ``lr0 * max(1 - (i + 1) * rollout / steps, 0)``, SB3's progress after collecting
+        that rollout."""
+        lr0 = float(hp["learning_rate"])
+        schedule = hp.get("learning_rate_schedule", "constant")
+        if schedule == "constant":
+            return lr0
+        if schedule != "linear":
+            raise ValueError(f"hyperparameters: learning_rate_schedule {schedule!r} is unknown; allowed: constant, linear")
+        updates_per_iter = self.n_epochs * self.n_minibatches
+        rollout, total = float(self.rollout_size), float(steps)
+
+        def rate(count):
+            iteration = count // updates_per_iter
+            return lr0 * jnp.maximum(1.0 - (iteration + 1) * rollout / total, 0.0)
+
+        return rate
 
     def init(self, key: jax.Array) -> PPOState:
         ka, kc, ke, key = jax.random.split(key, 4)
