@@ -159,3 +159,19 @@ def success(distance: Any, along: Any, config: TaskConfig) -> Any:
     return position_ok(distance, config.extraction_distance, config.success_distance_tol) & direction_ok(
         distance, along, config.cos_success_angle
     )
+
+
+def step_outcome(state: Any, t: int, config: TaskConfig, reward_spec: Any, coeffs: Any) -> tuple[float, bool, bool, bool | None]:
+    """Reward, termination, truncation and (on the last step, else None) success of one
+    step of a single episode, from the force state after the move.
+
+    Shared by every single-episode env (analytic, MuJoCo) so they end episodes and judge
+    success identically; the vector env applies the same rules on arrays.
+    """
+    force = state.total
+    reward = float(reward_spec(state.distance, force, coeffs))
+    ok = bool(success(state.distance, state.along, config))
+    damaged = config.force_limit is not None and force > config.force_limit
+    terminated = bool(damaged or (config.terminate_on_success and ok))
+    truncated = not terminated and t >= config.horizon
+    return reward, terminated, truncated, (ok and not damaged) if (terminated or truncated) else None

@@ -13,7 +13,7 @@ from flexdisassembly import scenarios
 from flexdisassembly.envs.sampling import EpisodeSampler
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.scenarios import Scenario
-from flexdisassembly.task import TaskConfig, move, success
+from flexdisassembly.task import TaskConfig, move, step_outcome
 
 
 def observation_space(config: TaskConfig, scenario: Scenario) -> spaces.Box:
@@ -132,15 +132,9 @@ class FlexibleExtractionEnv(gym.Env):
         if self.render_mode is not None:
             self._trace.append(self._e)
         obs, info, state = self._observe()
-        force = state.total
-        reward = float(self.reward_spec(state.distance, force, self._coeffs))
-        ok = bool(success(state.distance, state.along, cfg))
-        damaged = cfg.force_limit is not None and force > cfg.force_limit
-        terminated = damaged or (cfg.terminate_on_success and ok)
-        truncated = not terminated and self._t >= cfg.horizon
-        if terminated or truncated:
-            info["success"] = ok and not damaged
-            info["is_success"] = info["success"]
+        reward, terminated, truncated, ok = step_outcome(state, self._t, cfg, self.reward_spec, self._coeffs)
+        if ok is not None:
+            info["success"] = info["is_success"] = ok
         return obs, reward, terminated, truncated, info
 
     def _observe(self):

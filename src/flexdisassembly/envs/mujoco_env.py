@@ -14,7 +14,7 @@ from flexdisassembly.envs.extraction import _apply_overrides, action_space, obse
 from flexdisassembly.envs.sampling import EpisodeSampler
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.robot.model import DEFAULT_TIMESTEP, JOINT_NAMES, ROBOT_PREFIX, RobotLayout
-from flexdisassembly.task import TaskConfig, move, success
+from flexdisassembly.task import TaskConfig, move, step_outcome
 
 #: Desired TCP orientation (w, x, y, z): tool axis (site z) along world +x, the door
 #: normal; tool x axis pointing down, so the fingers open horizontally.
@@ -247,15 +247,9 @@ class FlexibleExtractionMujocoEnv(gym.Env):
         self._run(start, self._target, self.robot.control_dt, record=self.render_mode == "rgb_array")
         self._t += 1
         obs, info, state = self._observe()
-        force = state.total
-        reward = float(self.reward_spec(state.distance, force, self._coeffs))
-        ok = bool(success(state.distance, state.along, cfg))
-        damaged = cfg.force_limit is not None and force > cfg.force_limit
-        terminated = damaged or (cfg.terminate_on_success and ok)
-        truncated = not terminated and self._t >= cfg.horizon
-        if terminated or truncated:
-            info["success"] = ok and not damaged
-            info["is_success"] = info["success"]
+        reward, terminated, truncated, ok = step_outcome(state, self._t, cfg, self.reward_spec, self._coeffs)
+        if ok is not None:
+            info["success"] = info["is_success"] = ok
         return obs, reward, terminated, truncated, info
 
     # -- simulation ------------------------------------------------------------------
