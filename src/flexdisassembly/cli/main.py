@@ -19,6 +19,8 @@ COMMANDS = (
     "cmd_evaluate",
     "cmd_reproduce",
     "cmd_render",
+    "cmd_tune",
+    "cmd_bench",
     "cmd_disassemble",
 )
 

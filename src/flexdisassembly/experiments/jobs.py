@@ -51,9 +51,19 @@ class EvalJob:
 
 
 def _limit_threads() -> None:
-    """One BLAS/torch thread per job: the executor parallelises across jobs."""
+    """One BLAS/torch thread per job: the executor parallelises across jobs.
+
+    In a pool worker that has not imported JAX yet, XLA's CPU backend is limited to
+    one thread too: one vectorised JAX program scales poorly past one core here
+    (docs/benchmarks.md), so two programs side by side use two cores better.
+    """
+    import multiprocessing
+    import sys
+
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ.setdefault(var, "1")
+    if multiprocessing.parent_process() is not None and "jax" not in sys.modules:
+        os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
     try:
         import torch
 
@@ -72,7 +82,9 @@ def run_train_job(job: TrainJob) -> list[dict[str, Any]]:
     if configs[0].backend == "jax":
         from flexdisassembly.agents import jax_backend
 
-        return jax_backend.train_seeds(configs, dirs)
+        from flexdisassembly.agents.jax_backend.trainer import stderr_progress
+
+        return jax_backend.train_seeds(configs, dirs, progress=stderr_progress)
     return [agents.train(rc, d, progress=False) for rc, d in zip(configs, dirs)]
 
 
