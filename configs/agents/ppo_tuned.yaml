@@ -4,6 +4,8 @@
 # on 50 validation episodes of OO after 30,000 training steps (seed 6). Use: flexdis train --algo ppo --config THIS_FILE ...
 # or flexdis reproduce ... --config ppo=THIS_FILE. Tuned keys: batch_size, clip_range, ent_coef, gae_lambda, gamma, learning_rate, n_epochs, n_steps.
 learning_rate: 0.0018796082554410785
+# tuned at a constant rate (ppo.yaml's linear decay came later)
+learning_rate_schedule: constant
 batch_size: 128
 gamma: 0.9236186248347786
 gae_lambda: 0.9206469425235477
