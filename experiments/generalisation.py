@@ -16,9 +16,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from flexdisassembly.experiments.executors import make_executor, raise_failures
-from flexdisassembly.experiments.sweep import Sweep, Variant
-from flexdisassembly.io import atomic_write_json, atomic_write_text
+from flexdisassembly.experiments.executors import make_executor
+from flexdisassembly.experiments.sweep import Sweep, Variant, write_results
 from flexdisassembly.scenarios import TABLE2_TEST
 
 LOCAL_DELTA = {"features": {"type": "local_delta", "history": 4, "clock": False}, "net_arch": [128, 128], "learning_rate": 0.0003}
@@ -52,10 +51,7 @@ def main() -> None:
     md = (f"# Generalisation: trained on OO, tested on all Table 2 scenarios\n\n`python experiments/generalisation.py "
           f"--out {args.out} --seeds {args.seeds} --steps {args.steps} --episodes {args.episodes} --algos {args.algos}`\n\n"
           + "\n".join(rows) + "\n")
-    atomic_write_text(Path(args.out) / "generalisation.md", md)
-    atomic_write_json(Path(args.out) / "generalisation.json", result["cells"])
-    print(md)
-    raise_failures(result["failures"])
+    write_results(args.out, "generalisation", md, result)
 
 
 if __name__ == "__main__":

@@ -14,9 +14,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from flexdisassembly.experiments.executors import make_executor, raise_failures
-from flexdisassembly.experiments.sweep import Sweep, Variant
-from flexdisassembly.io import atomic_write_json, atomic_write_text
+from flexdisassembly.experiments.executors import make_executor
+from flexdisassembly.experiments.sweep import Sweep, Variant, write_results
 from flexdisassembly.rewards import R_MIN_STRATEGIES
 
 
@@ -53,10 +52,7 @@ def main() -> None:
         f"{k.removeprefix('rmin_')} {sum(v) / len(v):.3f}" for k, v in summary.items()))
     md = (f"# R_min study\n\n`python experiments/rmin_study.py --out {args.out} --seeds {args.seeds} --steps {args.steps} "
           f"--episodes {args.episodes} --algos {args.algos} --backend {args.backend}`\n\n" + "\n".join(rows) + "\n")
-    atomic_write_text(Path(args.out) / "rmin_study.md", md)
-    atomic_write_json(Path(args.out) / "rmin_study.json", result["cells"])
-    print(md)
-    raise_failures(result["failures"])
+    write_results(args.out, "rmin_study", md, result)
 
 
 if __name__ == "__main__":

@@ -140,3 +140,21 @@ def test_killed_reproduce_loses_no_finished_seed(tmp_path):
     results = list((out / "runs" / "ppo-sb3").glob("*/seed_*/result.json"))
     assert len(results) == 6
     assert (out / "table2.md").is_file() and "PPO" in (out / "table2.md").read_text()
+
+
+def test_sweep_scores_every_variant_with_one_yardstick(tmp_path):
+    import json
+
+    from flexdisassembly.experiments.executors import LocalExecutor
+    from flexdisassembly.experiments.sweep import Sweep, Variant
+
+    sweep = Sweep(out=tmp_path, variants=[Variant("a", task={"r_min": "zero"}), Variant("b", task={"r_min": "workspace"})],
+                  algos=("ppo",), trains=("SS",), tests=("SS",), seeds=1, steps=1_024, episodes=5, backend="sb3")
+    result = sweep.run(LocalExecutor(1))
+    assert not result["failures"]
+    assert [(c["variant"], c["seeds"]) for c in result["cells"]] == [("a", 1), ("b", 1)]
+    for v in ("a", "b"):
+        run = tmp_path / "runs" / "ppo-sb3" / f"{v}-SS" / "seed_000"
+        assert RunConfig.load(run).task["r_min"] == ("zero" if v == "a" else "workspace")
+        cached = [json.loads(p.read_text()) for p in (run / "eval").glob("*.json")]
+        assert cached and all(c["task"]["r_min"] == "symmetric" for c in cached)  # the common yardstick

@@ -15,7 +15,7 @@ from typing import Any
 from flexdisassembly.agents.run_config import RunConfig, is_finished
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.evaluation.runs import aggregate, evaluate_run
-from flexdisassembly.experiments.executors import JobFailure, LocalExecutor
+from flexdisassembly.experiments.executors import JobFailure, LocalExecutor, raise_failures
 from flexdisassembly.experiments.jobs import EvalJob, TrainJob, run_job
 
 
@@ -83,3 +83,14 @@ class Sweep:
                                    r_min=self.eval_r_min) for d in finished]
                 cells.append({"variant": v.name, "algo": algo, "train": train, "test": test, **aggregate(ms)})
         return {"cells": cells, "failures": failures}
+
+
+def write_results(out: str | Path, name: str, markdown: str, result: dict[str, Any]) -> None:
+    """A study's ``OUT/<name>.md`` and ``.json`` (atomic), the table on stdout, and its
+    failures raised last (after everything that finished was written)."""
+    from flexdisassembly.io import atomic_write_json, atomic_write_text
+
+    atomic_write_text(Path(out) / f"{name}.md", markdown)
+    atomic_write_json(Path(out) / f"{name}.json", result["cells"])
+    print(markdown)
+    raise_failures(result["failures"])
