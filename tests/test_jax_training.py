@@ -25,17 +25,6 @@ def compilation_cache(tmp_path_factory):
     jax.config.update("jax_compilation_cache_dir", old)
 
 
-class RandomPolicy:
-    def __init__(self, seed=0):
-        self.rng = np.random.default_rng(seed)
-
-    def reset(self, n):
-        pass
-
-    def __call__(self, obs, info):
-        return self.rng.uniform(-1, 1, (obs.shape[0], 3)).astype(np.float32)
-
-
 def _group(algo, steps, seeds, tmp_path, **hp):
     rcs = [RunConfig(algo=algo, scenario="S", steps=steps, seed=s, backend="jax", hyperparameters=hp) for s in seeds]
     dirs = [tmp_path / algo / f"seed_{s}" for s in seeds]
@@ -43,12 +32,12 @@ def _group(algo, steps, seeds, tmp_path, **hp):
 
 
 @pytest.mark.parametrize("algo, steps", [("sac", 4_000), ("ddpg", 4_000), ("ppo", 8_192)])
-def test_vmapped_training_beats_random_and_seeds_differ(tmp_path, algo, steps):
+def test_vmapped_training_beats_random_and_seeds_differ(tmp_path, algo, steps, random_policy):
     rcs, dirs = _group(algo, steps, [0, 1], tmp_path)
     results = train_seeds(rcs, dirs, log_every=1_000)
     assert [r["seed"] for r in results] == [0, 1]
     assert all(r["steps"] >= steps and r["seeds_in_program"] == 2 for r in results)
-    random, _ = evaluate_policy(RandomPolicy(), "S", 30)
+    random, _ = evaluate_policy(random_policy, "S", 30)
     policies = []
     for d, rc in zip(dirs, rcs):
         for name in ("run.yaml", "policy.npz", "curve.csv", "result.json"):

@@ -18,24 +18,13 @@ from flexdisassembly.agents.curve import Curve  # noqa: E402
 from flexdisassembly.evaluation import evaluate_policy  # noqa: E402
 
 
-class RandomPolicy:
-    def __init__(self, seed=0):
-        self.rng = np.random.default_rng(seed)
-
-    def reset(self, n):
-        pass
-
-    def __call__(self, obs, info):
-        return self.rng.uniform(-1, 1, (obs.shape[0], 3)).astype(np.float32)
-
-
 @pytest.mark.parametrize("algo, steps", [("ppo", 6_144), ("ddpg", 4_000)])
-def test_tiny_training_beats_random_policy(tmp_path, algo, steps):
+def test_tiny_training_beats_random_policy(tmp_path, algo, steps, random_policy):
     rc = RunConfig(algo=algo, scenario="S", steps=steps, seed=0)
     result = train(rc, tmp_path / algo, progress=False)
     assert result["steps"] >= steps
     trained, _ = evaluate_policy(load_policy(tmp_path / algo), "S", 30)
-    random, _ = evaluate_policy(RandomPolicy(), "S", 30)
+    random, _ = evaluate_policy(random_policy, "S", 30)
     assert trained["mean_reward"] > random["mean_reward"] + 0.3, (trained["mean_reward"], random["mean_reward"])
     # the run folder holds what the contract says
     for name in ("run.yaml", "model.zip", "vecnormalize.pkl", "curve.csv", "result.json"):

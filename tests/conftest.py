@@ -1,0 +1,23 @@
+"""Shared test fixtures."""
+
+import numpy as np
+import pytest
+
+
+class RandomPolicy:
+    """Uniform random actions in the batched-policy interface of ``flexdisassembly.evaluation``."""
+
+    def __init__(self, seed=0):
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, n):
+        pass
+
+    def __call__(self, obs, info):
+        return self.rng.uniform(-1, 1, (obs.shape[0], 3)).astype(np.float32)
+
+
+@pytest.fixture
+def random_policy():
+    """The floor a trained agent must beat on a tiny budget."""
+    return RandomPolicy(seed=0)
