@@ -54,7 +54,9 @@ def job_sizes(out: Path) -> dict:
     sent = [len(pickle.dumps(TrainJob(((yaml.safe_load((r / "run.yaml").read_text()), str(r)),)))) for r in runs]
     back = [len(pickle.dumps([read_json(r / "result.json")])) for r in runs]
     folder = [sum(f.stat().st_size for f in r.rglob("*") if f.is_file()) for r in runs]
-    model = [sum((r / n).stat().st_size for n in ("model.zip", "vecnormalize.pkl")) for r in runs]
+    # the trained policy: SB3 saves model.zip + vecnormalize.pkl, the JAX backend policy.npz
+    model = [sum((r / n).stat().st_size for n in ("model.zip", "vecnormalize.pkl", "policy.npz") if (r / n).is_file())
+             for r in runs]
     steps_per_s = [read_json(r / "result.json")["steps_per_s"] for r in runs]
     return {"runs": len(runs), "job_pickle_bytes_max": max(sent), "result_pickle_bytes_max": max(back),
             "run_folder_bytes_mean": sum(folder) / len(folder), "policy_bytes_mean": sum(model) / len(model),
@@ -68,6 +70,7 @@ def main() -> None:
     ap.add_argument("--json", default=None, help="write the figures here")
     ap.add_argument("--steps", default=None, help="override the quick preset's steps (a smoke test)")
     ap.add_argument("--algos", default=None, help="override the quick preset's algorithms (a smoke test)")
+    ap.add_argument("--backend", default=None, choices=("sb3", "jax"), help="training backend (reproduce's default: jax where installed)")
     ap.add_argument("--keep", default=None, help="keep the output folders here (default: a temporary folder, removed)")
     args = ap.parse_args()
     base = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="flexdis-bench-"))
@@ -78,7 +81,8 @@ def main() -> None:
             out = base / f"{executor}-{workers}"
             if out.exists():
                 shutil.rmtree(out)
-            extra = (["--steps", args.steps] if args.steps else []) + (["--algos", args.algos] if args.algos else [])
+            extra = ((["--steps", args.steps] if args.steps else []) + (["--algos", args.algos] if args.algos else [])
+                     + (["--backend", args.backend] if args.backend else []))
             row = run(args.target, out, workers, executor, extra)
             rows.append(row)
             print(f"{row['command']}: {row['wall_s']:.1f} s wall, {row['cpu_s']:.1f} CPU s ({row['cores_used']:.2f} cores "
