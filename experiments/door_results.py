@@ -13,10 +13,11 @@ section can be regenerated with the project's final agent.
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 import time
 from pathlib import Path
+
+from flexdisassembly.io import write_markdown_section
 
 HEADING = "## Refrigerator door: hybrid planning"
 
@@ -84,13 +85,6 @@ def section(config, runs, command: str, note: str, frames: str | None) -> str:
     if frames:
         out += ["", f"![frames of the run]({frames})", ""]
     return "\n".join(out) + "\n"
-
-
-def write_section(path: Path, text: str) -> None:
-    old = path.read_text() if path.exists() else "# Results\n"
-    pattern = re.compile(rf"^{re.escape(HEADING)}\n.*?(?=^## |\Z)", re.S | re.M)
-    new = pattern.sub(lambda _: text + "\n", old) if pattern.search(old) else old.rstrip("\n") + "\n\n" + text
-    path.write_text(new.rstrip("\n") + "\n")
 
 
 def main() -> None:
@@ -171,7 +165,7 @@ def main() -> None:
     text = section(config, runs, command.strip(), args.note, frames_rel)
     print(text)
     if args.out:
-        write_section(Path(args.out), text)
+        write_markdown_section(args.out, HEADING, text)
         print(f"wrote {args.out}", file=sys.stderr)
 
 

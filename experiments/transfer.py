@@ -14,10 +14,11 @@ retraining. The Markdown table goes to stdout and, with ``--out``, replaces the 
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 import time
 from pathlib import Path
+
+from flexdisassembly.io import write_markdown_section
 
 HEADING = "## Sim-to-sim transfer (analytic -> MuJoCo)"
 
@@ -80,17 +81,6 @@ def table(rows, episodes: int, seed: int, command: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_section(path: Path, section: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    text = path.read_text() if path.exists() else "# Results\n"
-    pattern = re.compile(rf"^{re.escape(HEADING)}\n.*?(?=^## |\Z)", re.S | re.M)
-    if pattern.search(text):
-        text = pattern.sub(lambda _: section + "\n", text)
-    else:
-        text = text.rstrip("\n") + "\n\n" + section
-    path.write_text(text.rstrip("\n") + "\n")
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--baselines", default="ideal,force_feedback,deg45", help="scripted controllers ('' for none)")
@@ -108,7 +98,7 @@ def main() -> None:
     section = table(rows, args.episodes, args.seed, command.strip())
     print(section)
     if args.out:
-        write_section(Path(args.out), section)
+        write_markdown_section(args.out, HEADING, section)
         print(f"wrote {args.out}", file=sys.stderr)
 
 

@@ -32,6 +32,22 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def write_markdown_section(path: str | Path, heading: str, section: str) -> Path:
+    """Replace the ``heading`` section of a Markdown file (up to the next ``## ``) with
+    ``section``, or append it; the other sections are kept. ``section`` starts with ``heading``.
+    Experiments use it to (re)write their part of docs/results.md."""
+    import re
+
+    path = Path(path)
+    text = path.read_text() if path.exists() else "# Results\n"
+    pattern = re.compile(rf"^{re.escape(heading)}\n.*?(?=^## |\Z)", re.S | re.M)
+    if pattern.search(text):
+        text = pattern.sub(lambda _: section + "\n", text)
+    else:
+        text = text.rstrip("\n") + "\n\n" + section
+    return atomic_write_text(path, text.rstrip("\n") + "\n")
+
+
 def _jsonable(x: Any) -> Any:
     if isinstance(x, dict):
         return {str(k): _jsonable(v) for k, v in x.items()}
