@@ -492,6 +492,8 @@ def build_spec(config: DoorConfig, seal: str = "analytic", *, robot: bool = True
     """
     import mujoco
 
+    from flexdisassembly.robot.model import add_backdrop
+
     if seal not in SEAL_MODELS + ("none",):
         raise ValueError(f"seal: unknown seal model {seal!r}; allowed: {', '.join(SEAL_MODELS)}")
     door, cell = config.door, config.cell
@@ -500,16 +502,7 @@ def build_spec(config: DoorConfig, seal: str = "analytic", *, robot: bool = True
     spec.option.timestep = TIMESTEP
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_DISCRETE
     spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
-    spec.visual.global_.offwidth = 1280
-    spec.visual.global_.offheight = 960
-    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
-    spec.visual.headlight.diffuse = [0.4, 0.4, 0.4]
-    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
-                     rgb1=[0.85, 0.9, 0.95], rgb2=[0.45, 0.5, 0.6], width=256, height=256)
-    spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-                     rgb1=[0.78, 0.78, 0.76], rgb2=[0.7, 0.7, 0.68], width=512, height=512)
-    mat = spec.add_material(name="floor", texrepeat=[6, 6], reflectance=0.0)
-    mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
+    add_backdrop(spec, headlight=(0.35, 0.4), floor_texrepeat=6)
     world = spec.worldbody
     world.add_light(name="key", pos=[1.2, -1.5, 3.0], dir=[-0.3, 0.4, -1.0], diffuse=[0.5, 0.5, 0.5], castshadow=False)
     obstacle = dict(contype=0, conaffinity=2) if collision else dict(contype=1, conaffinity=1)

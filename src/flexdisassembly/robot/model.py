@@ -88,6 +88,23 @@ def robot_spec():
     return spec
 
 
+def add_backdrop(spec, headlight: tuple[float, float], floor_texrepeat: int) -> None:
+    """Offscreen frame size, headlight, sky and the checkered ``floor`` material: the look
+    shared by the extraction cell and the door cell (docs/robot.md, docs/planning.md)."""
+    import mujoco
+
+    spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 960
+    spec.visual.headlight.ambient = [headlight[0]] * 3
+    spec.visual.headlight.diffuse = [headlight[1]] * 3
+    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+                     rgb1=[0.85, 0.9, 0.95], rgb2=[0.45, 0.5, 0.6], width=256, height=256)
+    spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+                     rgb1=[0.78, 0.78, 0.76], rgb2=[0.7, 0.7, 0.68], width=512, height=512)
+    mat = spec.add_material(name="floor", texrepeat=[floor_texrepeat, floor_texrepeat], reflectance=0.0)
+    mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
+
+
 def scene_spec(layout: RobotLayout | None = None, timestep: float = DEFAULT_TIMESTEP):
     """The extraction cell: the robot at the world origin, G marked, floor, light, cameras."""
     import mujoco
@@ -99,16 +116,7 @@ def scene_spec(layout: RobotLayout | None = None, timestep: float = DEFAULT_TIME
     spec.modelname = "flexdisassembly_iiwa14_cell"
     spec.option.timestep = float(timestep)
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.visual.global_.offwidth = 1280
-    spec.visual.global_.offheight = 960
-    spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
-    spec.visual.headlight.diffuse = [0.35, 0.35, 0.35]
-    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
-                     rgb1=[0.85, 0.9, 0.95], rgb2=[0.45, 0.5, 0.6], width=256, height=256)
-    spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-                     rgb1=[0.78, 0.78, 0.76], rgb2=[0.7, 0.7, 0.68], width=512, height=512)
-    mat = spec.add_material(name="floor", texrepeat=[8, 8], reflectance=0.0)
-    mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
+    add_backdrop(spec, headlight=(0.3, 0.35), floor_texrepeat=8)
     world = spec.worldbody
     world.add_light(name="key", pos=[1.0, -1.5, 2.5], dir=[-0.3, 0.5, -1.0], diffuse=[0.55, 0.55, 0.55], castshadow=True)
     world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[2, 2, 0.05], material="floor",
