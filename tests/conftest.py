@@ -21,3 +21,14 @@ class RandomPolicy:
 def random_policy():
     """The floor a trained agent must beat on a tiny budget."""
     return RandomPolicy(seed=0)
+
+
+def pytest_configure(config):
+    """Keep the suite hermetic: JAX's persistent compilation cache (and any other
+    per-user cache of the package) goes to a folder of this test session, not to
+    the user's ~/.cache. Subprocesses started by tests inherit it."""
+    import os
+    import tempfile
+
+    if "FLEXDIS_CACHE_DIR" not in os.environ:
+        os.environ["FLEXDIS_CACHE_DIR"] = tempfile.mkdtemp(prefix="flexdis-test-cache-")

@@ -7,6 +7,8 @@ in one ``jax.jit``-compiled, ``jax.vmap``-ed program (docs/agents.md, "JAX backe
   shared evaluation code (:mod:`flexdisassembly.evaluation`) rolls out.
 """
 
+# First, before anything imports jax: it quiets XLA's C++ log of compilation-cache loads.
+from flexdisassembly.agents.jax_backend import compile_cache  # noqa: F401  # isort: skip
 from flexdisassembly.agents.jax_backend.policy import JaxPolicy, load_jax_policy
 from flexdisassembly.agents.jax_backend.trainer import train_seeds
 

@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from flexdisassembly.agents.jax_backend.common import stats_clear
+from flexdisassembly.agents.jax_backend.compile_cache import enable_compilation_cache
 from flexdisassembly.agents.jax_backend.ddpg import DDPG
 from flexdisassembly.agents.jax_backend.ppo import PPO
 from flexdisassembly.agents.jax_backend.sac import SAC
@@ -177,6 +178,7 @@ def train_seeds(
 
 def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress) -> list[dict[str, Any]]:
     say = progress or (lambda line: None)
+    cache = enable_compilation_cache()
     rc0 = run_configs[0]
     agent = make_agent(rc0)
     n = len(run_configs)
@@ -210,6 +212,8 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress)
         d.mkdir(parents=True, exist_ok=True)
         rc.save(d)
 
+    say(f"{rc0.algo} {rc0.scenario}: compiling the training program for {n} seeds"
+        + (f" (compilation cache: {cache})" if cache else " (compilation cache off)"))
     compiled = (
         jax.jit(jax.vmap(chunk_fn, in_axes=(0, None)), donate_argnums=0)
         .lower(state, jnp.asarray(0, jnp.int32))
