@@ -101,13 +101,18 @@ def enable_compilation_cache() -> Path | None:
     if configured:
         _enabled_dir = Path(configured)
         return _enabled_dir
+    limit = max_bytes()
     path = cache_dir()
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError:
         return None
+    try:  # the size bound needs filelock (in the jax extra); without it, no cache is safer
+        import filelock  # noqa: F401
+    except ImportError:
+        return None
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_S)
-    jax.config.update("jax_compilation_cache_max_size", max_bytes())
+    jax.config.update("jax_compilation_cache_max_size", limit)
     _enabled_dir = path
     return path
