@@ -19,7 +19,7 @@ from flexdisassembly.scenarios import Range, Scenario, ScenarioError
         ("k=200:700,phi=-30:30", (200, 700), (-30, 30)),
         (" k = 1e3 , phi = 60 ", (1000, 1000), (60, 60)),
         ("k=U,phi=O", (1000, 1000), (-30, 30)),
-        ("phi=-180:180,k=10:20", (10, 20), (-180, 180)),
+        ("phi=-90:90,k=10:20", (10, 20), (-90, 90)),
     ],
 )
 def test_parse_text_forms(text, k, phi):
@@ -40,7 +40,7 @@ def test_canonical_text_round_trips():
         ("k=0,phi=0", "k", "k > 0"),
         ("k=-5,phi=0", "k", "k > 0"),
         ("k=700:200,phi=0", "k", "lo <= hi"),
-        ("k=200,phi=200", "phi", "[-180, 180]"),
+        ("k=200,phi=200", "phi", "[-90, 90]"),
         ("k=200,phi=10:-10", "phi", "lo <= hi"),
         ("X", "scenario", "S, O, U"),
         ("SOU", "scenario", "S, O, U"),

@@ -11,8 +11,11 @@ U[-30, 30]), ``U`` unexplored (k 1000, phi 60). Two letters mix them, k-letter f
     k=U,phi=O                               a preset letter per field
     path/to/scenario.yaml | .toml           a file {k: 450 | [lo, hi] | "U", phi: ..., name: ...}
 
-Invalid input raises :class:`ScenarioError` naming the field, the value and what is
-allowed.
+The task admits ``phi`` in [-90, 90] deg: the half-space in front of the door (beyond,
+``p`` would point into the door; docs/task.md). Invalid input raises
+:class:`ScenarioError` naming the field, the value and what is allowed. Named sets of
+test scenarios (:data:`SCENARIO_SETS`: ``table2``, ``heldout``) expand with
+:func:`expand`.
 """
 
 from __future__ import annotations
@@ -25,7 +28,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-PHI_LIMIT_DEG = 180.0
+#: Admitted extraction directions: |phi| <= 90 deg, the half-space in front of the door
+#: (p = (cos phi, sin phi, 0) with cos phi >= 0); beyond it p points into the door.
+PHI_LIMIT_DEG = 90.0
 
 
 class ScenarioError(ValueError):
@@ -74,7 +79,7 @@ class Scenario:
             low=-PHI_LIMIT_DEG,
             low_open=False,
             high=PHI_LIMIT_DEG,
-            allowed=f"phi in [-{PHI_LIMIT_DEG:g}, {PHI_LIMIT_DEG:g}] (deg)",
+            allowed=f"phi in [-{PHI_LIMIT_DEG:g}, {PHI_LIMIT_DEG:g}] (deg, the half-space in front of the door)",
         )
         if not self.name:
             object.__setattr__(self, "name", f"k={self.k.text()},phi={self.phi_deg.text()}")
@@ -103,11 +108,12 @@ class Scenario:
 
 
 def _check_range(field: str, r: Range, *, low: float, low_open: bool, high: float, allowed: str) -> None:
-    for v in (r.lo, r.hi):
+    for end, v in (("lo", r.lo), ("hi", r.hi)):
         if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
             raise ScenarioError(f"{field}: {v!r} is not a finite number; allowed: {allowed}")
         if (v <= low if low_open else v < low) or v > high:
-            raise ScenarioError(f"{field}: {v:g} is out of range; allowed: {allowed}")
+            where = "" if r.lo == r.hi else f" (the {end} end of range {r.lo:g}:{r.hi:g})"
+            raise ScenarioError(f"{field}: {v:g}{where} is out of range; allowed: {allowed}")
     if r.lo > r.hi:
         raise ScenarioError(f"{field}: range {r.lo:g}:{r.hi:g} has lo > hi; allowed: lo <= hi")
 
@@ -119,6 +125,17 @@ PRESET_NAMES = {"S": "structured", "O": "operation range", "U": "unexplored"}
 #: The Table 2 combinations: training in {SS, OO}, testing in {SS, OO, UO, OU, UU}.
 TABLE2_TRAIN = ("SS", "OO")
 TABLE2_TEST = ("SS", "OO", "UO", "OU", "UU")
+#: Named sets of test scenarios, accepted wherever several test scenarios are
+#: (``flexdis evaluate --test heldout``, ``flexdis baseline NAME --scenario table2``).
+#: ``heldout``: fixed elements spanning k in [10, 1500] N/m and the admitted directions,
+#: none of them in a training preset (docs/generalisation.md).
+SCENARIO_SETS: dict[str, tuple[str, ...]] = {
+    "table2": TABLE2_TEST,
+    "heldout": (
+        "k=10,phi=0", "k=50,phi=-60", "k=150,phi=75", "k=300,phi=-90", "k=600,phi=90",
+        "k=800,phi=45", "k=1200,phi=-45", "k=1500,phi=-85", "k=1500,phi=10",
+    ),
+}
 
 _LETTERS = "".join(PRESET_K)
 _FIELDS = {"k": PRESET_K, "phi": PRESET_PHI}
@@ -217,6 +234,13 @@ def parse(spec: str | Scenario | Mapping[str, Any]) -> Scenario:
             raise ScenarioError(f"scenario: key {key!r} given twice")
         fields[key] = value
     return from_mapping(fields, name=text.replace(" ", ""))
+
+
+def expand(spec: str | Scenario | Mapping[str, Any]) -> list[Scenario]:
+    """The scenarios of a set name (:data:`SCENARIO_SETS`), or ``[parse(spec)]``."""
+    if isinstance(spec, str) and spec.strip().lower() in SCENARIO_SETS:
+        return [parse(text) for text in SCENARIO_SETS[spec.strip().lower()]]
+    return [parse(spec)]
 
 
 def presets() -> list[Scenario]:

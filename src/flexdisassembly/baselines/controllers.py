@@ -82,7 +82,8 @@ class ForceFeedbackController:
     Every search step costs one control step at a small distance (low force), so the
     whole search fits in the 50-step horizon. Limits: it finds the minimum only if the
     nominal direction is within 90 deg of ``p`` (beyond, the constrained-zone force is
-    flat in angle), and sensor noise larger than the force differences between trial
+    flat in angle; with the door normal as nominal direction that holds for every
+    direction the task admits, |phi| <= 90 deg, edges included: docs/evaluation.md), and sensor noise larger than the force differences between trial
     directions (about ``k r sin h``) makes it stop early.
     """
 

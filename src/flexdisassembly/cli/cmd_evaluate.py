@@ -6,7 +6,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from flexdisassembly.agents.run_config import RunConfig
-from flexdisassembly.cli.common import positive_int, print_table, scenario_arg
+from flexdisassembly.cli.common import positive_int, print_table, scenario_arg, scenarios_arg
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.evaluation.metrics import THRESHOLDS_DEG
 from flexdisassembly.io import atomic_write_json
@@ -17,7 +17,8 @@ def register(sub) -> None:
 
     p = sub.add_parser("evaluate", help="evaluate trained run folders on test scenarios")
     p.add_argument("runs", nargs="+", help="run folders (or folders holding run folders)")
-    p.add_argument("--test", type=scenario_arg, action="append", default=None, help="test scenario (repeatable; default SS)")
+    p.add_argument("--test", type=scenarios_arg, action="extend", default=None,
+                   help="test scenario or set name (table2, heldout; repeatable; default SS)")
     p.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="test episodes per run (100)")
     p.add_argument("--seed", type=int, default=TEST_SEED, help=f"seed of the first test episode ({TEST_SEED})")
     p.add_argument("--env", choices=ENV_BACKENDS, default="analytic", help="simulator (analytic)")

@@ -17,6 +17,15 @@ def scenario_arg(text: str):
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def scenarios_arg(text: str):
+    """argparse type (use with ``action="extend"``): a scenario text or a set name
+    (``table2``, ``heldout``), as a list of scenarios."""
+    try:
+        return scenarios.expand(text)
+    except scenarios.ScenarioError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def positive_int(name: str):
     def parse(text: str) -> int:
         try:
