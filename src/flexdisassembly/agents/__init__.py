@@ -37,8 +37,10 @@ def train(rc: RunConfig, run_dir: str | Path, **kwargs: Any) -> dict[str, Any]:
 
 
 def load_policy(run_dir: str | Path):
-    """The trained policy of a finished run folder, whatever its backend."""
-    run_dir = Path(run_dir)
+    """The trained policy of a finished run folder (or ``pretrained:NAME``), whatever its backend."""
+    from flexdisassembly.agents.pretrained import resolve_run_dir
+
+    run_dir = resolve_run_dir(run_dir)
     if not (run_dir / "run.yaml").is_file():
         raise FileNotFoundError(f"run folder: {str(run_dir)!r} has no run.yaml (not a run folder?)")
     rc = RunConfig.load(run_dir)

@@ -14,8 +14,8 @@ def register(sub) -> None:
     p = sub.add_parser("disassemble", help="remove a door's seal with the hybrid planner (global + local + manager)")
     p.add_argument("--door", default=None,
                    help="door config YAML or a shipped door name (default: the refrigerator door, configs/doors/refrigerator.yaml)")
-    p.add_argument("--local-planner", required=True, dest="local_planner", metavar="RUN_DIR|CONTROLLER",
-                   help=f"a trained run folder (either backend) or a scripted controller ({', '.join(CONTROLLERS)})")
+    p.add_argument("--local-planner", required=True, dest="local_planner", metavar="RUN_DIR|pretrained:NAME|CONTROLLER",
+                   help=f"a trained run folder (either backend), pretrained:NAME or a scripted controller ({', '.join(CONTROLLERS)})")
     p.add_argument("--seal", choices=("analytic", "deformable"), default="analytic",
                    help="force source: the paper's analytic model, or the simulated peeling seal (analytic)")
     p.add_argument("--video", default=None, help="film the run: .mp4 or .gif")

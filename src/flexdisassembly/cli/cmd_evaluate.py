@@ -16,7 +16,7 @@ def register(sub) -> None:
     from flexdisassembly.envs.backends import ENV_BACKENDS
 
     p = sub.add_parser("evaluate", help="evaluate trained run folders on test scenarios")
-    p.add_argument("runs", nargs="+", help="run folders (or folders holding run folders)")
+    p.add_argument("runs", nargs="+", help="run folders (or folders holding run folders, or pretrained:NAME)")
     p.add_argument("--test", type=scenarios_arg, action="extend", default=None,
                    help="test scenario or set name (table2, heldout; repeatable; default SS)")
     p.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="test episodes per run (100)")
@@ -29,8 +29,10 @@ def register(sub) -> None:
 
 
 def find_runs(paths: list[str]) -> list[Path]:
+    from flexdisassembly.agents.pretrained import resolve_run_dir
+
     runs: list[Path] = []
-    for p in map(Path, paths):
+    for p in map(resolve_run_dir, paths):
         if (p / "run.yaml").is_file():
             runs.append(p)
         elif p.is_dir():

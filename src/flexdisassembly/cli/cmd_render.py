@@ -13,7 +13,7 @@ VIDEO_SUFFIXES = (".mp4", ".gif")
 
 def register(sub) -> None:
     p = sub.add_parser("render", help="film one episode of a trained agent or a scripted controller")
-    p.add_argument("policy", help=f"a run folder (RUN_DIR) or a scripted controller ({', '.join(CONTROLLERS)})")
+    p.add_argument("policy", help=f"a run folder (RUN_DIR), pretrained:NAME or a scripted controller ({', '.join(CONTROLLERS)})")
     p.add_argument("--scenario", type=scenario_arg, default=scenario_arg("S"), help="scenario text (S)")
     p.add_argument("--env", choices=ENV_BACKENDS, default="mujoco", help="simulator (mujoco: the robot; analytic: a top view)")
     p.add_argument("--out", required=True, help="video file, .mp4 or .gif")
@@ -33,8 +33,9 @@ def load_policy(name: str, config):
         from flexdisassembly.baselines.controllers import make_controller
 
         return make_controller(name, config)
-    if not Path(name).is_dir():
-        raise FileNotFoundError(f"policy: {name!r} is neither a run folder nor a controller ({', '.join(CONTROLLERS)})")
+    if not (name.startswith("pretrained:") or Path(name).is_dir()):
+        raise FileNotFoundError(f"policy: {name!r} is neither a run folder, pretrained:NAME nor a controller "
+                                f"({', '.join(CONTROLLERS)})")
     try:
         from flexdisassembly.agents import load_policy as load_agent
     except ImportError as exc:

@@ -4,7 +4,8 @@ Every agent is scored with the same yardstick: the test uses the run's own task
 settings except the reward, which is the evaluation's (adaptive by default), so a
 fixed-reward agent is not judged by the reward it was trained on. Results are cached
 in ``RUN_DIR/eval/<key>.json`` (atomic), so a rerun of ``reproduce`` or
-``evaluate`` reuses them.
+``evaluate`` reuses them; shipped policies (``pretrained:NAME``) are evaluated afresh,
+never cached, so nothing is written into the installed package.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly import scenarios
+from flexdisassembly.agents.pretrained import is_packaged, resolve_run_dir
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
 from flexdisassembly.io import atomic_write_json, read_json
@@ -43,7 +45,7 @@ def _key(test: str, episodes: int, seed: int, env: str, cfg: TaskConfig) -> str:
 def cache_path(run_dir: str | Path, test: Any, episodes: int, *, seed: int = TEST_SEED, env: str = "analytic",
                reward: str = "adaptive", r_min: str | None = None) -> Path:
     """Where :func:`evaluate_run` caches these metrics (``.json``; traces: ``.npz``)."""
-    run_dir = Path(run_dir)
+    run_dir = resolve_run_dir(run_dir)
     cfg = evaluation_config(RunConfig.load(run_dir), reward, r_min)
     return run_dir / EVAL_DIR / f"{_key(scenarios.parse(test).text(), episodes, seed, env, cfg)}.json"
 
@@ -60,19 +62,24 @@ def evaluate_run(
     keep_rollout: bool = False,
     policy: Any = None,
 ) -> dict[str, Any]:
-    """Metrics of one finished run on one test scenario (cached)."""
+    """Metrics of one finished run (or ``pretrained:NAME``) on one test scenario (cached,
+    except for shipped policies)."""
     from flexdisassembly.agents import load_policy
     from flexdisassembly.envs.backends import env_factory
 
-    run_dir = Path(run_dir)
+    run_dir = resolve_run_dir(run_dir)
     rc = RunConfig.load(run_dir)
     scen = scenarios.parse(test)
     cfg = evaluation_config(rc, reward, r_min)
+    make_env = env_factory(env)
+    if is_packaged(run_dir):
+        if keep_rollout:
+            raise ValueError(f"keep_rollout: {str(run_dir)!r} is a shipped policy (read-only); copy it to a run folder first")
+        return evaluate_policy(policy or load_policy(run_dir), scen, episodes, seed=seed, config=cfg, make_env=make_env)[0]
     cache = cache_path(run_dir, scen, episodes, seed=seed, env=env, reward=reward, r_min=r_min)
     rollout_file = cache.with_suffix(".npz")
     if cache.is_file() and (not keep_rollout or rollout_file.is_file()):
         return read_json(cache)["metrics"]
-    make_env = env_factory(env)
     metrics, ro = evaluate_policy(policy or load_policy(run_dir), scen, episodes, seed=seed, config=cfg, make_env=make_env)
     if keep_rollout:
         cache.parent.mkdir(parents=True, exist_ok=True)

@@ -10,7 +10,6 @@ configured direction from ``info["phi_deg"]``.
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -44,16 +43,18 @@ class LocalPlanner:
 
 
 def make_local_planner(spec: str, task: TaskConfig | None = None) -> LocalPlanner:
-    """``ideal``, ``force_feedback``, ``deg45``, or a run folder (RUN_DIR)."""
+    """``ideal``, ``force_feedback``, ``deg45``, a run folder (RUN_DIR) or ``pretrained:NAME``."""
     task = task or TaskConfig()
     if spec in CONTROLLERS:
         from flexdisassembly.baselines.controllers import make_controller
 
         return LocalPlanner(make_controller(spec, task), spec, "scripted")
-    path = Path(spec)
+    from flexdisassembly.agents.pretrained import resolve_run_dir
+
+    path = resolve_run_dir(spec)
     if not path.is_dir():
-        raise FileNotFoundError(f"--local-planner: {spec!r} is neither a run folder nor a scripted controller "
-                                f"({', '.join(CONTROLLERS)})")
+        raise FileNotFoundError(f"--local-planner: {spec!r} is neither a run folder, pretrained:NAME nor a scripted "
+                                f"controller ({', '.join(CONTROLLERS)})")
     from flexdisassembly.agents import load_policy
 
     policy = load_policy(path)
