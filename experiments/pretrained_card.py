@@ -10,10 +10,8 @@ reward and force / ideal on every Table 2 scenario and every ``heldout`` element
 2 % of the force. The card is computed from the copied files, and the folder appears
 whole (written beside it, then renamed), so a half-written policy is never shipped.
 
-Sensor noise is applied to the observation the policy sees: the force reading is
-multiplied by ``1 + rel * N(0, 1)`` (clipped at 0), as the JAX backend's
-``force_noise_rel`` does in training; rewards and metrics use the true force, as the
-environment's own noise does.
+Sensor noise: :class:`flexdisassembly.evaluation.noise.RelativeForceNoise` (the force
+the policy reads is ``F (1 + 0.02 n)``; rewards and metrics keep the true force).
 """
 
 from __future__ import annotations
@@ -25,7 +23,6 @@ import shutil
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import yaml
@@ -35,6 +32,7 @@ from flexdisassembly.agents import RunConfig, default_hyperparameters, is_finish
 from flexdisassembly.agents.pretrained import CARD_FILE, pretrained_root
 from flexdisassembly.baselines.controllers import make_controller
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
+from flexdisassembly.evaluation.noise import RelativeForceNoise
 from flexdisassembly.evaluation.runs import evaluation_config
 from flexdisassembly.io import atomic_write_text, read_json
 
@@ -43,23 +41,6 @@ NOISE_REL = 0.02
 NOISE_SEED = 7
 TASK_FLAGS = {"horizon": "--horizon", "force_noise_std": "--force-noise", "reward": "--reward", "r_min": "--r-min",
               "force_limit": "--force-limit"}
-
-
-class RelativeForceNoise:
-    """Wraps a batched policy: the force it reads is ``F (1 + rel n)``, ``n ~ N(0, 1)``."""
-
-    def __init__(self, policy: Any, rel: float, seed: int):
-        self.policy, self.rel, self.seed = policy, float(rel), int(seed)
-        self.name = getattr(policy, "name", "policy")
-
-    def reset(self, n: int) -> None:
-        self.rng = np.random.default_rng(self.seed)
-        self.policy.reset(n)
-
-    def __call__(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
-        noisy = np.array(obs, copy=True)
-        noisy[:, 3] = np.maximum(noisy[:, 3] * (1.0 + self.rel * self.rng.standard_normal(noisy.shape[0])), 0.0)
-        return self.policy(noisy, info)
 
 
 def train_command(rc: RunConfig) -> str:
