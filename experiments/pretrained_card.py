@@ -52,7 +52,7 @@ def train_command(rc: RunConfig) -> str:
     for key, value in rc.hyperparameters.items():
         if defaults.get(key, object()) != value:
             text = yaml.safe_dump(value, default_flow_style=True, width=10_000).strip()
-            text = text[:-4].strip() if text.endswith("\n...") or text.endswith(" ...") else text
+            text = text[:-4].strip() if text.endswith(("\n...", " ...")) else text
             parts.append(f"--set '{key}={text}'")
     for key, value in rc.task.items():
         parts.append(f"{TASK_FLAGS[key]} {value}" if key in TASK_FLAGS else f"(task setting {key}={value!r})")

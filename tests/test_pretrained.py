@@ -3,16 +3,22 @@
 import json
 import subprocess
 import sys
-import tomllib
 from fnmatch import fnmatch
 from pathlib import Path
 
 import numpy as np
 import pytest
+import tomllib
 
 from flexdisassembly.agents import load_policy
 from flexdisassembly.agents.pretrained import (
-    PretrainedError, card_summary, is_packaged, list_pretrained, pretrained_path, pretrained_root, resolve_run_dir,
+    PretrainedError,
+    card_summary,
+    is_packaged,
+    list_pretrained,
+    pretrained_path,
+    pretrained_root,
+    resolve_run_dir,
 )
 from flexdisassembly.cli.main import main
 
@@ -96,7 +102,7 @@ def test_card_script_copies_only_the_needed_files_and_tabulates_every_scenario(t
     (src / "curve.csv").write_text("step,x\n")  # must not be shipped
     dest = tmp_path / "pretrained"
     r = subprocess.run([sys.executable, str(ROOT / "experiments" / "pretrained_card.py"), "--run", str(src), "--name",
-                        "tiny", "--episodes", "3", "--dest", str(dest)], capture_output=True, text=True, timeout=300)
+                        "tiny", "--episodes", "3", "--dest", str(dest)], capture_output=True, text=True, timeout=300, check=False)
     assert r.returncode == 0, r.stderr
     shipped = dest / "tiny"
     assert sorted(p.name for p in dest.iterdir()) == ["tiny"]
@@ -114,5 +120,5 @@ def test_card_script_copies_only_the_needed_files_and_tabulates_every_scenario(t
     m, _ = evaluate_policy(load_policy(shipped), "UU", 3)
     assert f"| table2 | UU | {m['success_rate']:.2f} | {m['mean_reward']:.3f} | {m['force_ratio_ideal']:.2f} |" in card
     bad = subprocess.run([sys.executable, str(ROOT / "experiments" / "pretrained_card.py"), "--run", str(tmp_path),
-                          "--name", "x", "--dest", str(dest)], capture_output=True, text=True, timeout=120)
+                          "--name", "x", "--dest", str(dest)], capture_output=True, text=True, timeout=120, check=False)
     assert bad.returncode != 0 and "not a finished run folder" in bad.stderr
