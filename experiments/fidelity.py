@@ -93,36 +93,56 @@ def read_off(grid: dict[str, np.ndarray], paper: dict[str, float], tol: float) -
     return out
 
 
-def figure(path: Path, grids: dict, paper: dict, seeds: int) -> None:
+def figure(path: Path, grids: dict, paper: dict, seeds: int, reads: dict) -> None:
+    """Per algorithm: success vs window, success vs angle (solid: the other threshold at
+    the paper's value; dashed: relaxed), and the map of the largest |ours - paper|."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     iw, ia = int(np.argmin(np.abs(WINDOWS - PAPER_W))), int(np.argmin(np.abs(ANGLES - PAPER_A)))
+    iw2, ia2 = int(np.argmin(np.abs(WINDOWS - 0.20))), int(np.argmin(np.abs(ANGLES - 45.0)))
     colors = dict(zip(TESTS, plt.rcParams["axes.prop_cycle"].by_key()["color"]))
-    fig, axes = plt.subplots(len(ALGOS), 2, figsize=(10, 3.0 * len(ALGOS)), sharey=True, squeeze=False)
+    fig, axes = plt.subplots(len(ALGOS), 3, figsize=(14, 3.2 * len(ALGOS)), squeeze=False,
+                             gridspec_kw={"width_ratios": [1, 1, 1.1]})
     for r, algo in enumerate(ALGOS):
+        a0, a1, a2 = axes[r]
         for t in TESTS:
-            g = grids[algo][t]
-            p = paper[algo][t]
-            axes[r, 0].plot(WINDOWS, g[:, ia], color=colors[t], label=f"OO→{t}")
-            axes[r, 1].plot(ANGLES, g[iw, :], color=colors[t], label=f"OO→{t}")
-            for ax in axes[r]:
-                ax.axhline(p, color=colors[t], ls=":", lw=1)
-        axes[r, 0].axvline(PAPER_W, color="k", lw=0.8)
-        axes[r, 1].axvline(PAPER_A, color="k", lw=0.8)
-        axes[r, 0].set_ylabel(f"{algo.upper()} success")
-        axes[r, 0].set_title(f"{algo.upper()}: angle kept at {PAPER_A:g}°", fontsize=9)
-        axes[r, 1].set_title(f"{algo.upper()}: window kept at {PAPER_W:g} m", fontsize=9)
+            g, p = grids[algo][t], paper[algo][t]
+            a0.plot(WINDOWS, g[:, ia], color=colors[t], label=f"OO→{t}")
+            a0.plot(WINDOWS, g[:, ia2], color=colors[t], ls="--", lw=1)
+            a1.plot(ANGLES, g[iw, :], color=colors[t], label=f"OO→{t}")
+            a1.plot(ANGLES, g[iw2, :], color=colors[t], ls="--", lw=1)
+            for ax in (a0, a1):
+                ax.axhline(p, color=colors[t], ls=":", lw=1.5)
+        a0.axvline(PAPER_W, color="k", lw=0.8)
+        a1.axvline(PAPER_A, color="k", lw=0.8)
+        a0.set_ylim(-0.03, 1.03)
+        a1.set_ylim(-0.03, 1.03)
+        a0.set_ylabel(f"{algo.upper()}: success")
+        a0.set_title(f"{algo.upper()}: vs window (solid a = {PAPER_A:g}°, dashed a = 45°)", fontsize=9)
+        a1.set_title(f"{algo.upper()}: vs angle (solid w = {PAPER_W:g} m, dashed w = 0.20 m)", fontsize=9)
+        dev = np.max([np.abs(grids[algo][t] - paper[algo][t]) for t in TESTS], axis=0)
+        im = a2.imshow(dev.T, origin="lower", aspect="auto", cmap="viridis_r", vmin=0, vmax=1,
+                       extent=[WINDOWS[0] - 0.005, WINDOWS[-1] + 0.005, ANGLES[0] - 0.5, ANGLES[-1] + 0.5])
+        a2.contour(WINDOWS, ANGLES, dev.T, levels=[0.05], colors="w", linewidths=1.2)
+        a2.plot([PAPER_W], [PAPER_A], "r+", ms=10, mew=2, label="paper's thresholds")
+        b = reads[algo]["best"]
+        a2.plot([b["window"]], [b["angle"]], "wx", ms=8, mew=2, label=f"best: {b['deviation']:.2f}")
+        a2.set_title(f"{algo.upper()}: largest |ours − paper| over the 5 tests (white: 0.05)", fontsize=9)
+        a2.set_ylabel("a (deg)")
+        a2.legend(fontsize=7, loc="upper right")
+        fig.colorbar(im, ax=a2)
     axes[-1, 0].set_xlabel("distance window w (m): |d − d_s| ≤ w")
     axes[-1, 1].set_xlabel("direction threshold a (deg): θ ≤ a")
-    axes[0, 1].legend(fontsize=8, loc="lower right")
-    fig.suptitle(f"Paper-observation agents trained on OO (JAX, {seeds} seeds, mean); dotted: the paper's success; "
-                 f"black: the paper's thresholds", fontsize=9)
+    axes[-1, 2].set_xlabel("w (m)")
+    axes[0, 1].legend(fontsize=8, loc="center right")
+    fig.suptitle(f"Paper-observation agents trained on OO (JAX, {seeds} seeds, mean over seeds); dotted: the paper's "
+                 f"success; black lines / red cross: the paper's thresholds (0.10 m, 15°)", fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
@@ -193,7 +213,7 @@ def main() -> None:
                                                "read_off": reads, "success_per_seed": per_seed,
                                                "grids": {a: {t: g.tolist() for t, g in gs.items()} for a, gs in grids.items()}})
     if args.figure:
-        figure(Path(args.figure), grids, paper, args.seeds)
+        figure(Path(args.figure), grids, paper, args.seeds, reads)
         print(f"wrote {args.figure}")
     if args.doc:
         doc = Path(args.doc)
