@@ -167,7 +167,7 @@ def test_cli_disassemble_prints_tables_and_writes_plain_json(tmp_path, capsys):
 
 def test_cli_disassemble_refuses_bad_input(capsys):
     assert cli(["disassemble", "--door", "small", "--local-planner", "no-such-run"]) == 2
-    assert "neither a run folder nor a scripted controller" in capsys.readouterr().err
+    assert "neither a run folder, pretrained:NAME nor a scripted controller" in capsys.readouterr().err
     assert cli(["disassemble", "--door", "small", "--local-planner", "ideal", "--video", "x.avi"]) == 2
     assert "--video" in capsys.readouterr().err
 
