@@ -48,6 +48,8 @@ def test_sets_are_the_contract():
     assert [s.name for s in scenarios.expand("OU")] == ["OU"]
     with pytest.raises(ScenarioError, match="unknown preset 'heldot'"):
         scenarios.expand("heldot")
+    with pytest.raises(ScenarioError, match=r"^scenario: 'heldout' is a scenario set \(9 scenarios\); allowed here: one"):
+        scenarios.parse("heldout")  # where one scenario is expected (train --scenario)
 
 
 def test_cli_expands_set_names():

@@ -144,6 +144,9 @@ _NUMBER = r"[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?"
 
 def preset(name: str) -> Scenario:
     """A preset by letters: ``S``, ``O``, ``U`` or a k-letter + direction-letter pair."""
+    if name.strip().lower() in SCENARIO_SETS:
+        raise ScenarioError(f"scenario: {name.strip()!r} is a scenario set ({len(SCENARIO_SETS[name.strip().lower()])} "
+                            "scenarios); allowed here: one scenario (sets are taken by evaluate --test, baseline --scenario)")
     key = name.strip().upper()
     if len(key) == 1:
         key = key * 2
