@@ -71,15 +71,16 @@ def evaluate_run(
     rc = RunConfig.load(run_dir)
     scen = scenarios.parse(test)
     cfg = evaluation_config(rc, reward, r_min)
-    make_env = env_factory(env)
     if is_packaged(run_dir):
         if keep_rollout:
             raise ValueError(f"keep_rollout: {str(run_dir)!r} is a shipped policy (read-only); copy it to a run folder first")
-        return evaluate_policy(policy or load_policy(run_dir), scen, episodes, seed=seed, config=cfg, make_env=make_env)[0]
+        return evaluate_policy(policy or load_policy(run_dir), scen, episodes, seed=seed, config=cfg,
+                               make_env=env_factory(env))[0]
     cache = cache_path(run_dir, scen, episodes, seed=seed, env=env, reward=reward, r_min=r_min)
     rollout_file = cache.with_suffix(".npz")
     if cache.is_file() and (not keep_rollout or rollout_file.is_file()):
         return read_json(cache)["metrics"]
+    make_env = env_factory(env)
     metrics, ro = evaluate_policy(policy or load_policy(run_dir), scen, episodes, seed=seed, config=cfg, make_env=make_env)
     if keep_rollout:
         cache.parent.mkdir(parents=True, exist_ok=True)
