@@ -122,3 +122,14 @@ def test_card_script_copies_only_the_needed_files_and_tabulates_every_scenario(t
     bad = subprocess.run([sys.executable, str(ROOT / "experiments" / "pretrained_card.py"), "--run", str(tmp_path),
                           "--name", "x", "--dest", str(dest)], capture_output=True, text=True, timeout=120, check=False)
     assert bad.returncode != 0 and "not a finished run folder" in bad.stderr
+
+
+def test_evaluate_run_never_caches_a_shipped_policy():
+    from flexdisassembly.evaluation.runs import evaluate_run
+
+    before = _snapshot(pretrained_root())
+    m = evaluate_run(f"pretrained:{NAME}", "OO", 3)
+    assert set(m) >= {"success_rate", "mean_reward", "force_ratio_ideal"}
+    with pytest.raises(ValueError, match="is a shipped policy"):
+        evaluate_run(f"pretrained:{NAME}", "OO", 3, keep_rollout=True)
+    assert _snapshot(pretrained_root()) == before
