@@ -1,7 +1,13 @@
 """Shared test fixtures."""
 
+import os
+import tempfile
+
 import numpy as np
 import pytest
+
+# Checkpoint signatures (flexdisassembly.signing) use a throw-away key, not the user's.
+os.environ.setdefault("FLEXDIS_SIGNING_KEY", os.path.join(tempfile.mkdtemp(prefix="flexdis-key-"), "signing.key"))
 
 
 class RandomPolicy:

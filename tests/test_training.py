@@ -27,7 +27,7 @@ def test_tiny_training_beats_random_policy(tmp_path, algo, steps, random_policy)
     random, _ = evaluate_policy(random_policy, "S", 30)
     assert trained["mean_reward"] > random["mean_reward"] + 0.3, (trained["mean_reward"], random["mean_reward"])
     # the run folder holds what the contract says
-    for name in ("run.yaml", "model.zip", "vecnormalize.pkl", "curve.csv", "result.json"):
+    for name in ("run.yaml", "model.zip", "vecnormalize.npz", "policy.npz", "curve.csv", "result.json"):
         assert (tmp_path / algo / name).is_file(), name
     assert RunConfig.load(tmp_path / algo).same_run(rc)
     rows = Curve.load_rows(tmp_path / algo)
@@ -97,12 +97,19 @@ def test_observation_normalisation_is_saved_and_applied(tmp_path):
     train(rc, tmp_path, progress=False)
     policy = load_policy(tmp_path)
     obs = np.array([[0.1, 0.0, 0.0, 20.0, 0.1]], dtype=np.float32)
-    z = policy.normalize(obs)
+    z = policy.normalize_obs(obs)
     assert np.all(np.abs(z) <= 10) and not np.allclose(z, obs)
     a = policy(obs, {})
     assert a.shape == (1, 3) and np.all(np.abs(a) <= 1.0 + 1e-6)
     # the policy sees what training saw: normalised with the saved statistics
-    np.testing.assert_allclose(policy.normalize(obs), np.clip((obs - policy._mean) / policy._std, -10, 10), rtol=1e-6)
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from flexdisassembly.agents.sb3_backend import make_training_env
+    from flexdisassembly.agents.sb3_export import load_normalizer
+
+    vn = load_normalizer(tmp_path / "vecnormalize.npz", make_training_env(rc).venv, training=False)
+    assert isinstance(vn, VecNormalize) and vn.obs_rms.count > 2_000
+    np.testing.assert_allclose(policy.normalize_obs(obs), vn.normalize_obs(obs), rtol=1e-6)
 
 
 def test_killed_reproduce_loses_no_finished_seed(tmp_path):

@@ -257,8 +257,6 @@ def test_the_shipped_tuned_config_is_an_agent_config_train_and_reproduce_accept(
 def test_intermediate_evaluation_sees_what_the_saved_policy_sees(tmp_path, features):
     """The pruner's scores come from the live model exactly as SB3Policy plays the saved one."""
     from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import VecNormalize
-
     from flexdisassembly.agents import RunConfig, load_policy, train
     from flexdisassembly.agents.sb3_backend import make_training_env
     from flexdisassembly.evaluation import evaluate_policy
@@ -267,10 +265,19 @@ def test_intermediate_evaluation_sees_what_the_saved_policy_sees(tmp_path, featu
     hp = {"n_steps": 64} if features is None else {"n_steps": 64, "features": features}
     rc = RunConfig(algo="ppo", scenario="OO", steps=1024, seed=0, hyperparameters=hp)
     train(rc, tmp_path, progress=False)
-    venv = VecNormalize.load(str(tmp_path / "vecnormalize.pkl"), make_training_env(rc).venv)
+    from flexdisassembly.agents.sb3_export import load_normalizer
+
+    venv = load_normalizer(tmp_path / "vecnormalize.npz", make_training_env(rc).venv)
     model = PPO.load(tmp_path / "model.zip", env=venv, device="cpu")
     live, _ = evaluate_policy(LivePolicy(model, rc), "OO", 8, seed=2_000_000)
     saved, _ = evaluate_policy(load_policy(tmp_path), "OO", 8, seed=2_000_000)
     import numpy as np
 
-    np.testing.assert_equal(live, saved)  # NaN == NaN (no extraction), everything else exact
+    # the saved policy is played in numpy float64 (policy.npz), the live one in torch float32
+    assert live.keys() == saved.keys()
+    for key in live:
+        a, b = live[key], saved[key]
+        if isinstance(a, dict):
+            np.testing.assert_allclose(list(a.values()), list(b.values()), rtol=1e-6, atol=1e-6)
+        else:
+            np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-6, equal_nan=True, err_msg=key)

@@ -49,7 +49,9 @@ def load_policy(run_dir: str | Path):
 
         return SB3Policy(run_dir)
     from flexdisassembly.agents import jax_backend
+    from flexdisassembly.agents.sb3_export import POLICY_KEYS, read_npz
 
+    read_npz(run_dir / "policy.npz", POLICY_KEYS)  # a missing, truncated or incomplete file: one clear line
     return jax_backend.load_jax_policy(run_dir)
 
 

@@ -3,7 +3,8 @@
 A run folder (``RUN_DIR``) holds, whatever the backend:
 
 * ``run.yaml``: this :class:`RunConfig`, fully resolved (what ``--config`` can load back);
-* the policy (SB3: ``model.zip`` + ``vecnormalize.pkl``; JAX: ``policy.npz``);
+* the policy, ``policy.npz`` (both backends; read without pickle). SB3 also keeps
+  ``model.zip`` + ``vecnormalize.npz`` for continuing training;
 * ``curve.csv``: the learning curve, columns ``step, episodes, mean_reward, success_rate``
   (training episodes finished in each logging interval);
 * ``result.json``: written last and atomically; its presence means the run finished.

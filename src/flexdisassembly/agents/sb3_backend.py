@@ -2,10 +2,13 @@
 
 * Observations are normalised by ``VecNormalize`` (running mean/variance, rewards
   untouched: they are already in [-1, 1]); its statistics are saved beside the model
-  and applied, frozen, at evaluation (:class:`SB3Policy`).
+  (``vecnormalize.npz``) and applied, frozen, at evaluation.
+* Evaluation reads only ``policy.npz`` (:mod:`flexdisassembly.agents.sb3_export`: the
+  actor as arrays, no pickle); ``model.zip`` stays for continuing training in SB3.
 * Checkpoints every ``checkpoint_every`` steps (model, normaliser, replay buffer, the
   curve so far) in ``RUN_DIR/checkpoint``; rerunning the same run resumes from the
-  last one. The episodes in flight at the interruption restart, so a resumed run is
+  last one, if its pickles carry this user's signature (:mod:`flexdisassembly.signing`)
+  or ``trust_checkpoint`` is given. One writer per run folder (:mod:`flexdisassembly.runlock`). The episodes in flight at the interruption restart, so a resumed run is
   not bit-identical to an uninterrupted one.
 * ``curve.csv`` (see :mod:`flexdisassembly.agents.curve`), TensorBoard logs in
   ``RUN_DIR/tb``, ``monitor.csv`` files per env.
@@ -24,12 +27,16 @@ import numpy as np
 from flexdisassembly.agents.curve import Curve
 from flexdisassembly.agents.features import FeatureWrapper, make_features
 from flexdisassembly.agents.run_config import RESULT_FILE, RunConfig
+from flexdisassembly.agents.sb3_export import export_model, load_normalizer, save_normalizer
 from flexdisassembly.envs import ENV_ID
 from flexdisassembly.io import atomic_write_json, read_json
+from flexdisassembly.signing import sign
 
 MODEL_FILE = "model.zip"
-NORMALIZER_FILE = "vecnormalize.pkl"
+NORMALIZER_FILE = "vecnormalize.npz"
 CHECKPOINT_DIR = "checkpoint"
+#: The files of a checkpoint that hold pickles (loaded only when signed or trusted).
+PICKLED = [MODEL_FILE, "replay_buffer.pkl"]
 
 #: Hyperparameter keys each algorithm accepts (``configs/agents/<algo>.yaml``).
 COMMON_KEYS = {"learning_rate", "learning_rate_schedule", "gamma", "net_arch", "n_envs", "normalize_observations", "features"}
@@ -150,9 +157,10 @@ def save_checkpoint(model, run_dir: Path, rc: RunConfig, curve: Curve) -> Path:
         shutil.rmtree(tmp)
     tmp.mkdir(parents=True)
     model.save(tmp / MODEL_FILE)
-    model.get_vec_normalize_env().save(str(tmp / NORMALIZER_FILE))
+    save_normalizer(model.get_vec_normalize_env(), tmp / NORMALIZER_FILE)
     if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
         model.save_replay_buffer(tmp / "replay_buffer.pkl")
+    sign(tmp, PICKLED)
     curve.until(model.num_timesteps).save(tmp)
     atomic_write_json(tmp / "state.json", {"num_timesteps": int(model.num_timesteps), "run": rc.to_dict()})
     old = run_dir / (CHECKPOINT_DIR + ".old")
@@ -176,25 +184,36 @@ def train(
     progress: bool | None = None,
     torch_threads: int = 1,
     callback: Any = None,
+    trust_checkpoint: bool = False,
 ) -> dict[str, Any]:
     """Train (or resume, or skip if finished) the run ``rc`` in ``run_dir``.
 
-    Returns the contents of ``result.json``.
+    Returns the contents of ``result.json``. Refuses a folder that holds a different
+    run, finished or not, and a folder another process is writing.
+    ``trust_checkpoint``: resume from a checkpoint whose pickles this user did not sign.
     """
+    from flexdisassembly.runlock import folder_lock
+
+    check_hyperparameters(rc.algo, rc.hyperparameters)
+    with folder_lock(run_dir):
+        return _train_locked(rc, Path(run_dir), checkpoint_every, log_every, progress, torch_threads, callback,
+                             trust_checkpoint)
+
+
+def _train_locked(rc, run_dir, checkpoint_every, log_every, progress, torch_threads, callback, trust_checkpoint):
     import torch
 
-    run_dir = Path(run_dir)
+    from flexdisassembly.signing import require_trusted
+
     result_path = run_dir / RESULT_FILE
-    if result_path.is_file():
-        return read_json(result_path)
-    check_hyperparameters(rc.algo, rc.hyperparameters)
-    run_dir.mkdir(parents=True, exist_ok=True)
     existing = run_dir / "run.yaml"
     if existing.is_file() and not RunConfig.load(existing).same_run(rc):
         raise ValueError(
             f"run folder: {str(run_dir)!r} holds a different run (see its run.yaml); "
             "use another --out or delete it"
         )
+    if result_path.is_file():
+        return read_json(result_path)
     rc.save(run_dir)
     torch.set_num_threads(torch_threads)
     cls = _algo_class(rc.algo)
@@ -203,10 +222,9 @@ def train(
     log_every = log_every or max(1_000, min(10_000, rc.steps // 50))
     started = time.perf_counter()
     if (ckpt / "state.json").is_file():
-        from stable_baselines3.common.vec_env import VecNormalize
-
+        require_trusted(ckpt, PICKLED, trust_checkpoint)
         state_file = read_json(ckpt / "state.json")
-        venv = VecNormalize.load(str(ckpt / NORMALIZER_FILE), venv.venv)
+        venv = load_normalizer(ckpt / NORMALIZER_FILE, venv.venv)
         model = cls.load(ckpt / MODEL_FILE, env=venv, device="cpu", tensorboard_log=str(run_dir / "tb"))
         if (ckpt / "replay_buffer.pkl").is_file():
             model.load_replay_buffer(ckpt / "replay_buffer.pkl")
@@ -235,7 +253,8 @@ def train(
     wall = time.perf_counter() - started
     curve.tick(model.num_timesteps, force=True)
     model.save(run_dir / MODEL_FILE)
-    model.get_vec_normalize_env().save(str(run_dir / NORMALIZER_FILE))
+    sign(run_dir, [MODEL_FILE])
+    export_model(model, rc.algo, run_dir, rc.hyperparameters.get("features"))
     curve.save(run_dir)
     result = {
         "steps": int(model.num_timesteps),
@@ -251,45 +270,9 @@ def train(
     return result
 
 
-class SB3Policy:
-    """A trained SB3 run as a batched, deterministic policy for evaluation.
+def SB3Policy(run_dir: str | Path):
+    """The evaluation policy of a finished SB3 run: ``policy.npz`` played with numpy (no
+    torch, no pickle; :func:`flexdisassembly.agents.sb3_export.load_sb3_policy`)."""
+    from flexdisassembly.agents.sb3_export import load_sb3_policy
 
-    Applies the run's frozen observation normalisation exactly as ``VecNormalize``
-    did in training (same statistics, epsilon and clipping).
-    """
-
-    def __init__(self, run_dir: str | Path):
-        import pickle
-
-        run_dir = Path(run_dir)
-        rc = RunConfig.load(run_dir)
-        if not (run_dir / MODEL_FILE).is_file():
-            raise FileNotFoundError(f"run folder: {str(run_dir)!r} has no {MODEL_FILE} (unfinished run?)")
-        self.run_config = rc
-        self.model = _algo_class(rc.algo).load(run_dir / MODEL_FILE, device="cpu")
-        with open(run_dir / NORMALIZER_FILE, "rb") as fh:
-            norm = pickle.load(fh)
-        self._normalize = bool(norm.norm_obs)
-        self._mean = norm.obs_rms.mean.astype(np.float64)
-        self._std = np.sqrt(norm.obs_rms.var + norm.epsilon)
-        self._clip = float(norm.clip_obs)
-        self.name = f"{rc.algo}:{run_dir.name}"
-        self._features = make_features(rc.hyperparameters.get("features"), rc.task_config.horizon)
-        self._fresh = True
-
-    def normalize(self, obs: np.ndarray) -> np.ndarray:
-        if not self._normalize:
-            return obs.astype(np.float32)
-        return np.clip((obs - self._mean) / self._std, -self._clip, self._clip).astype(np.float32)
-
-    def reset(self, n: int) -> None:
-        self._fresh = True
-
-    def __call__(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
-        x = obs
-        if self._features is not None:
-            x = self._features.reset(obs) if self._fresh else self._features.push(obs)
-        self._fresh = False
-        actions, _ = self.model.predict(self.normalize(x), deterministic=True)
-        actions = np.asarray(actions, dtype=np.float32).reshape(obs.shape[0], 3)
-        return actions if self._features is None else self._features.to_world(actions)
+    return load_sb3_policy(run_dir)

@@ -1,0 +1,320 @@
+"""SB3 runs without pickle: the actor and the normaliser as plain arrays.
+
+Evaluating a run folder must never execute code from it. SB3's ``model.zip`` holds
+cloudpickle data and ``VecNormalize.save`` is a pickle, so a run folder from a stranger
+could run anything when loaded. This module writes, at the end of every SB3 run:
+
+* ``policy.npz``: the deterministic actor in the JAX backend's format
+  (:mod:`flexdisassembly.agents.jax_backend.policy`): ``actor/<i>/w`` (``x @ w``),
+  ``actor/<i>/b``, ``activation``, ``squash`` (``tanh`` for SAC's mean and DDPG's actor,
+  ``clip`` for PPO's mean, as ``model.predict(deterministic=True)``), ``obs_mean``,
+  ``obs_var`` and ``features`` (JSON of the agent config's features spec, ``""`` for the
+  paper observation);
+* ``vecnormalize.npz``: the VecNormalize statistics (mean, var, count, epsilon,
+  clip_obs, norm_obs), from which training resumes and a live VecNormalize is rebuilt.
+
+Both are read with ``np.load(allow_pickle=False)``: numbers and strings only, and
+:class:`NumpyPolicy` plays the actor with numpy alone (no torch, no JAX).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flexdisassembly.io import atomic_write_bytes
+
+POLICY_FILE = "policy.npz"  # as the JAX backend's (flexdisassembly.agents.jax_backend.policy)
+
+NORMALIZER_NPZ = "vecnormalize.npz"
+#: The normalisation the numpy policy applies (SB3's VecNormalize defaults).
+NORM_EPS = 1e-8
+CLIP_OBS = 10.0
+SQUASH = {"sac": "tanh", "ddpg": "tanh", "ppo": "clip"}
+
+
+class PolicyFileError(ValueError):
+    """A policy or normaliser file that is missing, truncated or malformed."""
+
+
+# -- normaliser -------------------------------------------------------------------------
+def save_normalizer(vec_normalize: Any, path: str | Path) -> Path:
+    """``VecNormalize`` statistics as npz (no pickle)."""
+    rms = vec_normalize.obs_rms
+    buf = io.BytesIO()
+    np.savez(
+        buf,
+        mean=np.asarray(rms.mean, np.float64),
+        var=np.asarray(rms.var, np.float64),
+        count=np.asarray(float(rms.count)),
+        epsilon=np.asarray(float(vec_normalize.epsilon)),
+        clip_obs=np.asarray(float(vec_normalize.clip_obs)),
+        norm_obs=np.asarray(bool(vec_normalize.norm_obs)),
+    )
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def read_npz(path: str | Path, required: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """The arrays of an npz file, refused with one line if absent, truncated or incomplete."""
+    path = Path(path)
+    if not path.is_file():
+        raise PolicyFileError(f"{path.name}: {str(path)!r} does not exist (is the run finished?)")
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            arrays = {k: f[k] for k in f.files}
+    except Exception as exc:  # zipfile.BadZipFile, ValueError (pickled object), OSError, EOFError
+        raise PolicyFileError(f"{path.name}: {str(path)!r} is not a readable npz file ({type(exc).__name__}: {exc})") from None
+    missing = [k for k in required if k not in arrays]
+    if missing:
+        raise PolicyFileError(f"{path.name}: {str(path)!r} lacks {', '.join(missing)}")
+    return arrays
+
+
+def load_normalizer(path: str | Path, venv: Any, training: bool = True) -> Any:
+    """A ``VecNormalize`` around ``venv`` with the saved statistics (resume, live policies)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    a = read_npz(path, ("mean", "var", "count", "epsilon", "clip_obs", "norm_obs"))
+    vn = VecNormalize(venv, training=training, norm_obs=bool(a["norm_obs"]), norm_reward=False,
+                      clip_obs=float(a["clip_obs"]), epsilon=float(a["epsilon"]))
+    if vn.obs_rms.mean.shape != a["mean"].shape:
+        raise PolicyFileError(f"{NORMALIZER_NPZ}: statistics of shape {a['mean'].shape} do not fit observations "
+                              f"of shape {vn.obs_rms.mean.shape}")
+    vn.obs_rms.mean = a["mean"].copy()
+    vn.obs_rms.var = a["var"].copy()
+    vn.obs_rms.count = float(a["count"])
+    return vn
+
+
+# -- actor -------------------------------------------------------------------------------
+def _linear_layers(modules: Any) -> tuple[list[dict[str, np.ndarray]], str]:
+    """The Linear layers of a torch Sequential (``x @ w + b`` convention) and its activation."""
+    import torch.nn as nn
+
+    layers, acts = [], set()
+    for m in modules:
+        if isinstance(m, nn.Linear):
+            layers.append({"w": m.weight.detach().cpu().numpy().T.astype(np.float64),
+                           "b": m.bias.detach().cpu().numpy().astype(np.float64)})
+        elif isinstance(m, nn.ReLU):
+            acts.add("relu")
+        elif isinstance(m, nn.Tanh):
+            acts.add("tanh")
+        elif not isinstance(m, (nn.Identity, nn.Flatten)):
+            raise PolicyFileError(f"policy: layer {type(m).__name__} cannot be exported; allowed: Linear, ReLU, Tanh")
+    if len(acts) > 1:
+        raise PolicyFileError(f"policy: mixed activations {sorted(acts)} cannot be exported")
+    return layers, (acts.pop() if acts else "relu")
+
+
+def actor_arrays(model: Any, algo: str) -> tuple[dict[str, np.ndarray], str]:
+    """The deterministic actor of an SB3 model as ``actor/<i>/{w,b}`` arrays + activation."""
+    import torch.nn as nn
+
+    policy = model.policy
+    if algo == "sac":
+        hidden, act = _linear_layers(policy.actor.latent_pi)
+        layers = hidden + _linear_layers([policy.actor.mu])[0]
+    elif algo == "ddpg":
+        mods = list(policy.actor.mu)
+        if not isinstance(mods[-1], nn.Tanh):
+            raise PolicyFileError("policy: DDPG actor does not end with Tanh")
+        layers, act = _linear_layers(mods[:-1])
+    elif algo == "ppo":
+        hidden, act = _linear_layers(policy.mlp_extractor.policy_net)
+        layers = hidden + _linear_layers([policy.action_net])[0]
+    else:
+        raise PolicyFileError(f"algo: {algo!r} cannot be exported; allowed: {', '.join(SQUASH)}")
+    out = {}
+    for i, layer in enumerate(layers):
+        out[f"actor/{i}/w"], out[f"actor/{i}/b"] = layer["w"], layer["b"]
+    return out, act
+
+
+def _check_action_space(model: Any) -> None:
+    space = model.action_space
+    if not (np.all(space.low == -1.0) and np.all(space.high == 1.0)):
+        raise PolicyFileError("policy: only a [-1, 1] action box can be exported (SB3 rescales others)")
+
+
+def policy_bytes(model: Any, algo: str, vec_normalize: Any, features: Any = None) -> bytes:
+    """``policy.npz``'s content for a live model and its normaliser."""
+    _check_action_space(model)
+    arrays, activation = actor_arrays(model, algo)
+    if vec_normalize.norm_obs and (float(vec_normalize.epsilon) != NORM_EPS or float(vec_normalize.clip_obs) != CLIP_OBS):
+        raise PolicyFileError(f"policy: VecNormalize epsilon {vec_normalize.epsilon} / clip_obs {vec_normalize.clip_obs} "
+                              f"differ from the numpy policy's {NORM_EPS} / {CLIP_OBS}")
+    spec = features if features and dict(features).get("type", "paper") != "paper" else None
+    buf = io.BytesIO()
+    np.savez(
+        buf,
+        algo=np.asarray(algo),
+        activation=np.asarray(activation),
+        squash=np.asarray(SQUASH[algo]),
+        normalize_observations=np.asarray(bool(vec_normalize.norm_obs)),
+        obs_mean=np.asarray(vec_normalize.obs_rms.mean, np.float64),
+        obs_var=np.asarray(vec_normalize.obs_rms.var, np.float64),
+        features=np.asarray(json.dumps(spec, sort_keys=True) if spec else ""),
+        **arrays,
+    )
+    return buf.getvalue()
+
+
+def export_model(model: Any, algo: str, out_dir: str | Path, features: Any = None) -> Path:
+    """Write ``policy.npz`` and ``vecnormalize.npz`` of a live model into ``out_dir``."""
+    out_dir = Path(out_dir)
+    vn = model.get_vec_normalize_env()
+    save_normalizer(vn, out_dir / NORMALIZER_NPZ)
+    return atomic_write_bytes(out_dir / POLICY_FILE, policy_bytes(model, algo, vn, features))
+
+
+def export_sb3_policy(run_dir: str | Path) -> Path:
+    """Write ``policy.npz`` for a finished SB3 run folder written by this toolkit.
+
+    Reads ``model.zip`` and the normaliser, so it UNPICKLES: use it only on run folders
+    you wrote (new runs get ``policy.npz`` at the end of training without this call).
+    """
+    from flexdisassembly.agents.run_config import RunConfig
+    from flexdisassembly.agents.sb3_backend import MODEL_FILE, _algo_class, make_training_env
+
+    run_dir = Path(run_dir)
+    rc = RunConfig.load(run_dir)
+    venv = make_training_env(rc)
+    try:
+        if (run_dir / NORMALIZER_NPZ).is_file():
+            vn = load_normalizer(run_dir / NORMALIZER_NPZ, venv.venv, training=False)
+        else:
+            from stable_baselines3.common.vec_env import VecNormalize
+
+            vn = VecNormalize.load(str(run_dir / "vecnormalize.pkl"), venv.venv)
+        model = _algo_class(rc.algo).load(run_dir / MODEL_FILE, env=vn, device="cpu")
+        save_normalizer(vn, run_dir / NORMALIZER_NPZ)
+        return atomic_write_bytes(run_dir / POLICY_FILE,
+                                  policy_bytes(model, rc.algo, vn, rc.hyperparameters.get("features")))
+    finally:
+        venv.close()
+
+
+# -- loading (numpy only) ------------------------------------------------------------------
+POLICY_KEYS = ("algo", "activation", "squash", "normalize_observations", "obs_mean", "obs_var", "actor/0/w", "actor/0/b")
+
+
+class NumpyPolicy:
+    """``reset(n)`` / ``__call__(obs (n, d), info) -> actions (n, 3)``, deterministic, numpy only.
+
+    The same computation as the JAX backend's :class:`~flexdisassembly.agents.jax_backend.policy.JaxPolicy`
+    (which imports JAX); SB3 runs are evaluated with this one.
+    """
+
+    def __init__(self, arrays: dict[str, np.ndarray], name: str = "policy"):
+        self.algo = str(arrays["algo"])
+        self.activation = str(arrays["activation"])
+        self.squash = str(arrays["squash"])
+        self.normalize = bool(arrays["normalize_observations"])
+        layers: dict[int, dict[str, np.ndarray]] = {}
+        for key, value in arrays.items():
+            if key.startswith("actor/"):
+                _, idx, part = key.split("/")
+                layers.setdefault(int(idx), {})[part] = np.asarray(value, np.float64)
+        self.layers = [layers[i] for i in sorted(layers)]
+        self.obs_mean = np.asarray(arrays["obs_mean"], np.float64)
+        self.obs_var = np.asarray(arrays["obs_var"], np.float64)
+        self.name = name
+
+    def reset(self, n: int) -> None:
+        del n
+
+    def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
+        if not self.normalize:
+            return obs
+        return np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + NORM_EPS), -CLIP_OBS, CLIP_OBS)
+
+    def __call__(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
+        # SB3 feeds the network float32 observations: round the same way before normalising
+        x = self.normalize_obs(np.asarray(obs, np.float32).astype(np.float64)).astype(np.float32).astype(np.float64)
+        for layer in self.layers[:-1]:
+            x = x @ layer["w"] + layer["b"]
+            x = np.maximum(x, 0.0) if self.activation == "relu" else np.tanh(x)
+        x = x @ self.layers[-1]["w"] + self.layers[-1]["b"]
+        a = np.tanh(x) if self.squash == "tanh" else np.clip(x, -1.0, 1.0)
+        return a.astype(np.float32)
+
+
+class FeaturePolicy:
+    """A numpy policy that sees agent-side features (:mod:`flexdisassembly.agents.features`):
+    features computed from the raw observations, the action turned back to the world frame."""
+
+    def __init__(self, inner: NumpyPolicy, features: Any):
+        self.inner = inner
+        self.features = features
+        self.name = inner.name
+        self._fresh = True
+
+    def reset(self, n: int) -> None:
+        self._fresh = True
+        self.inner.reset(n)
+
+    def __call__(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
+        x = self.features.reset(obs) if self._fresh else self.features.push(obs)
+        self._fresh = False
+        return self.features.to_world(self.inner(x, info))
+
+
+def _check_shapes(path: Path, policy: NumpyPolicy) -> None:
+    layers = policy.layers
+    if any(set(layer) != {"w", "b"} for layer in layers) or len(layers) < 1:
+        raise PolicyFileError(f"{path.name}: actor layers are incomplete")
+    dim = policy.obs_mean.shape
+    width = dim[0] if len(dim) == 1 else -1
+    for layer in layers:
+        w, b = layer["w"], layer["b"]
+        if w.ndim != 2 or b.shape != (w.shape[1],) or w.shape[0] != width:
+            raise PolicyFileError(f"{path.name}: actor layer shapes do not chain ({w.shape} after width {width})")
+        width = w.shape[1]
+    if width != 3 or policy.obs_var.shape != dim:
+        raise PolicyFileError(f"{path.name}: actor must map {dim} observations to 3 actions, maps to {width}")
+    finite = all(np.isfinite(v).all() for layer in layers for v in layer.values())
+    if not finite or not np.isfinite(policy.obs_mean).all() or not (policy.obs_var >= 0).all():
+        raise PolicyFileError(f"{path.name}: weights or statistics are not finite")
+
+
+def load_npz_policy(path: str | Path, horizon: int = 50, name: str = "policy") -> Any:
+    """The policy of a ``policy.npz`` (either backend), checked and without pickle."""
+    from flexdisassembly.agents.features import make_features
+
+    path = Path(path)
+    a = read_npz(path, POLICY_KEYS)
+    if str(a["activation"]) not in ("relu", "tanh") or str(a["squash"]) not in ("tanh", "clip"):
+        raise PolicyFileError(f"{path.name}: activation {str(a['activation'])!r} / squash {str(a['squash'])!r} unknown; "
+                              "allowed: relu|tanh / tanh|clip")
+    try:
+        policy = NumpyPolicy(a, name)
+    except (KeyError, ValueError) as exc:
+        raise PolicyFileError(f"{path.name}: malformed actor ({exc})") from None
+    _check_shapes(path, policy)
+    spec = str(a["features"]) if "features" in a else ""
+    if not spec:
+        return policy
+    try:
+        features = make_features(json.loads(spec), horizon)
+    except (ValueError, TypeError) as exc:
+        raise PolicyFileError(f"{path.name}: features {spec!r} are not valid: {exc}") from None
+    return FeaturePolicy(policy, features)
+
+
+def load_sb3_policy(run_dir: str | Path) -> Any:
+    """The evaluation policy of a finished SB3 run folder: ``policy.npz`` only (no pickle)."""
+    from flexdisassembly.agents.run_config import RunConfig
+
+    run_dir = Path(run_dir)
+    rc = RunConfig.load(run_dir)
+    if not (run_dir / POLICY_FILE).is_file():
+        raise PolicyFileError(
+            f"policy: {str(run_dir / POLICY_FILE)!r} does not exist; a run trained before policy.npz existed can be "
+            f"exported with flexdisassembly.agents.sb3_export.export_sb3_policy (it unpickles model.zip: only for folders you wrote)"
+        )
+    return load_npz_policy(run_dir / POLICY_FILE, rc.task_config.horizon, name=f"{rc.algo}:{run_dir.name}")
