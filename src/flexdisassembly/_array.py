@@ -29,6 +29,7 @@ class ScalarMath:
     maximum = staticmethod(max)
     minimum = staticmethod(min)
     abs = staticmethod(abs)
+    isfinite = staticmethod(math.isfinite)
 
     @staticmethod
     def where(cond: bool, a: float, b: float) -> float:

@@ -67,7 +67,7 @@ class Scenario:
     name: str = ""
 
     def __post_init__(self) -> None:
-        _check_range("k", self.k, low=0.0, low_open=True, high=math.inf, allowed="k > 0 (N/m)")
+        _check_range("k", self.k, low=0.0, low_open=True, high=K_MAX, allowed=f"k in (0, {K_MAX:g}] (N/m)")
         _check_range(
             "phi",
             self.phi_deg,
@@ -111,6 +111,10 @@ def _check_range(field: str, r: Range, *, low: float, low_open: bool, high: floa
     if r.lo > r.hi:
         raise ScenarioError(f"{field}: range {r.lo:g}:{r.hi:g} has lo > hi; allowed: lo <= hi")
 
+
+#: Largest element stiffness accepted (N/m): stiffer than any seal or cable (the presets
+#: span 200-1,000 and the held-out set 10-1,500), far below where forces overflow.
+K_MAX = 1e5
 
 #: Per-field preset values, by letter (paper section 4.2.1).
 PRESET_K = {"S": Range(200.0, 200.0), "O": Range(200.0, 700.0), "U": Range(1000.0, 1000.0)}
@@ -167,6 +171,8 @@ def from_mapping(data: Mapping[str, Any], name: str = "") -> Scenario:
     unknown = sorted(set(data) - {"k", "phi", "name"})
     if unknown:
         raise ScenarioError(f"scenario: unknown key {unknown[0]!r}; allowed keys: k, phi, name")
+    given = {"k": "200", "phi": "0", **{f: data[f] for f in ("k", "phi") if f in data}}
+    Scenario(_parse_value("k", given["k"]), _parse_value("phi", given["phi"]))  # a bad given value is named first
     for field in ("k", "phi"):
         if field not in data:
             raise ScenarioError(f"scenario: missing key {field!r}; both k and phi are required")
@@ -184,9 +190,12 @@ def load(path: str | Path) -> Scenario:
 
         data = tomllib.loads(text)
     else:
-        import yaml
+        from flexdisassembly.validation import parse_yaml
 
-        data = yaml.safe_load(text)
+        try:
+            data = parse_yaml(text, "scenario", str(path))
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
     if not isinstance(data, Mapping):
         raise ScenarioError(f"scenario: file {str(path)!r} must hold a mapping with keys k and phi")
     return from_mapping(data, name=path.stem)

@@ -134,11 +134,19 @@ def _check_int(name: str, value: Any, lo: int) -> None:
 
 def move(ex: Any, ey: Any, ez: Any, ax: Any, ay: Any, az: Any, max_step: float, radius: float) -> tuple[Any, Any, Any]:
     """Apply a normalised action: clip to [-1, 1], scale to ``max_step`` per axis, and
-    project back onto the workspace ball of ``radius`` around G."""
+    project back onto the workspace ball of ``radius`` around G.
+
+    A non-finite component counts as 0 (no move on that axis): the numpy envs refuse
+    such actions before (:func:`flexdisassembly.validation.finite_actions`); inside a
+    compiled JAX step, where nothing can be raised, this is the documented safe action."""
     xp = namespace(ex, ey, ez, ax, ay, az)
-    nx = ex + max_step * xp.clip(ax, -1.0, 1.0)
-    ny = ey + max_step * xp.clip(ay, -1.0, 1.0)
-    nz = ez + max_step * xp.clip(az, -1.0, 1.0)
+
+    def safe(a: Any) -> Any:
+        return xp.where(xp.isfinite(a), xp.clip(a, -1.0, 1.0), 0.0)
+
+    nx = ex + max_step * safe(ax)
+    ny = ey + max_step * safe(ay)
+    nz = ez + max_step * safe(az)
     norm = xp.sqrt(nx * nx + ny * ny + nz * nz)
     scale = xp.where(norm > radius, radius / xp.where(norm > radius, norm, 1.0), 1.0)
     return nx * scale, ny * scale, nz * scale

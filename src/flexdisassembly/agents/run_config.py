@@ -23,6 +23,7 @@ import yaml
 from flexdisassembly import scenarios
 from flexdisassembly.io import atomic_write_text
 from flexdisassembly.task import TaskConfig
+from flexdisassembly.validation import check_hyperparameter_values, load_yaml
 
 ALGOS = ("sac", "ddpg", "ppo")
 BACKENDS = ("sb3", "jax")
@@ -86,6 +87,7 @@ class RunConfig:
         TaskConfig.from_kwargs(**self.task)  # validates
         merged = default_hyperparameters(self.algo)
         merged.update(copy.deepcopy(self.hyperparameters))
+        check_hyperparameter_values(self.algo, merged)
         self.hyperparameters = merged
 
     @property
@@ -110,7 +112,9 @@ class RunConfig:
             path = path / RUN_FILE
         if not path.is_file():
             raise FileNotFoundError(f"run config: {str(path)!r} does not exist")
-        data = yaml.safe_load(path.read_text()) or {}
+        data = load_yaml(path, "run config") or {}
+        if not isinstance(data, dict):
+            raise ValueError(f"run config: {str(path)!r} must hold a mapping of run settings")
         known = {f.name for f in fields(cls)}
         for key in data:
             if key not in known:

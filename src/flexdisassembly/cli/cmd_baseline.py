@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
-from flexdisassembly.cli.common import add_task_options, positive_int, print_table, scenario_arg, task_settings
+from flexdisassembly.cli.common import add_task_options, positive_int, print_table, scenario_arg, task_settings, nonnegative_int
 from flexdisassembly.envs.backends import ENV_BACKENDS, env_factory
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
 from flexdisassembly.io import atomic_write_json
@@ -16,7 +16,7 @@ def register(sub) -> None:
     p.add_argument("--scenario", type=scenario_arg, action="append", default=None,
                    help="test scenario text (repeatable; default S, O and U)")
     p.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="test episodes (100)")
-    p.add_argument("--seed", type=int, default=TEST_SEED, help=f"seed of the first episode ({TEST_SEED})")
+    p.add_argument("--seed", type=nonnegative_int("--seed"), default=TEST_SEED, help=f"seed of the first episode ({TEST_SEED})")
     p.add_argument("--json", default=None, help="also write the metrics to this JSON file")
     p.add_argument("--env", choices=ENV_BACKENDS, default="analytic",
                    help="simulator: analytic (the paper's task) or mujoco (the simulated iiwa 14)")

@@ -6,7 +6,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from flexdisassembly.agents.run_config import RunConfig
-from flexdisassembly.cli.common import positive_int, print_table, scenario_arg
+from flexdisassembly.cli.common import positive_int, print_table, scenario_arg, nonnegative_int
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.evaluation.metrics import THRESHOLDS_DEG
 from flexdisassembly.io import atomic_write_json
@@ -19,7 +19,7 @@ def register(sub) -> None:
     p.add_argument("runs", nargs="+", help="run folders (or folders holding run folders)")
     p.add_argument("--test", type=scenario_arg, action="append", default=None, help="test scenario (repeatable; default SS)")
     p.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="test episodes per run (100)")
-    p.add_argument("--seed", type=int, default=TEST_SEED, help=f"seed of the first test episode ({TEST_SEED})")
+    p.add_argument("--seed", type=nonnegative_int("--seed"), default=TEST_SEED, help=f"seed of the first test episode ({TEST_SEED})")
     p.add_argument("--env", choices=ENV_BACKENDS, default="analytic", help="simulator (analytic)")
     p.add_argument("--reward", choices=("adaptive", "fixed"), default="adaptive", help="reward used to score (adaptive)")
     p.add_argument("--json", default=None, help="write per-run and aggregated metrics here")
@@ -30,6 +30,8 @@ def register(sub) -> None:
 def find_runs(paths: list[str]) -> list[Path]:
     runs: list[Path] = []
     for p in map(Path, paths):
+        if p.is_file():
+            raise NotADirectoryError(f"runs: {str(p)!r} is a file; give run folders (or folders holding them)")
         if (p / "run.yaml").is_file():
             runs.append(p)
         elif p.is_dir():
@@ -39,12 +41,31 @@ def find_runs(paths: list[str]) -> list[Path]:
             runs.extend(found)
         else:
             raise FileNotFoundError(f"runs: {str(p)!r} does not exist")
-    return runs
+    unique = {str(r.resolve()): r for r in runs}  # a folder named twice is one run
+    return list(unique.values())
 
 
 def group_name(rc: RunConfig) -> str:
     reward = rc.task.get("reward", "adaptive")
     return f"{rc.algo}/{rc.backend} train {rc.scenario}" + ("" if reward == "adaptive" else f" ({reward} reward)")
+
+
+def mean_metrics(ms: list[dict]) -> dict:
+    """The mean of several runs' metrics (same seed: one sample for the seed statistics)."""
+    if len(ms) == 1:
+        return ms[0]
+    import numpy as np
+
+    out = {}
+    for key, value in ms[0].items():
+        if isinstance(value, dict):
+            out[key] = {k: float(np.nanmean([m[key][k] for m in ms])) for k in value}
+        elif isinstance(value, (int, float)) and not isinstance(value, bool) and key != "episodes":
+            vals = np.array([m[key] for m in ms], dtype=float)
+            out[key] = float(np.nanmean(vals)) if np.isfinite(vals).any() else float("nan")
+        else:
+            out[key] = value
+    return out
 
 
 def run(args) -> int:
@@ -53,14 +74,16 @@ def run(args) -> int:
     runs = find_runs(args.runs)
     tests = args.test or [scenario_arg("SS")]
     per_run: dict[str, dict[str, dict]] = defaultdict(dict)
-    groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    groups: dict[tuple[str, str], dict[int, list[dict]]] = defaultdict(lambda: defaultdict(list))
     for run_dir in runs:
         rc = RunConfig.load(run_dir)
         for test in tests:
             m = evaluate_run(run_dir, test, args.episodes, seed=args.seed, env=args.env, reward=args.reward)
             per_run[str(run_dir)][test.name] = m
-            groups[(group_name(rc), test.name)].append(m)
-    summary = {f"{g} | test {t}": aggregate(ms) for (g, t), ms in groups.items()}
+            groups[(group_name(rc), test.name)][rc.seed].append(m)
+    # runs trained with the same seed are one sample, not several: averaged into one per seed
+    summary = {f"{g} | test {t}": aggregate([mean_metrics(ms) for ms in by_seed.values()])
+               for (g, t), by_seed in groups.items()}
     cols = ["runs | test", "seeds", "success (mean ± std)", "95% CI", "mean reward", "force/ideal", "force/deg45", "steps to extr."]
     rows = []
     for name, agg in summary.items():

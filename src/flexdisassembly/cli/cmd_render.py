@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from flexdisassembly.baselines.controllers import CONTROLLERS
-from flexdisassembly.cli.common import add_task_options, scenario_arg, task_settings
+from flexdisassembly.cli.common import add_task_options, scenario_arg, task_settings, nonnegative_int
 from flexdisassembly.envs.backends import ENV_BACKENDS
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
@@ -17,7 +17,7 @@ def register(sub) -> None:
     p.add_argument("--scenario", type=scenario_arg, default=scenario_arg("S"), help="scenario text (S)")
     p.add_argument("--env", choices=ENV_BACKENDS, default="mujoco", help="simulator (mujoco: the robot; analytic: a top view)")
     p.add_argument("--out", required=True, help="video file, .mp4 or .gif")
-    p.add_argument("--seed", type=int, default=0, help="episode seed (0)")
+    p.add_argument("--seed", type=nonnegative_int("--seed"), default=0, help="episode seed (0)")
     p.add_argument("--camera", choices=("overview", "top"), default="overview", help="MuJoCo camera (overview)")
     p.add_argument("--width", type=int, default=640, help="frame width, pixels (640)")
     p.add_argument("--height", type=int, default=480, help="frame height, pixels (480)")

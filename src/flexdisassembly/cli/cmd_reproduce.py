@@ -51,8 +51,10 @@ def run(args) -> int:
 
     proto = build_protocol(args)
     targets = TARGETS if args.target == "all" else (args.target,)
+    from flexdisassembly.runlock import folder_lock
+
     print(f"reproduce {args.target}: {proto.describe()} -> {proto.out}", flush=True)
-    with executor_from_args(args) as executor:
+    with folder_lock(proto.out, "--out"), executor_from_args(args) as executor:
         result = proto.run(targets, executor)
     for name, md in result["sections"].items():
         print(md.split("\n\n")[0].lstrip("# "), "->", proto.out)

@@ -5,10 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import yaml
 
 from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig
-from flexdisassembly.cli.common import add_task_options, positive_int, scenario_arg, task_settings
+from flexdisassembly.validation import load_yaml, parse_yaml
+from flexdisassembly.cli.common import add_task_options, nonnegative_int, positive_int, scenario_arg, task_settings
 
 
 def register(sub) -> None:
@@ -16,13 +16,16 @@ def register(sub) -> None:
     p.add_argument("--algo", choices=ALGOS, default=None, help="algorithm (required unless --config is a run.yaml)")
     p.add_argument("--scenario", type=scenario_arg, default=None, help="training scenario (SS)")
     p.add_argument("--steps", type=positive_int("--steps"), default=None, help="env steps (300000)")
-    p.add_argument("--seed", type=int, default=None, help="seed (0)")
+    p.add_argument("--seed", type=nonnegative_int("--seed"), default=None, help="seed (0)")
     p.add_argument("--backend", choices=BACKENDS, default=None, help="sb3 or jax (sb3)")
     p.add_argument("--config", default=None,
                    help="a run.yaml to repeat, or an agent config YAML (hyperparameters, e.g. from `flexdis tune --export`)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override one hyperparameter (YAML value), e.g. --set learning_rate=0.001")
-    p.add_argument("--checkpoint-every", type=positive_int("--checkpoint-every"), default=50_000, help="steps between checkpoints")
+    p.add_argument("--checkpoint-every", type=positive_int("--checkpoint-every"), default=None,
+                   help="env steps (per seed) between checkpoints, both backends (sb3: 50000; jax: every 600 s)")
+    p.add_argument("--trust-checkpoint", action="store_true",
+                   help="sb3: resume from a checkpoint this user did not write (loads its pickles; docs/reliability.md)")
     p.add_argument("--out", required=True, help="run folder")
     add_task_options(p)
     p.set_defaults(func=run)
@@ -34,7 +37,7 @@ def _overrides(items: list[str]) -> dict[str, Any]:
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise ValueError(f"--set: {item!r} is not KEY=VALUE")
-        out[key.strip()] = yaml.safe_load(value)
+        out[key.strip()] = parse_yaml(value, f"--set {key.strip()}")
     return out
 
 
@@ -44,7 +47,7 @@ def resolve(args) -> RunConfig:
         path = Path(args.config)
         if not path.is_file():
             raise FileNotFoundError(f"--config: {args.config!r} does not exist")
-        data = yaml.safe_load(path.read_text()) or {}
+        data = load_yaml(path, "--config") or {}
         if not isinstance(data, dict):
             raise ValueError(f"--config: {args.config!r} must hold a mapping")
         if "algo" in data:  # a run.yaml
@@ -69,7 +72,9 @@ def run(args) -> int:
     from flexdisassembly.agents import train
 
     rc = resolve(args)
-    kwargs = {"checkpoint_every": args.checkpoint_every} if rc.backend == "sb3" else {}
+    kwargs = {} if args.checkpoint_every is None else {"checkpoint_every": args.checkpoint_every}
+    if rc.backend == "sb3" and args.trust_checkpoint:
+        kwargs["trust_checkpoint"] = True
     print(f"training {rc.algo} ({rc.backend}) on {rc.scenario} for {rc.steps:,} steps, seed {rc.seed} -> {args.out}")
     result = train(rc, args.out, **kwargs)
     print(f"done: {result['steps']:,} steps in {result['wall_s']:.1f} s ({result['steps_per_s']:.0f} steps/s)"

@@ -14,7 +14,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from flexdisassembly.agents.run_config import ALGOS
-from flexdisassembly.cli.common import add_executor_options, add_task_options, positive_int, scenario_arg, task_settings
+from flexdisassembly.cli.common import add_executor_options, add_task_options, positive_int, scenario_arg, task_settings, nonnegative_int
 
 
 def register(sub) -> None:
@@ -36,7 +36,7 @@ def register(sub) -> None:
     p.add_argument("--space", default=None, metavar="FILE", help="search space (configs/tuning/ALGO.yaml)")
     p.add_argument("--export", default=None, metavar="FILE",
                    help="write the best trial as an agent config (for train --config / reproduce --config)")
-    p.add_argument("--seed", type=int, default=0, help="study seed: sampler and the trials' training seeds (0)")
+    p.add_argument("--seed", type=nonnegative_int("--seed"), default=0, help="study seed: sampler and the trials' training seeds (0)")
     p.add_argument("--eval-every", type=positive_int("--eval-every"), default=None,
                    help="steps between the evaluations reported to the pruner (steps / 5)")
     p.add_argument("--eval-episodes", type=positive_int("--eval-episodes"), default=10,
@@ -68,6 +68,12 @@ def build_job(args):
         out = Path("tuning") / _slug(study)
     out = out.resolve()
     url = st.normalize(args.storage) if args.storage else st.default_storage(out)
+    given_db = st.sqlite_path(url) if args.storage else None
+    if given_db is not None and not given_db.parent.is_dir():
+        raise FileNotFoundError(f"--storage: folder {str(given_db.parent)!r} of the SQLite file does not exist; create it "
+                                "first (a mistyped path would otherwise make new folders)")
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"--out: {str(out)!r} is a file, not a folder")
     if args.seed < 0:
         raise ValueError(f"--seed: must be an integer >= 0, got {args.seed}")
     space = load_space(args.algo, args.space)

@@ -30,6 +30,19 @@ def positive_int(name: str):
     return parse
 
 
+def nonnegative_int(name: str):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: {text!r} is not an integer; allowed: >= 0") from None
+        if value < 0:
+            raise argparse.ArgumentTypeError(f"{name}: {value} is out of range; allowed: >= 0")
+        return value
+
+    return parse
+
+
 def add_executor_options(parser: argparse.ArgumentParser, workers_help: str = "parallel processes (all cores)") -> None:
     """``--executor``, ``--workers``, ``--ray-address``: where the many trainings run."""
     from flexdisassembly.experiments.executors import EXECUTORS
@@ -62,13 +75,19 @@ def agent_config_arg(text: str) -> tuple[str, dict[str, Any]]:
     file = Path(path)
     if not file.is_file():
         raise argparse.ArgumentTypeError(f"--config: {path!r} does not exist")
-    data = yaml.safe_load(file.read_text()) or {}
+    from flexdisassembly.validation import check_hyperparameter_values, load_yaml
+
+    try:
+        data = load_yaml(file, "--config") or {}
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
     if not isinstance(data, dict) or "algo" in data:
         raise argparse.ArgumentTypeError(f"--config: {path!r} must be an agent config (a mapping of hyperparameters)")
     from flexdisassembly.agents.sb3_backend import check_hyperparameters
 
     try:
         check_hyperparameters(algo, data)
+        check_hyperparameter_values(algo, data)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(f"--config {path}: {exc}") from None
     return algo, data

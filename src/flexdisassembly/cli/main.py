@@ -45,9 +45,13 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    from flexdisassembly.experiments.lifeline import exit_on_sigterm
+    from flexdisassembly.runlock import FolderBusyError
+
+    exit_on_sigterm()
     try:
         return int(args.func(args) or 0)
-    except (ValueError, TypeError, KeyError, FileNotFoundError) as exc:
+    except (ValueError, TypeError, KeyError, OSError, FolderBusyError) as exc:
         if getattr(args, "debug", False):
             raise
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)

@@ -14,6 +14,7 @@ from flexdisassembly.envs.sampling import EpisodeSampler
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.scenarios import Scenario
 from flexdisassembly.task import TaskConfig, move, step_outcome
+from flexdisassembly.validation import finite_actions
 
 
 def observation_space(config: TaskConfig, scenario: Scenario) -> spaces.Box:
@@ -46,7 +47,8 @@ class FlexibleExtractionEnv(gym.Env):
     ## Action space
     ``Box(-1, 1, (3,), float32)``: a Cartesian end-effector displacement with fixed
     orientation, scaled to at most ``max_step`` (0.05 m) per axis per step. Values
-    outside [-1, 1] are clipped.
+    outside [-1, 1] are clipped; NaN or infinite ones are refused (``ValueError``), never
+    carried into the state.
 
     ## Observation space
     ``Box(5,)`` float32: ``[ex, ey, ez, F_ee, d]``, the end-effector position relative
@@ -125,7 +127,7 @@ class FlexibleExtractionEnv(gym.Env):
         return obs, info
 
     def step(self, action: Any):
-        a = np.asarray(action, dtype=np.float64).reshape(3).tolist()
+        a = finite_actions(action, (3,)).tolist()
         cfg = self.config
         self._e = move(*self._e, a[0], a[1], a[2], cfg.max_step, cfg.workspace_radius)
         self._t += 1
@@ -171,8 +173,8 @@ def _apply_overrides(options: dict[str, Any], k: float, phi_deg: float, offset: 
             raise ValueError(f"reset options: unknown key {key!r}; allowed: {', '.join(sorted(allowed))}")
     if "k" in options:
         k = float(options["k"])
-        if not k > 0:
-            raise ValueError(f"reset options: k must be > 0 (N/m), got {options['k']!r}")
+        if not 0 < k <= scenarios.K_MAX:
+            raise ValueError(f"reset options: k must be in (0, {scenarios.K_MAX:g}] (N/m), got {options['k']!r}")
     if "phi_deg" in options:
         phi_deg = float(options["phi_deg"])
         if not -180 <= phi_deg <= 180:

@@ -235,7 +235,9 @@ class FlexibleExtractionMujocoEnv(gym.Env):
         return obs, info
 
     def step(self, action: Any):
-        a = np.asarray(action, dtype=np.float64).reshape(3)
+        from flexdisassembly.validation import finite_actions
+
+        a = finite_actions(action, (3,))  # NaN / inf refused before they reach IK
         cfg = self.config
         x = self.data.site_xpos[self._tcp]
         e = move(x[0] - self._Gx, x[1] - self._Gy, x[2] - self._Gz, float(a[0]), float(a[1]), float(a[2]),

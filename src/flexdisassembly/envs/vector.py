@@ -11,6 +11,7 @@ from gymnasium.vector.utils import batch_space
 
 from flexdisassembly import scenarios
 from flexdisassembly.envs.extraction import action_space, observation_space
+from flexdisassembly.validation import finite_actions
 from flexdisassembly.envs.sampling import EpisodeSampler
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.rewards import RewardCoefficients
@@ -148,6 +149,7 @@ class FlexibleExtractionVectorEnv(VectorEnv):
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.num_envs, 3):
             raise ValueError(f"actions: expected shape ({self.num_envs}, 3), got {a.shape}")
+        finite_actions(a)  # NaN / inf refused: they would poison the state
         self._ex, self._ey, self._ez = move(
             self._ex, self._ey, self._ez, a[:, 0], a[:, 1], a[:, 2], cfg.max_step, cfg.workspace_radius
         )

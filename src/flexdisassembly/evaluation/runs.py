@@ -3,14 +3,13 @@
 Every agent is scored with the same yardstick: the test uses the run's own task
 settings except the reward, which is the evaluation's (adaptive by default), so a
 fixed-reward agent is not judged by the reward it was trained on. Results are cached
-in ``RUN_DIR/eval/<key>.json`` (atomic), so a rerun of ``reproduce`` or
-``evaluate`` reuses them.
+in ``RUN_DIR/eval/<key>.json`` (atomic), keyed by the policy file's content and every
+setting (:mod:`flexdisassembly.evaluation.cache`), so a rerun of ``reproduce`` or
+``evaluate`` reuses them and a changed policy is evaluated afresh.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -19,8 +18,9 @@ import numpy as np
 
 from flexdisassembly import scenarios
 from flexdisassembly.agents.run_config import RunConfig
+from flexdisassembly.evaluation import cache as eval_cache
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
-from flexdisassembly.io import atomic_write_json, read_json
+from flexdisassembly.io import atomic_write_json
 from flexdisassembly.task import TaskConfig
 
 EVAL_DIR = "eval"
@@ -35,9 +35,8 @@ def evaluation_config(rc: RunConfig, reward: str = "adaptive", r_min: str | None
     return TaskConfig.from_kwargs(**task)
 
 
-def _key(test: str, episodes: int, seed: int, env: str, cfg: TaskConfig) -> str:
-    blob = json.dumps({"test": test, "episodes": episodes, "seed": seed, "env": env, "task": cfg.to_dict()}, sort_keys=True)
-    return hashlib.sha1(blob.encode()).hexdigest()[:16]
+def _settings(run_dir: Path, test: str, episodes: int, seed: int, env: str, cfg: TaskConfig) -> dict[str, Any]:
+    return eval_cache.settings(test, episodes, seed, env, cfg.to_dict(), eval_cache.policy_digest(run_dir))
 
 
 def cache_path(run_dir: str | Path, test: Any, episodes: int, *, seed: int = TEST_SEED, env: str = "analytic",
@@ -45,7 +44,7 @@ def cache_path(run_dir: str | Path, test: Any, episodes: int, *, seed: int = TES
     """Where :func:`evaluate_run` caches these metrics (``.json``; traces: ``.npz``)."""
     run_dir = Path(run_dir)
     cfg = evaluation_config(RunConfig.load(run_dir), reward, r_min)
-    return run_dir / EVAL_DIR / f"{_key(scenarios.parse(test).text(), episodes, seed, env, cfg)}.json"
+    return run_dir / EVAL_DIR / f"{eval_cache.key(_settings(run_dir, scenarios.parse(test).text(), episodes, seed, env, cfg))}.json"
 
 
 def evaluate_run(
@@ -68,17 +67,22 @@ def evaluate_run(
     rc = RunConfig.load(run_dir)
     scen = scenarios.parse(test)
     cfg = evaluation_config(rc, reward, r_min)
-    cache = cache_path(run_dir, scen, episodes, seed=seed, env=env, reward=reward, r_min=r_min)
-    rollout_file = cache.with_suffix(".npz")
-    if cache.is_file() and (not keep_rollout or rollout_file.is_file()):
-        return read_json(cache)["metrics"]
+    own = policy is None
+    policy = policy or load_policy(run_dir)  # first: a missing or broken policy is an error, never a cache hit
     make_env = env_factory(env)
-    metrics, ro = evaluate_policy(policy or load_policy(run_dir), scen, episodes, seed=seed, config=cfg, make_env=make_env)
+    if not own:  # a policy object from the caller: its identity is unknown, nothing is cached
+        return evaluate_policy(policy, scen, episodes, seed=seed, config=cfg, make_env=make_env)[0]
+    s = _settings(run_dir, scen.text(), episodes, seed, env, cfg)
+    cache = run_dir / EVAL_DIR / f"{eval_cache.key(s)}.json"
+    rollout_file = cache.with_suffix(".npz")
+    cached = eval_cache.read_entry(cache, s)
+    if cached is not None and (not keep_rollout or rollout_file.is_file()):
+        return cached
+    metrics, ro = evaluate_policy(policy, scen, episodes, seed=seed, config=cfg, make_env=make_env)
     if keep_rollout:
         cache.parent.mkdir(parents=True, exist_ok=True)
         ro.save(str(rollout_file))
-    atomic_write_json(cache, {"run": str(run_dir), "test": scen.name, "test_text": scen.text(), "episodes": episodes,
-                              "seed": seed, "env": env, "task": cfg.to_dict(), "metrics": metrics})
+    atomic_write_json(cache, {"run": str(run_dir), "test": scen.name, "settings": s, "metrics": metrics})
     return metrics
 
 

@@ -18,6 +18,8 @@ import traceback
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
+from flexdisassembly.experiments.lifeline import die_with_parent, terminate_workers
+
 
 @dataclass
 class JobFailure:
@@ -64,9 +66,13 @@ class LocalExecutor:
         self._pool: cf.ProcessPoolExecutor | None = None
 
     def close(self, wait: bool = True) -> None:
-        """Stop the kept pool's workers (if any)."""
+        """Stop the kept pool's workers (if any); ``wait=False`` (an error, SIGTERM,
+        Ctrl-C) terminates running jobs instead of waiting for them."""
         if self._pool is not None:
-            self._pool.shutdown(wait=wait, cancel_futures=True)
+            if wait:
+                self._pool.shutdown(wait=True, cancel_futures=True)
+            else:
+                terminate_workers(self._pool)
             self._pool = None
 
     def __enter__(self) -> "LocalExecutor":
@@ -78,7 +84,9 @@ class LocalExecutor:
         self.close(wait=exc_type is None)
 
     def _new_pool(self, size: int) -> cf.ProcessPoolExecutor:
-        return cf.ProcessPoolExecutor(max_workers=size, mp_context=mp.get_context("spawn"))
+        # workers die with this process, even on kill -9 (experiments.lifeline)
+        return cf.ProcessPoolExecutor(max_workers=size, mp_context=mp.get_context("spawn"),
+                                      initializer=die_with_parent, initargs=(os.getpid(),))
 
     def map(self, fn: Callable[[Any], Any], jobs: Sequence[Any], label: str = "jobs") -> list[Any]:
         results: list[Any] = [None] * len(jobs)
@@ -113,9 +121,14 @@ class LocalExecutor:
                         broken = broken or isinstance(exc, cf.process.BrokenProcessPool)
                         results[i] = JobFailure(getattr(jobs[i], "name", str(jobs[i])), traceback.format_exc())
                     progress.done(getattr(jobs[i], "name", ""))
-            except KeyboardInterrupt:
+            except BaseException:  # Ctrl-C, SIGTERM (SystemExit): stop the workers, not only the queue
                 for fut in futures:
                     fut.cancel()
+                if own:
+                    terminate_workers(pool)
+                else:
+                    self.close(wait=False)
+                own = False
                 raise
         finally:
             if own:

@@ -33,7 +33,6 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
 SEAL_MODELS = ("analytic", "deformable")
 POINT_KINDS = ("straight", "corner")
@@ -326,7 +325,9 @@ def load_door(source: str | Path | Mapping[str, Any] | DoorConfig | None = None)
             names = sorted(p.stem for p in door_config_dir().glob("*.yaml"))
             raise FileNotFoundError(f"--door: {source!r} is neither a file nor a shipped door ({', '.join(names)})")
         path = shipped
-    data = yaml.safe_load(path.read_text()) or {}
+    from flexdisassembly.validation import load_yaml
+
+    data = load_yaml(path, "door config") or {}
     try:
         return DoorConfig.from_dict(data)
     except DoorConfigError as exc:

@@ -89,8 +89,8 @@ def make_storage(url: str):
         try:
             return optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs, heartbeat_interval=HEARTBEAT_S,
                                               grace_period=GRACE_S)
-        except ModuleNotFoundError as exc:
-            raise ValueError(f"--storage: the driver of {describe(url)!r} is not installed ({exc})") from None
+        except ImportError as exc:  # optuna re-raises a missing driver as a plain ImportError
+            raise ValueError(f"--storage: the driver of {describe(url)!r} is not installed ({str(exc).splitlines()[0]})") from None
 
 
 def _key(study: str) -> int:

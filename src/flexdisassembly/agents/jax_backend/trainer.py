@@ -151,6 +151,7 @@ def train_seeds(
     log_every: int | None = None,
     checkpoint_every_s: float = DEFAULT_CHECKPOINT_EVERY_S,
     progress: Callable[[str], None] | None = None,
+    checkpoint_every: int | None = None,
 ) -> list[dict[str, Any]]:
     """Train all ``run_configs`` (identical except ``seed``) in one jit+vmap program.
 
@@ -159,9 +160,23 @@ def train_seeds(
     present) are not retrained: their results are returned as they are, and the others
     are trained together. ``log_every``: env steps per seed between learning-curve rows
     (default: the SB3 backend's interval). ``progress``: called with a line per chunk.
+    ``checkpoint_every``: env steps per seed between checkpoints (the SB3 backend's
+    meaning, checked at the end of each chunk); None: every ``checkpoint_every_s`` seconds.
+    One writer per run folder (:mod:`flexdisassembly.runlock`).
     """
+    from contextlib import ExitStack
+
+    from flexdisassembly.runlock import folder_lock
+
     run_dirs = [Path(d) for d in run_dirs]
     _check_group(run_configs, run_dirs)
+    with ExitStack() as locks:
+        for d in run_dirs:
+            locks.enter_context(folder_lock(d))
+        return _train_seeds_locked(run_configs, run_dirs, log_every, checkpoint_every_s, progress, checkpoint_every)
+
+
+def _train_seeds_locked(run_configs, run_dirs, log_every, checkpoint_every_s, progress, checkpoint_every):
     for rc, d in zip(run_configs, run_dirs):
         if (d / "run.yaml").is_file() and not RunConfig.load(d).same_run(rc):
             raise ValueError(f"run folder: {str(d)!r} holds a different run (see its run.yaml); use another --out or delete it")
@@ -169,13 +184,13 @@ def train_seeds(
     results: list[Any] = [None if i in todo else read_json(d / RESULT_FILE) for i, d in enumerate(run_dirs)]
     if todo:
         trained = _train_group([run_configs[i] for i in todo], [run_dirs[i] for i in todo], log_every,
-                               checkpoint_every_s, progress)
+                               checkpoint_every_s, progress, checkpoint_every)
         for i, r in zip(todo, trained):
             results[i] = r
     return results
 
 
-def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress) -> list[dict[str, Any]]:
+def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress, checkpoint_every=None) -> list[dict[str, Any]]:
     say = progress or (lambda line: None)
     rc0 = run_configs[0]
     agent = make_agent(rc0)
@@ -222,6 +237,7 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress)
     t_train = time.perf_counter()
     steps_this_session = 0
     last_ckpt = time.perf_counter()
+    next_ckpt_step = (chunk_done * iters_per_chunk * agent.steps_per_iter + checkpoint_every) if checkpoint_every else None
     for c in range(chunk_done, n_chunks):
         t0 = c * iters_per_chunk
         state = compiled(state, jnp.asarray(t0, jnp.int32))
@@ -234,9 +250,15 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress)
             sr = float(st.success_sum[i]) / eps if eps else float("nan")
             curves[i].append((step, eps, mr, sr))
         elapsed = time.perf_counter() - t_train
-        if checkpoint_every_s is not None and c + 1 < n_chunks and time.perf_counter() - last_ckpt >= checkpoint_every_s:
+        if next_ckpt_step is not None:
+            due = step >= next_ckpt_step
+        else:
+            due = checkpoint_every_s is not None and time.perf_counter() - last_ckpt >= checkpoint_every_s
+        if due and c + 1 < n_chunks:
             _save_checkpoint(run_dirs, state, c + 1, curves, run_configs)
             last_ckpt = time.perf_counter()
+            if next_ckpt_step is not None:
+                next_ckpt_step = step + checkpoint_every
         srs = [row[-1][3] for row in curves if math.isfinite(row[-1][3])]
         mean_sr = f"{sum(srs) / len(srs):.2f}" if srs else "-"
         say(f"  {rc0.algo} {rc0.scenario} step {step}/{agent.total_steps} per seed, {n * steps_this_session / max(elapsed, 1e-9):,.0f} "
