@@ -152,6 +152,39 @@ def move(ex: Any, ey: Any, ez: Any, ax: Any, ay: Any, az: Any, max_step: float, 
     return nx * scale, ny * scale, nz * scale
 
 
+#: Sub-steps ("physics ticks") of a move while a force limit is set: 10, the MuJoCo
+#: arm's 20 ms ticks per 0.2 s control step.
+LIMIT_TICKS = 10
+
+
+def guarded_move(ex: Any, ey: Any, ez: Any, ax: Any, ay: Any, az: Any, config: "TaskConfig",
+                 px: Any, py: Any, pz: Any, k: Any) -> tuple[Any, Any, Any]:
+    """:func:`move`, checked against ``config.force_limit`` before it is carried out.
+
+    Without a limit this is :func:`move`. With one, the straight path from the current
+    position to the target is walked in :data:`LIMIT_TICKS` ticks and the end effector
+    stops at the first tick whose force exceeds the limit (the damage termination then
+    ends the episode there): the force overshoots the limit by at most one tick's
+    growth, instead of by the whole step's. Pure and batched like :func:`move`.
+    """
+    nx, ny, nz = move(ex, ey, ez, ax, ay, az, config.max_step, config.workspace_radius)
+    limit = config.force_limit
+    if limit is None:
+        return nx, ny, nz
+    from flexdisassembly.physics.force import force_components
+
+    xp = namespace(ex, ey, ez, nx, ny, nz, k)
+    cx, cy, cz = ex, ey, ez
+    stopped: Any = False
+    for i in range(1, LIMIT_TICKS + 1):
+        s = i / LIMIT_TICKS
+        tx, ty, tz = (nx, ny, nz) if i == LIMIT_TICKS else (ex + s * (nx - ex), ey + s * (ny - ey), ez + s * (nz - ez))
+        cx, cy, cz = xp.where(stopped, cx, tx), xp.where(stopped, cy, ty), xp.where(stopped, cz, tz)
+        force = force_components(cx, cy, cz, px, py, pz, k, config.constraint_force).total
+        stopped = stopped | (force > limit)
+    return cx, cy, cz
+
+
 def position_ok(distance: Any, extraction_distance: float, tol: float) -> Any:
     """Position part of success: ``|d - d_s| <= tol``."""
     return namespace(distance).abs(distance - extraction_distance) <= tol

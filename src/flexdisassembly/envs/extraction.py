@@ -13,7 +13,7 @@ from flexdisassembly import scenarios
 from flexdisassembly.envs.sampling import EpisodeSampler
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.scenarios import Scenario
-from flexdisassembly.task import TaskConfig, move, step_outcome
+from flexdisassembly.task import TaskConfig, guarded_move, step_outcome
 from flexdisassembly.validation import finite_actions
 
 
@@ -129,7 +129,7 @@ class FlexibleExtractionEnv(gym.Env):
     def step(self, action: Any):
         a = finite_actions(action, (3,)).tolist()
         cfg = self.config
-        self._e = move(*self._e, a[0], a[1], a[2], cfg.max_step, cfg.workspace_radius)
+        self._e = guarded_move(*self._e, a[0], a[1], a[2], cfg, *self._p, self._k)
         self._t += 1
         if self.render_mode is not None:
             self._trace.append(self._e)

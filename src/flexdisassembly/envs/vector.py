@@ -15,7 +15,7 @@ from flexdisassembly.validation import finite_actions
 from flexdisassembly.envs.sampling import EpisodeSampler
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.rewards import RewardCoefficients
-from flexdisassembly.task import TaskConfig, move, success
+from flexdisassembly.task import TaskConfig, guarded_move, success
 
 
 class FlexibleExtractionVectorEnv(VectorEnv):
@@ -150,8 +150,8 @@ class FlexibleExtractionVectorEnv(VectorEnv):
         if a.shape != (self.num_envs, 3):
             raise ValueError(f"actions: expected shape ({self.num_envs}, 3), got {a.shape}")
         finite_actions(a)  # NaN / inf refused: they would poison the state
-        self._ex, self._ey, self._ez = move(
-            self._ex, self._ey, self._ez, a[:, 0], a[:, 1], a[:, 2], cfg.max_step, cfg.workspace_radius
+        self._ex, self._ey, self._ez = guarded_move(
+            self._ex, self._ey, self._ez, a[:, 0], a[:, 1], a[:, 2], cfg, self._px, self._py, self._pz, self._k
         )
         self._t += 1
         restart = self._autoreset

@@ -4,7 +4,9 @@ Definitions (also in docs/evaluation.md):
 
 * **success rate**: fraction of episodes whose last step has ``|d - d_s| <= 0.10 m``
   and angle to ``p`` ``<= 15 deg`` (and no damage termination).
-* **mean reward**: the mean over episodes of the mean per-step normalised reward.
+* **mean reward**: the mean over episodes of the mean per-step normalised reward. An
+  episode ended by damage (``force_limit``) is scored over the full horizon, the steps
+  it did not take at the minimum reward -1, so ending on damage never pays.
 * **extraction step**: the first step whose position is in the success window
   (``|d - d_s| <= tol``); *up to extraction* means steps 1..that step, or the whole
   episode if it never gets there.
@@ -79,9 +81,26 @@ def success_at_threshold(ro: Rollout, threshold_deg: float) -> np.ndarray:
     return position & (theta <= threshold_deg) & ~damaged
 
 
+#: The normalised reward's minimum: what an untaken step of a damaged episode scores.
+MIN_REWARD = -1.0
+
+
+def damaged(ro: Rollout) -> np.ndarray:
+    """Episodes ended by the damage termination (force above ``force_limit``)."""
+    if ro.config.force_limit is None:
+        return np.zeros(ro.episodes, dtype=bool)
+    return (np.where(ro.active, ro.force[:, 1:], 0.0) > ro.config.force_limit).any(axis=1)
+
+
 def per_episode_reward(ro: Rollout) -> np.ndarray:
-    """Mean normalised reward of each episode over its own steps."""
-    return (ro.reward * ro.active).sum(axis=1) / np.maximum(ro.active.sum(axis=1), 1)
+    """Mean normalised reward of each episode over its own steps; a damaged episode over
+    the full horizon, its untaken steps at :data:`MIN_REWARD`."""
+    taken = ro.active.sum(axis=1)
+    total = (ro.reward * ro.active).sum(axis=1)
+    horizon = ro.config.horizon
+    dmg = damaged(ro)
+    total = np.where(dmg, total + MIN_REWARD * (horizon - taken), total)
+    return total / np.maximum(np.where(dmg, horizon, taken), 1)
 
 
 def summarize(ro: Rollout, thresholds: tuple[int, ...] = THRESHOLDS_DEG) -> dict[str, Any]:

@@ -322,10 +322,13 @@ class DoorCell:
         return bool(self.seal is not None and not self.seal.attached[index])
 
     # -- one local-planner step ----------------------------------------------------------
-    def local_step(self, action: np.ndarray) -> None:
+    def local_step(self, action: np.ndarray, force_limit: float | None = None) -> bool:
         """Apply a normalised action (local frame) like the env: displacement of at most
         0.05 m per axis from the measured TCP, inside the 0.5 m workspace ball around
-        the grasp position, reached along a minimum-jerk path in 0.15 s; 0.2 s per step."""
+        the grasp position, reached along a minimum-jerk path in 0.15 s; 0.2 s per step.
+
+        ``force_limit``: checked at every 20 ms tick; the step stops at the first tick
+        whose sensed force exceeds it and returns True (the caller aborts the attempt)."""
         g = self.grip
         cfg = self.task
         a = np.asarray(action, dtype=np.float64).reshape(3)
@@ -340,6 +343,9 @@ class DoorCell:
         for i in range(n):
             s, sd = min_jerk(i * TICK / MOVE_TIME)
             self._tick(ref=x0 + s * dx, vel=dx * sd / MOVE_TIME)
+            if force_limit is not None and self.tick_log.peak_force > force_limit:
+                return True
+        return False
 
     # -- rendering ---------------------------------------------------------------------
     def render(self) -> np.ndarray:

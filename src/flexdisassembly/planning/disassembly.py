@@ -128,7 +128,7 @@ class CellExecutor:
         forces, steps, status, reason = [], 0, "fail", ""
         obs, info = cell.observe()
         for steps in range(1, self.config.process.horizon + 1):
-            cell.local_step(local.act(obs, info))
+            cell.local_step(local.act(obs, info), limit)  # the limit is checked at every tick
             obs, info = cell.observe()
             forces.append(float(obs[3]))
             if cell.tick_log.peak_force > limit:

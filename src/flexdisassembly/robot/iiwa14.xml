@@ -18,6 +18,7 @@
     tabulated in drake/manipulation/models/iiwa_description/README.md:
     85, 85, 100, 75, 130, 135, 135 deg/s; 320, 320, 176, 176, 110, 40, 40 Nm.
   * Joint damping 0.5 N m s/rad: Drake's value.
+  * Joint limits are rigid end stops (solreflimit / solimplimit in the default class).
 
   Our modelling choices (not from a data sheet)
   * Geometry is simple capsules/cylinders for looks only; contacts are off (the task has
@@ -42,7 +43,11 @@
 
   <default>
     <default class="iiwa">
-      <joint axis="0 0 1" damping="0.5" armature="0.1"/>
+      <!-- rigid end stops: the stiffest stable limit constraint at the 2 ms step (time
+           constant 2 dt, impedance 0.99-0.999), so an element pulling beyond the joint torque
+           limits cannot push a joint more than about 1.5 deg past its limit (MuJoCo's soft
+           default let it go 28 deg past; docs/robot.md) -->
+      <joint axis="0 0 1" damping="0.5" armature="0.1" solreflimit="0.004 1" solimplimit="0.99 0.999 0.001"/>
       <geom contype="0" conaffinity="0" group="1" density="0"/>
       <default class="orange">
         <geom rgba="0.96 0.45 0.05 1"/>

@@ -91,6 +91,13 @@ def make_storage(url: str):
                                               grace_period=GRACE_S)
         except ImportError as exc:  # optuna re-raises a missing driver as a plain ImportError
             raise ValueError(f"--storage: the driver of {describe(url)!r} is not installed ({str(exc).splitlines()[0]})") from None
+        except Exception as exc:  # sqlalchemy: unknown dialect (ArgumentError), unreachable server (OperationalError)
+            from sqlalchemy.exc import SQLAlchemyError
+
+            if not isinstance(exc, SQLAlchemyError):
+                raise
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise ValueError(f"--storage: cannot open {describe(url)!r} ({type(exc).__name__}: {first})") from None
 
 
 def _key(study: str) -> int:
