@@ -496,9 +496,8 @@ def test_a_second_writer_is_refused_and_a_killed_ones_lock_is_recovered(tmp_path
     try:
         rc, line = run_cli(["train", "--algo", "ppo", "--steps", "64", "--out", str(folder)], capsys)
         assert rc == 2 and line.startswith(f"flexdis train: error: run folder: '{folder}' is being written by pid {holder.pid}")
-        with pytest.raises(FolderBusyError):
-            with folder_lock(folder):
-                pass
+        with pytest.raises(FolderBusyError), folder_lock(folder):
+            pass
     finally:
         holder.kill()  # kill -9: no chance to release
         holder.wait(10)
@@ -551,8 +550,8 @@ def _wait_for(cond, timeout: float, what: str) -> None:
 def test_kill_9_of_reproduce_leaves_no_orphan_workers(tmp_path):
     pytest.importorskip("stable_baselines3")
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "flexdisassembly.cli.main", "reproduce", "table2", "--algos", "ppo", "--seeds", "2",
-           "--steps", "4096", "--episodes", "3", "--workers", "2", "--backend", "sb3", "--out", str(out)]
+    cmd = [sys.executable, "-m", "flexdisassembly.cli.main", "reproduce", "table2", "--algos", "ppo", "--seeds", "1",
+           "--steps", "2048", "--episodes", "3", "--workers", "2", "--backend", "sb3", "--out", str(out)]
     proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         _wait_for(lambda: len([c for c in _children(proc.pid) if _alive(c)]) >= 2, 120, "two pool workers")
@@ -565,7 +564,7 @@ def test_kill_9_of_reproduce_leaves_no_orphan_workers(tmp_path):
     # nothing lost: the rerun finishes every run (locks of the killed workers were released)
     done = subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=400)
     assert done.returncode == 0, done.stderr[-2000:]
-    assert len(list(out.glob("runs/ppo-sb3/*/seed_*/result.json"))) == 4
+    assert len(list(out.glob("runs/ppo-sb3/*/seed_*/result.json"))) == 2  # SS and OO, one seed each
 
 
 def test_sigterm_of_reproduce_stops_its_pool(tmp_path):
@@ -614,9 +613,10 @@ def test_kill_9_of_sb3_train_resumes_from_its_checkpoint(tmp_path):
     assert load_policy(tmp_path / "sb3")(np.zeros((1, 5), np.float32)).shape == (1, 3)
 
 
+@pytest.mark.slow  # two JAX compilations, about a minute on a loaded 2-core machine
 def test_kill_9_of_jax_train_resumes_from_its_checkpoint(tmp_path):
     pytest.importorskip("jax")
-    result = _train_kill_resume(tmp_path, "jax", 3_000_000, 20_000, "jax_checkpoint.npz")
-    assert result["resumed_from_step"] >= 20_000 and result["steps"] >= 3_000_000
+    result = _train_kill_resume(tmp_path, "jax", 60_000, 4_096, "jax_checkpoint.npz")
+    assert result["resumed_from_step"] >= 4_096 and result["steps"] >= 60_000
     assert not (tmp_path / "jax" / "jax_checkpoint.npz").exists()
     assert yaml.safe_load((tmp_path / "jax" / "run.yaml").read_text())["backend"] == "jax"

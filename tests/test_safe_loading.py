@@ -12,8 +12,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from flexdisassembly.agents import RunConfig, load_policy, train  # noqa: E402
-from flexdisassembly.agents.sb3_export import (  # noqa: E402
+from flexdisassembly.agents import RunConfig, load_policy, train
+from flexdisassembly.agents.sb3_export import (
     NumpyPolicy,
     PolicyFileError,
     export_sb3_policy,

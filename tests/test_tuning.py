@@ -257,6 +257,7 @@ def test_the_shipped_tuned_config_is_an_agent_config_train_and_reproduce_accept(
 def test_intermediate_evaluation_sees_what_the_saved_policy_sees(tmp_path, features):
     """The pruner's scores come from the live model exactly as SB3Policy plays the saved one."""
     from stable_baselines3 import PPO
+
     from flexdisassembly.agents import RunConfig, load_policy, train
     from flexdisassembly.agents.sb3_backend import make_training_env
     from flexdisassembly.evaluation import evaluate_policy

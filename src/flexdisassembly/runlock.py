@@ -12,9 +12,9 @@ import json
 import os
 import socket
 import sys
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
 LOCK_FILE = ".flexdis.lock"
 OWNER_FILE = ".flexdis.lock.owner"

@@ -26,7 +26,6 @@ class NonFiniteActionError(ValueError):
 
 def load_yaml(path: str | Path, what: str) -> Any:
     """``yaml.safe_load`` of a file, with a one-line error naming it."""
-    import yaml
 
     path = Path(path)
     try:

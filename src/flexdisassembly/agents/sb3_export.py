@@ -93,7 +93,7 @@ def load_normalizer(path: str | Path, venv: Any, training: bool = True) -> Any:
 # -- actor -------------------------------------------------------------------------------
 def _linear_layers(modules: Any) -> tuple[list[dict[str, np.ndarray]], str]:
     """The Linear layers of a torch Sequential (``x @ w + b`` convention) and its activation."""
-    import torch.nn as nn
+    from torch import nn
 
     layers, acts = [], set()
     for m in modules:
@@ -113,7 +113,7 @@ def _linear_layers(modules: Any) -> tuple[list[dict[str, np.ndarray]], str]:
 
 def actor_arrays(model: Any, algo: str) -> tuple[dict[str, np.ndarray], str]:
     """The deterministic actor of an SB3 model as ``actor/<i>/{w,b}`` arrays + activation."""
-    import torch.nn as nn
+    from torch import nn
 
     policy = model.policy
     if algo == "sac":

@@ -3,7 +3,14 @@
 from __future__ import annotations
 
 from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
-from flexdisassembly.cli.common import add_task_options, positive_int, print_table, scenario_arg, task_settings, nonnegative_int
+from flexdisassembly.cli.common import (
+    add_task_options,
+    nonnegative_int,
+    positive_int,
+    print_table,
+    scenario_arg,
+    task_settings,
+)
 from flexdisassembly.envs.backends import ENV_BACKENDS, env_factory
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
 from flexdisassembly.io import atomic_write_json

@@ -6,7 +6,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from flexdisassembly.agents.run_config import RunConfig
-from flexdisassembly.cli.common import positive_int, print_table, scenario_arg, nonnegative_int
+from flexdisassembly.cli.common import nonnegative_int, positive_int, print_table, scenario_arg
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.evaluation.metrics import THRESHOLDS_DEG
 from flexdisassembly.io import atomic_write_json

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from flexdisassembly.baselines.controllers import CONTROLLERS
-from flexdisassembly.cli.common import add_task_options, scenario_arg, task_settings, nonnegative_int
+from flexdisassembly.cli.common import add_task_options, nonnegative_int, scenario_arg, task_settings
 from flexdisassembly.envs.backends import ENV_BACKENDS
 
 VIDEO_SUFFIXES = (".mp4", ".gif")

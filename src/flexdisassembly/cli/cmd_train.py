@@ -5,10 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-
 from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig
-from flexdisassembly.validation import load_yaml, parse_yaml
 from flexdisassembly.cli.common import add_task_options, nonnegative_int, positive_int, scenario_arg, task_settings
+from flexdisassembly.validation import load_yaml, parse_yaml
 
 
 def register(sub) -> None:

@@ -14,7 +14,14 @@ from dataclasses import replace
 from pathlib import Path
 
 from flexdisassembly.agents.run_config import ALGOS
-from flexdisassembly.cli.common import add_executor_options, add_task_options, positive_int, scenario_arg, task_settings, nonnegative_int
+from flexdisassembly.cli.common import (
+    add_executor_options,
+    add_task_options,
+    nonnegative_int,
+    positive_int,
+    scenario_arg,
+    task_settings,
+)
 
 
 def register(sub) -> None:

@@ -65,8 +65,6 @@ def agent_config_arg(text: str) -> tuple[str, dict[str, Any]]:
     """argparse type for ``ALGO=FILE``: an agent config (e.g. from ``flexdis tune --export``)."""
     from pathlib import Path
 
-    import yaml
-
     from flexdisassembly.agents.run_config import ALGOS
 
     algo, sep, path = text.partition("=")

@@ -11,11 +11,11 @@ from gymnasium.vector.utils import batch_space
 
 from flexdisassembly import scenarios
 from flexdisassembly.envs.extraction import action_space, observation_space
-from flexdisassembly.validation import finite_actions
 from flexdisassembly.envs.sampling import EpisodeSampler
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.rewards import RewardCoefficients
 from flexdisassembly.task import TaskConfig, guarded_move, success
+from flexdisassembly.validation import finite_actions
 
 
 class FlexibleExtractionVectorEnv(VectorEnv):
