@@ -87,6 +87,7 @@ def test_policy_with_features_matches_sb3_predict(tmp_path):
         assert np.abs(policy(o) - ref).max() <= 1e-5
 
 
+@pytest.mark.filterwarnings("ignore:Duplicate name")
 def test_evaluation_imports_no_torch_and_reads_no_pickle(runs, tmp_path):
     """A crafted vecnormalize.pkl and model.zip in the folder are never opened."""
     d, _ = runs["sac"]

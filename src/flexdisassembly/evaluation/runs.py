@@ -82,7 +82,8 @@ def evaluate_run(
     if keep_rollout:
         cache.parent.mkdir(parents=True, exist_ok=True)
         ro.save(str(rollout_file))
-    atomic_write_json(cache, {"run": str(run_dir), "test": scen.name, "settings": s, "metrics": metrics})
+    atomic_write_json(cache, {"run": str(run_dir), "test": scen.name, "test_text": scen.text(), "episodes": episodes,
+                              "seed": seed, "env": env, "task": cfg.to_dict(), "settings": s, "metrics": metrics})
     return metrics
 
 
