@@ -307,6 +307,29 @@ def test_limited_moves_agree_across_single_vector_and_jax_envs():
     del jax
 
 
+def test_mujoco_env_stops_the_move_at_the_force_limit():
+    pytest.importorskip("mujoco")
+    from flexdisassembly.baselines import make_controller
+    from flexdisassembly.envs.mujoco_env import FlexibleExtractionMujocoEnv
+    from flexdisassembly.task import TaskConfig
+
+    cfg = TaskConfig(force_limit=150.0)
+    env = FlexibleExtractionMujocoEnv("UU", force_limit=150.0)
+    ends = []
+    for ep in range(3):
+        ctl = make_controller("deg45", cfg)
+        obs, info = env.reset(seed=ep)
+        ctl.reset(1)
+        for _ in range(cfg.horizon):
+            obs, _, term, trunc, info = env.step(ctl(obs[None], {"phi_deg": np.array([info["phi_deg"]])})[0])
+            if term or trunc:
+                break
+        ends.append((term, info["force"]))
+    env.close()
+    # checked every 20 ms tick: 153-167 N (was 167-185 N, checked after the 0.2 s step)
+    assert all(term and 150.0 < f <= 170.0 for term, f in ends), ends
+
+
 def test_door_force_limit_is_checked_every_tick():
     pytest.importorskip("mujoco")
     from flexdisassembly.planning.disassembly import disassemble

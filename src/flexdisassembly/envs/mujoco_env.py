@@ -258,7 +258,10 @@ class FlexibleExtractionMujocoEnv(gym.Env):
     def _run(self, x0: np.ndarray, x1: np.ndarray, duration: float, record: bool = False) -> None:
         """Move the TCP target from ``x0`` to ``x1`` along a minimum-jerk path of
         ``move_time`` and simulate ``duration`` seconds (element force and IK every tick);
-        ``record``: append ``frames_per_step`` frames to ``step_frames`` on the way."""
+        ``record``: append ``frames_per_step`` frames to ``step_frames`` on the way.
+        With ``force_limit`` set, the element force is checked every tick and the target
+        stops where the TCP is at the first tick over the limit (as the analytic envs'
+        :func:`~flexdisassembly.task.guarded_move`)."""
         mj, m, d = self._mj, self.model, self.data
         ctl = self.controller
         tick = self.robot.tick
@@ -269,6 +272,7 @@ class FlexibleExtractionMujocoEnv(gym.Env):
         ref = [x0x, x0y, x0z]
         vel = [0.0, 0.0, 0.0]
         moving = dx != 0.0 or dy != 0.0 or dz != 0.0
+        limit = self.config.force_limit
         n_ticks = int(round(duration / tick))
         every = max(1, n_ticks // self.robot.frames_per_step)
         opt = m.opt
@@ -288,15 +292,21 @@ class FlexibleExtractionMujocoEnv(gym.Env):
                     moving = False
                 ref[0], ref[1], ref[2] = x0x + dx * s, x0y + dy * s, x0z + dz * s
                 vel[0], vel[1], vel[2] = dx * sd, dy * sd, dz * sd
-            self._apply_element_force()
+            force = self._apply_element_force()
+            if limit is not None and force > limit:  # stop here: no further pull
+                x = d.site_xpos[self._tcp]
+                ref[0], ref[1], ref[2] = float(x[0]), float(x[1]), float(x[2])
+                vel[0] = vel[1] = vel[2] = 0.0
+                moving, limit = False, None
             ctl.update(ref, vel)
             mj.mj_step(m, d, nsub)
             if record and (i + 1) % every == 0 and len(self.step_frames) < self.robot.frames_per_step:
                 self.step_frames.append(self.render())
 
-    def _apply_element_force(self) -> None:
+    def _apply_element_force(self) -> float:
         """The SPEC.md force, ``F_ee`` pulling the TCP back toward G, as an external
-        wrench on the tool body (force at the TCP = force + moment about the body's CoM)."""
+        wrench on the tool body (force at the TCP = force + moment about the body's CoM);
+        returns ``F_ee`` (N)."""
         d = self.data
         x = d.site_xpos[self._tcp]
         ex, ey, ez = x[0] - self._Gx, x[1] - self._Gy, x[2] - self._Gz
@@ -311,6 +321,7 @@ class FlexibleExtractionMujocoEnv(gym.Env):
             wrench[:] = (fx, fy, fz, ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx)
         else:
             wrench[:] = 0.0
+        return st.total
 
     def _sensor_force_world(self) -> np.ndarray:
         """Tared F/T force (what link 7 exerts on the tool), in world axes (N)."""
