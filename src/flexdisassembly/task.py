@@ -134,14 +134,55 @@ def _check_int(name: str, value: Any, lo: int) -> None:
 
 def move(ex: Any, ey: Any, ez: Any, ax: Any, ay: Any, az: Any, max_step: float, radius: float) -> tuple[Any, Any, Any]:
     """Apply a normalised action: clip to [-1, 1], scale to ``max_step`` per axis, and
-    project back onto the workspace ball of ``radius`` around G."""
+    project back onto the workspace ball of ``radius`` around G.
+
+    A non-finite component counts as 0 (no move on that axis): the numpy envs refuse
+    such actions before (:func:`flexdisassembly.validation.finite_actions`); inside a
+    compiled JAX step, where nothing can be raised, this is the documented safe action."""
     xp = namespace(ex, ey, ez, ax, ay, az)
-    nx = ex + max_step * xp.clip(ax, -1.0, 1.0)
-    ny = ey + max_step * xp.clip(ay, -1.0, 1.0)
-    nz = ez + max_step * xp.clip(az, -1.0, 1.0)
+
+    def safe(a: Any) -> Any:
+        return xp.where(xp.isfinite(a), xp.clip(a, -1.0, 1.0), 0.0)
+
+    nx = ex + max_step * safe(ax)
+    ny = ey + max_step * safe(ay)
+    nz = ez + max_step * safe(az)
     norm = xp.sqrt(nx * nx + ny * ny + nz * nz)
     scale = xp.where(norm > radius, radius / xp.where(norm > radius, norm, 1.0), 1.0)
     return nx * scale, ny * scale, nz * scale
+
+
+#: Sub-steps ("physics ticks") of a move while a force limit is set: 10, the MuJoCo
+#: arm's 20 ms ticks per 0.2 s control step.
+LIMIT_TICKS = 10
+
+
+def guarded_move(ex: Any, ey: Any, ez: Any, ax: Any, ay: Any, az: Any, config: "TaskConfig",
+                 px: Any, py: Any, pz: Any, k: Any) -> tuple[Any, Any, Any]:
+    """:func:`move`, checked against ``config.force_limit`` before it is carried out.
+
+    Without a limit this is :func:`move`. With one, the straight path from the current
+    position to the target is walked in :data:`LIMIT_TICKS` ticks and the end effector
+    stops at the first tick whose force exceeds the limit (the damage termination then
+    ends the episode there): the force overshoots the limit by at most one tick's
+    growth, instead of by the whole step's. Pure and batched like :func:`move`.
+    """
+    nx, ny, nz = move(ex, ey, ez, ax, ay, az, config.max_step, config.workspace_radius)
+    limit = config.force_limit
+    if limit is None:
+        return nx, ny, nz
+    from flexdisassembly.physics.force import force_components
+
+    xp = namespace(ex, ey, ez, nx, ny, nz, k)
+    cx, cy, cz = ex, ey, ez
+    stopped: Any = False
+    for i in range(1, LIMIT_TICKS + 1):
+        s = i / LIMIT_TICKS
+        tx, ty, tz = (nx, ny, nz) if i == LIMIT_TICKS else (ex + s * (nx - ex), ey + s * (ny - ey), ez + s * (nz - ez))
+        cx, cy, cz = xp.where(stopped, cx, tx), xp.where(stopped, cy, ty), xp.where(stopped, cz, tz)
+        force = force_components(cx, cy, cz, px, py, pz, k, config.constraint_force).total
+        stopped = stopped | (force > limit)
+    return cx, cy, cz
 
 
 def position_ok(distance: Any, extraction_distance: float, tol: float) -> Any:

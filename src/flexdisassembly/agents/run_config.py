@@ -3,7 +3,8 @@
 A run folder (``RUN_DIR``) holds, whatever the backend:
 
 * ``run.yaml``: this :class:`RunConfig`, fully resolved (what ``--config`` can load back);
-* the policy (SB3: ``model.zip`` + ``vecnormalize.pkl``; JAX: ``policy.npz``);
+* the policy, ``policy.npz`` (both backends; read without pickle). SB3 also keeps
+  ``model.zip`` + ``vecnormalize.npz`` for continuing training;
 * ``curve.csv``: the learning curve, columns ``step, episodes, mean_reward, success_rate``
   (training episodes finished in each logging interval);
 * ``result.json``: written last and atomically; its presence means the run finished.
@@ -22,6 +23,7 @@ import yaml
 from flexdisassembly import scenarios
 from flexdisassembly.io import atomic_write_text
 from flexdisassembly.task import TaskConfig
+from flexdisassembly.validation import check_hyperparameter_values, load_yaml
 
 ALGOS = ("sac", "ddpg", "ppo")
 BACKENDS = ("sb3", "jax")
@@ -85,6 +87,7 @@ class RunConfig:
         TaskConfig.from_kwargs(**self.task)  # validates
         merged = default_hyperparameters(self.algo)
         merged.update(copy.deepcopy(self.hyperparameters))
+        check_hyperparameter_values(self.algo, merged)
         self.hyperparameters = merged
 
     @property
@@ -109,7 +112,9 @@ class RunConfig:
             path = path / RUN_FILE
         if not path.is_file():
             raise FileNotFoundError(f"run config: {str(path)!r} does not exist")
-        data = yaml.safe_load(path.read_text()) or {}
+        data = load_yaml(path, "run config") or {}
+        if not isinstance(data, dict):
+            raise ValueError(f"run config: {str(path)!r} must hold a mapping of run settings")
         known = {f.name for f in fields(cls)}
         for key in data:
             if key not in known:

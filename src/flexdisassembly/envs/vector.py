@@ -14,7 +14,8 @@ from flexdisassembly.envs.extraction import action_space, observation_space
 from flexdisassembly.envs.sampling import EpisodeSampler
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.rewards import RewardCoefficients
-from flexdisassembly.task import TaskConfig, move, success
+from flexdisassembly.task import TaskConfig, guarded_move, success
+from flexdisassembly.validation import finite_actions
 
 
 class FlexibleExtractionVectorEnv(VectorEnv):
@@ -148,8 +149,9 @@ class FlexibleExtractionVectorEnv(VectorEnv):
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.num_envs, 3):
             raise ValueError(f"actions: expected shape ({self.num_envs}, 3), got {a.shape}")
-        self._ex, self._ey, self._ez = move(
-            self._ex, self._ey, self._ez, a[:, 0], a[:, 1], a[:, 2], cfg.max_step, cfg.workspace_radius
+        finite_actions(a)  # NaN / inf refused: they would poison the state
+        self._ex, self._ey, self._ez = guarded_move(
+            self._ex, self._ey, self._ez, a[:, 0], a[:, 1], a[:, 2], cfg, self._px, self._py, self._pz, self._k
         )
         self._t += 1
         restart = self._autoreset
