@@ -7,6 +7,10 @@ Importing the package registers the Gymnasium environments:
 * ``flexdisassembly/FlexibleExtractionMujoco-v0``: the same task on a simulated KUKA LBR
   iiwa 14 in MuJoCo (optional extra ``mujoco``; MuJoCo is imported only when the env is
   made).
+
+:func:`load_policy` loads any policy (run folder, ``pretrained:NAME``, scripted
+controller, ``.npz`` or exported ``.onnx``) behind one interface, ``act(obs)`` and
+``reset()`` (:mod:`flexdisassembly.deployment`).
 """
 
 from gymnasium.envs.registration import register, registry
@@ -16,6 +20,14 @@ from flexdisassembly.scenarios import Scenario, ScenarioError
 from flexdisassembly.task import TaskConfig
 
 __version__ = "0.1.0"
+
+
+def load_policy(spec, **kwargs):
+    """See :func:`flexdisassembly.deployment.policy.load_policy` (imported on first use)."""
+    from flexdisassembly.deployment.policy import load_policy as _load
+
+    return _load(spec, **kwargs)
+
 
 if ENV_ID not in registry:
     register(
@@ -32,4 +44,4 @@ if MUJOCO_ENV_ID not in registry:
         disable_env_checker=False,
     )
 
-__all__ = ["ENV_ID", "MUJOCO_ENV_ID", "FlexibleExtractionEnv", "FlexibleExtractionVectorEnv", "Scenario", "ScenarioError", "TaskConfig", "__version__"]
+__all__ = ["ENV_ID", "MUJOCO_ENV_ID", "FlexibleExtractionEnv", "FlexibleExtractionVectorEnv", "Scenario", "ScenarioError", "TaskConfig", "__version__", "load_policy"]

@@ -5,9 +5,22 @@ in one ``jax.jit``-compiled, ``jax.vmap``-ed program (docs/agents.md, "JAX backe
   each seed's run folder (``run.yaml``, ``policy.npz``, ``curve.csv``, ``result.json``);
 * :func:`load_jax_policy` returns the batched policy adapter of a finished run that the
   shared evaluation code (:mod:`flexdisassembly.evaluation`) rolls out.
+
+Loading and evaluating a trained policy needs numpy only: the trainer (and with it JAX)
+is imported on first use of :func:`train_seeds`, not when this package is imported.
 """
 
+from typing import Any
+
 from flexdisassembly.agents.jax_backend.policy import JaxPolicy, load_jax_policy
-from flexdisassembly.agents.jax_backend.trainer import train_seeds
+
+
+def __getattr__(name: str) -> Any:
+    if name == "train_seeds":
+        from flexdisassembly.agents.jax_backend.trainer import train_seeds
+
+        return train_seeds
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = ["JaxPolicy", "load_jax_policy", "train_seeds"]

@@ -22,8 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-CLIP_OBS = 10.0
-NORM_EPS = 1e-8
+from flexdisassembly.agents.jax_backend.policy import CLIP_OBS, NORM_EPS  # defined on the numpy side
 RMS_EPS = 1e-4
 
 

@@ -14,9 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.agents.jax_backend.common import CLIP_OBS, NORM_EPS
-
 POLICY_FILE = "policy.npz"
+#: Observation normalisation as SB3's ``VecNormalize``: ``clip((obs - mean) / sqrt(var + eps), -10, 10)``.
+#: Defined here, on the numpy side, so that loading a policy needs no JAX (common.py imports them).
+CLIP_OBS = 10.0
+NORM_EPS = 1e-8
 
 
 class JaxPolicy:
