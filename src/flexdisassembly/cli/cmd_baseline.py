@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
 from flexdisassembly.cli.common import add_task_options, positive_int, print_table, scenario_arg, task_settings
+from flexdisassembly.cli.shield import add_shield_option, apply_shield
 from flexdisassembly.envs.backends import ENV_BACKENDS, env_factory
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
 from flexdisassembly.io import atomic_write_json
@@ -20,6 +21,7 @@ def register(sub) -> None:
     p.add_argument("--json", default=None, help="also write the metrics to this JSON file")
     p.add_argument("--env", choices=ENV_BACKENDS, default="analytic",
                    help="simulator: analytic (the paper's task) or mujoco (the simulated iiwa 14)")
+    add_shield_option(p)
     add_task_options(p)
     p.set_defaults(func=run)
 
@@ -32,15 +34,18 @@ def run(args) -> int:
     make_env = env_factory(args.env)
     results = {}
     for scen in tests:
-        metrics, _ = evaluate_policy(make_controller(args.name, cfg), scen, args.episodes, seed=args.seed, config=cfg,
-                                     make_env=make_env)
+        policy = apply_shield(make_controller(args.name, cfg), args, cfg)
+        metrics, ro = evaluate_policy(policy, scen, args.episodes, seed=args.seed, config=cfg, make_env=make_env)
+        metrics["max_force"] = float(ro.force.max())
         results[scen.name] = metrics
-    cols = ["scenario", "success_rate", "mean_reward", "mean_force (N)", "peak_force (N)", "ratio to ideal", "ratio to deg45", "steps to extr."]
-    rows = [[name, m["success_rate"], m["mean_reward"], m["mean_force"], m["peak_force"], m["force_ratio_ideal"],
+    cols = ["scenario", "success_rate", "mean_reward", "mean_force (N)", "peak_force (N)", "max force (N)", "ratio to ideal",
+            "ratio to deg45", "steps to extr."]
+    rows = [[name, m["success_rate"], m["mean_reward"], m["mean_force"], m["peak_force"], m["max_force"], m["force_ratio_ideal"],
              m["force_ratio_deg45"], m["steps_to_extraction"]] for name, m in results.items()]
-    print_table(f"baseline {args.name} on {args.env}, {args.episodes} episodes, seed {args.seed}", cols, rows)
+    shield = "" if args.shield is None else f", shield {args.shield:g} N"
+    print_table(f"baseline {args.name}{shield} on {args.env}, {args.episodes} episodes, seed {args.seed}", cols, rows)
     if args.json:
-        atomic_write_json(args.json, {"controller": args.name, "env": args.env, "episodes": args.episodes, "seed": args.seed,
+        atomic_write_json(args.json, {"controller": args.name, "shield": args.shield, "env": args.env, "episodes": args.episodes, "seed": args.seed,
                                       "task": cfg.to_dict(), "scenarios": results})
         print(f"wrote {args.json}")
     return 0

@@ -26,6 +26,9 @@ def register(sub) -> None:
     p.add_argument("--height", type=int, default=480, help="video height, pixels (480)")
     p.add_argument("--speed", type=float, default=4.0,
                    help="video playback speed over simulated time (4: one frame every 0.2 s simulated, at 20 fps)")
+    from flexdisassembly.cli.shield import add_shield_option
+
+    add_shield_option(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.set_defaults(func=run)
@@ -82,7 +85,16 @@ def run(args) -> int:
     from flexdisassembly.planning.global_planner import PlanningError
 
     try:
-        result, cell = disassemble(config, args.local_planner, args.seal, render=render, on_point_done=done)
+        local = args.local_planner
+        if args.shield is not None:
+            from flexdisassembly.planning.local_planner import make_local_planner
+            from flexdisassembly.safety import ForceShield
+            from flexdisassembly.task import TaskConfig
+
+            task = TaskConfig(horizon=config.process.horizon)
+            local = make_local_planner(args.local_planner, task)
+            local.policy = ForceShield(local.policy, args.shield, task)
+        result, cell = disassemble(config, local, args.seal, render=render, on_point_done=done)
     except PlanningError as exc:
         if args.debug:
             raise

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.cli.common import positive_int, print_table, scenario_arg
+from flexdisassembly.cli.shield import add_shield_option, evaluate_shielded
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.evaluation.metrics import THRESHOLDS_DEG
 from flexdisassembly.io import atomic_write_json
@@ -23,6 +24,7 @@ def register(sub) -> None:
     p.add_argument("--env", choices=ENV_BACKENDS, default="analytic", help="simulator (analytic)")
     p.add_argument("--reward", choices=("adaptive", "fixed"), default="adaptive", help="reward used to score (adaptive)")
     p.add_argument("--json", default=None, help="write per-run and aggregated metrics here")
+    add_shield_option(p)
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.set_defaults(func=run)
 
@@ -57,7 +59,11 @@ def run(args) -> int:
     for run_dir in runs:
         rc = RunConfig.load(run_dir)
         for test in tests:
-            m = evaluate_run(run_dir, test, args.episodes, seed=args.seed, env=args.env, reward=args.reward)
+            if args.shield is None:
+                m = evaluate_run(run_dir, test, args.episodes, seed=args.seed, env=args.env, reward=args.reward)
+            else:
+                m = evaluate_shielded(run_dir, test, args.episodes, limit=args.shield, seed=args.seed, env=args.env,
+                                      reward=args.reward)
             per_run[str(run_dir)][test.name] = m
             groups[(group_name(rc), test.name)].append(m)
     summary = {f"{g} | test {t}": aggregate(ms) for (g, t), ms in groups.items()}
@@ -68,12 +74,13 @@ def run(args) -> int:
         rows.append([name, agg["seeds"], f"{s['mean']:.3f} ± {s['std']:.3f}", f"[{s['ci95'][0]:.3f}, {s['ci95'][1]:.3f}]",
                      f"{r['mean']:.3f} ± {r['std']:.3f}", agg["force_ratio_ideal"]["mean"], agg["force_ratio_deg45"]["mean"],
                      agg["steps_to_extraction"]["mean"]])
-    print_table(f"evaluation, {args.episodes} episodes per run, env {args.env}", cols, rows)
+    shield = "" if args.shield is None else f", shield {args.shield:g} N"
+    print_table(f"evaluation, {args.episodes} episodes per run, env {args.env}{shield}", cols, rows)
     curve_cols = ["runs | test"] + [f"≤{t}°" for t in THRESHOLDS_DEG]
     print_table("success against the direction threshold (mean over seeds)", curve_cols,
                 [[name] + [agg["success_vs_threshold"][str(t)] for t in THRESHOLDS_DEG] for name, agg in summary.items()])
     if args.json:
-        atomic_write_json(args.json, {"episodes": args.episodes, "seed": args.seed, "env": args.env, "reward": args.reward,
+        atomic_write_json(args.json, {"shield": args.shield, "episodes": args.episodes, "seed": args.seed, "env": args.env, "reward": args.reward,
                                       "runs": per_run, "summary": summary})
         print(f"wrote {args.json}")
     return 0

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from flexdisassembly.baselines.controllers import CONTROLLERS
 from flexdisassembly.cli.common import add_task_options, scenario_arg, task_settings
+from flexdisassembly.cli.shield import add_shield_option, apply_shield
 from flexdisassembly.envs.backends import ENV_BACKENDS
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
@@ -23,6 +24,7 @@ def register(sub) -> None:
     p.add_argument("--height", type=int, default=480, help="frame height, pixels (480)")
     p.add_argument("--substeps", type=int, default=4,
                    help="frames per control step on the robot, for smooth video (4)")
+    add_shield_option(p)
     add_task_options(p)
     p.set_defaults(func=run)
 
@@ -55,7 +57,7 @@ def run(args) -> int:
     from flexdisassembly.task import TaskConfig
 
     settings = task_settings(args)
-    policy = load_policy(args.policy, TaskConfig(**settings))
+    policy = apply_shield(load_policy(args.policy, TaskConfig(**settings)), args, TaskConfig(**settings))
     summary = film_episode(policy, args.scenario, out, env=args.env, seed=args.seed, camera=args.camera,
                            width=args.width, height=args.height, substeps=args.substeps, **settings)
     print(f"wrote {out} ({summary['frames']} frames, {summary['steps']} steps, success {summary['success']}, "

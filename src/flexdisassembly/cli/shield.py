@@ -1,0 +1,50 @@
+"""``--shield NEWTONS``: the force shield on the commands that run a policy."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any
+
+
+def newtons(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--shield: {text!r} is not a number; allowed: a force limit > 0 N") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"--shield: {value:g} is out of range; allowed: a force limit > 0 N")
+    return value
+
+
+def add_shield_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--shield", type=newtons, default=None, metavar="NEWTONS",
+                        help="wrap the policy in the force shield at this limit, N (flexdisassembly.safety; default off)")
+
+
+def apply_shield(policy: Any, args: argparse.Namespace, config: Any = None) -> Any:
+    """``policy`` behind a :class:`~flexdisassembly.safety.ForceShield` when ``--shield`` is given."""
+    if getattr(args, "shield", None) is None:
+        return policy
+    from flexdisassembly.safety import ForceShield
+
+    return ForceShield(policy, args.shield, config)
+
+
+def evaluate_shielded(run_dir: Any, test: Any, episodes: int, *, limit: float, seed: int, env: str,
+                      reward: str) -> dict[str, Any]:
+    """``evaluate_run``'s metrics for the shielded policy (not cached: the cache keys
+    plain runs), plus the largest force of any step (``max_force``)."""
+    from flexdisassembly.agents import load_policy
+    from flexdisassembly.agents.run_config import RunConfig
+    from flexdisassembly.envs.backends import env_factory
+    from flexdisassembly.evaluation.evaluate import evaluate_policy
+    from flexdisassembly.evaluation.runs import evaluation_config
+    from flexdisassembly.safety import ForceShield
+
+    cfg = evaluation_config(RunConfig.load(run_dir), reward)
+    policy = ForceShield(load_policy(run_dir), limit, cfg)
+    metrics, ro = evaluate_policy(policy, test, episodes, seed=seed, config=cfg, make_env=env_factory(env))
+    metrics["max_force"] = float(ro.force.max())
+    metrics["shield_limit"] = float(limit)
+    return metrics
