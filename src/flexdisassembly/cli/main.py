@@ -22,6 +22,7 @@ COMMANDS = (
     "cmd_tune",
     "cmd_bench",
     "cmd_disassemble",
+    "cmd_export",
 )
 
 

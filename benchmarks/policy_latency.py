@@ -1,0 +1,104 @@
+"""Inference latency of one policy step on one core: onnxruntime against the numpy runtime.
+
+    python benchmarks/policy_latency.py [--calls 5000] [--json benchmarks/results/policy_latency.json]
+
+For each policy (a PPO actor of the shipped size with the paper's observation, and one
+with the local_delta features; random weights: latency does not depend on the values),
+times ``act(obs)`` for ONE observation, the call a robot's control loop makes, through
+
+* ``numpy``: :class:`flexdisassembly.deployment.npz_policy.NpzPolicy` (the project's
+  numpy policy, float64);
+* ``onnxruntime``: :class:`flexdisassembly.deployment.onnx_policy.OnnxPolicy` on the
+  exported graph (one intra-op thread), features computed by the same numpy classes;
+* ``onnxruntime graph only``: ``session.run`` alone on a prepared input.
+
+The process is pinned to one core (``sched_setaffinity``). Prints p50/p99/max in
+microseconds; the ratio column is numpy's p50 over onnxruntime's, measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+
+def timings(fn, calls: int) -> np.ndarray:
+    for _ in range(200):
+        fn()
+    out = np.empty(calls)
+    for i in range(calls):
+        t0 = time.perf_counter_ns()
+        fn()
+        out[i] = time.perf_counter_ns() - t0
+    return out / 1e3  # us
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--calls", type=int, default=5000)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    from policy_files import random_policy_arrays, write_npz
+
+    from flexdisassembly.agents.features import make_features
+    from flexdisassembly.deployment import load_policy
+    from flexdisassembly.deployment.onnx_export import export_onnx
+
+    cases = {
+        "ppo [64, 64], paper observation": dict(in_dim=5, hidden=(64, 64), features=None),
+        "ppo [128, 128], local_delta (history 4)": dict(
+            in_dim=make_features({"type": "local_delta", "history": 4, "clock": False}).dim, hidden=(128, 128),
+            features={"type": "local_delta", "history": 4, "clock": False}),
+    }
+    obs = np.array([0.12, 0.05, 0.0, 80.0, 0.13], np.float32)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, kw in cases.items():
+            npz = write_npz(Path(tmp) / "policy.npz", random_policy_arrays(seed=0, **kw))
+            onnx_file = Path(tmp) / "policy.onnx"
+            export_onnx(npz, onnx_file)
+            row = {"policy": name}
+            for runtime, path in (("numpy", npz), ("onnxruntime", onnx_file)):
+                p = load_policy(path)
+                p.reset(1)
+                row[runtime] = timings(lambda: p.act(obs), args.calls)
+            sess = load_policy(onnx_file).batched
+            x = np.zeros((1, sess.input_dim), np.float32)
+            row["onnxruntime graph only"] = timings(lambda: sess.net(x), args.calls)
+            rows.append(row)
+    result = {"calls": args.calls, "cpu": os.uname().machine, "results": []}
+    print(f"one act(obs) call, one core, {args.calls} calls (microseconds)")
+    print(f"{'policy':42s} {'runtime':24s} {'p50':>8s} {'p99':>8s} {'max':>9s}")
+    for row in rows:
+        entry = {"policy": row["policy"]}
+        for runtime in ("numpy", "onnxruntime", "onnxruntime graph only"):
+            t = row[runtime]
+            stats = {"p50_us": float(np.percentile(t, 50)), "p99_us": float(np.percentile(t, 99)), "max_us": float(t.max())}
+            entry[runtime] = stats
+            print(f"{row['policy']:42s} {runtime:24s} {stats['p50_us']:8.1f} {stats['p99_us']:8.1f} {stats['max_us']:9.1f}")
+        entry["numpy_over_onnxruntime_p50"] = entry["numpy"]["p50_us"] / entry["onnxruntime"]["p50_us"]
+        print(f"{'':42s} {'numpy p50 / onnxruntime p50':24s} {entry['numpy_over_onnxruntime_p50']:8.2f}")
+        result["results"].append(entry)
+    if args.json:
+        from flexdisassembly.io import atomic_write_json
+
+        atomic_write_json(args.json, result)
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,24 @@
+"""``flexdis export RUN --out FILE.onnx``: a trained policy as a self-contained ONNX graph."""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("export", help="export a trained policy (run folder, pretrained:NAME, policy.npz) to ONNX")
+    p.add_argument("run", help="run folder (either backend), pretrained:NAME, or a policy.npz file")
+    p.add_argument("--out", required=True, help="the .onnx file to write")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from flexdisassembly.deployment.onnx_export import export_onnx
+
+    info = export_onnx(args.run, args.out)
+    if info["features"] is None:
+        inputs = "input obs [N, 5] = [ex, ey, ez, F, d]"
+    else:
+        inputs = (f"input obs [N, {info['input_dim']}] = the {info['features']['type']} features "
+                  "(the numpy runtime flexdisassembly.deployment.OnnxPolicy computes them)")
+    print(f"wrote {info['out']} ({info['bytes']:,} bytes, {info['algo']}): {inputs} -> output action [N, 3] in [-1, 1]")
+    return 0
