@@ -23,6 +23,7 @@ COMMANDS = (
     "cmd_bench",
     "cmd_disassemble",
     "cmd_export",
+    "cmd_ros2",
 )
 
 

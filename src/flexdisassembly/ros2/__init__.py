@@ -1,0 +1,23 @@
+"""ROS 2 nodes (extra ``[ros]``): the controller that runs a policy on a cell, a
+simulated cell behind the same topics, and a demo that runs both over DDS.
+
+* :mod:`~flexdisassembly.ros2.interface`: topic, service and frame names, rates, and
+  the conversions between messages and the observation ``[ex, ey, ez, F, d]``;
+* :class:`~flexdisassembly.ros2.controller.ControllerNode` (``flexdis ros2 controller``);
+* :class:`~flexdisassembly.ros2.sim.SimNode` (``flexdis ros2 sim``);
+* :func:`~flexdisassembly.ros2.demo.run_demo` (``flexdis ros2 demo``);
+* :mod:`~flexdisassembly.ros2.netns`: running them in a network namespace holding only
+  loopback, so no DDS packet leaves the machine.
+
+rclpy is imported by the node modules only; :func:`require_rclpy` turns its absence into
+one line naming the extra.
+"""
+
+
+def require_rclpy():
+    """``rclpy``, or an ImportError naming the extra to install."""
+    try:
+        import rclpy
+    except ImportError as exc:
+        raise ImportError(f"the ROS 2 nodes need the ros extra: pip install -c constraints.txt -e '.[ros]' ({exc})") from None
+    return rclpy
