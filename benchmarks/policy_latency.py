@@ -48,6 +48,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calls", type=int, default=5000)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--out", default=None, help="Markdown file whose latency section to rewrite")
     args = ap.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
@@ -97,6 +98,23 @@ def main() -> int:
 
         atomic_write_json(args.json, result)
         print(f"wrote {args.json}")
+    if args.out:
+        from flexdisassembly.io import write_markdown_section
+
+        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+        lines = ["## Measured: inference latency", "",
+                 f"Rebuild: `python benchmarks/policy_latency.py --calls {args.calls} --out docs/deployment.md`. One "
+                 f"`act(obs)` call for one observation, the process pinned to one core, {args.calls} calls after 200 warm-up "
+                 f"calls, microseconds (1-minute load average {load:.1f} on a 2-core machine during the run: p99 and max "
+                 "include other processes' time slices).", "",
+                 "| policy | runtime | p50 (us) | p99 (us) | max (us) |", "|---|---|---|---|---|"]
+        for entry in result["results"]:
+            for runtime in ("numpy", "onnxruntime", "onnxruntime graph only"):
+                st = entry[runtime]
+                lines.append(f"| {entry['policy']} | {runtime} | {st['p50_us']:.1f} | {st['p99_us']:.1f} | {st['max_us']:.0f} |")
+            lines.append(f"| {entry['policy']} | numpy p50 / onnxruntime p50 | {entry['numpy_over_onnxruntime_p50']:.2f} | | |")
+        write_markdown_section(args.out, lines[0], "\n".join(lines) + "\n")
+        print(f"wrote {args.out}")
     return 0
 
 

@@ -79,3 +79,24 @@ def test_shield_on_the_cli(tmp_path):
     assert data["shield"] == 600 and data["scenarios"]["k=1500,phi=60"]["max_force"] <= 600
     with pytest.raises(SystemExit):
         main(["baseline", "deg45", "--shield", "0"])
+
+
+def test_evaluate_shields_a_trained_run_without_touching_its_cache(tmp_path):
+    from flexdisassembly.cli.main import main
+    from policy_files import fake_jax_run, random_policy_arrays
+
+    run = fake_jax_run(tmp_path / "run", random_policy_arrays(seed=4))
+    out = tmp_path / "e.json"
+    assert main(["evaluate", str(run), "--test", "k=1500,phi=-85", "--episodes", "20", "--shield", "100",
+                 "--json", str(out)]) == 0
+    m = json.loads(out.read_text())["runs"][str(run)]["k=1500,phi=-85"]
+    assert m["shield_limit"] == 100 and m["max_force"] <= 100
+    assert not (run / "eval").exists()  # shielded results are not cached as the plain run's
+
+
+def test_render_and_disassemble_take_the_shield():
+    from flexdisassembly.cli.main import build_parser
+
+    parser = build_parser()
+    assert parser.parse_args(["render", "ideal", "--out", "x.gif", "--shield", "600"]).shield == 600
+    assert parser.parse_args(["disassemble", "--local-planner", "ideal", "--shield", "250"]).shield == 250
