@@ -38,7 +38,7 @@ def main() -> int:
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     policies = dict(p.split("=", 1)[::-1] if "=" in p else (p, Path(p).name) for p in args.policy)
-    rows, raw = [], []
+    raw = []
     with tempfile.TemporaryDirectory() as tmp:
         for spec, label in policies.items():
             for scen in HELDOUT:

@@ -6,10 +6,10 @@ import textwrap
 
 import numpy as np
 import pytest
+from policy_files import fake_jax_run, random_policy_arrays, write_npz
 
 import flexdisassembly
 from flexdisassembly.evaluation import evaluate_policy
-from policy_files import fake_jax_run, random_policy_arrays, write_npz
 
 
 def test_scripted_controllers_by_name_act_on_one_observation_and_a_batch():
@@ -66,6 +66,8 @@ def test_loading_and_evaluating_a_jax_run_imports_neither_jax_nor_torch(tmp_path
         p = flexdisassembly.load_policy({str(run)!r})
         m, _ = evaluate_policy(load_policy({str(run)!r}), "S", 4)
         evaluate_run({str(run)!r}, "S", 4)
+        from flexdisassembly.cli.main import main
+        assert main(["evaluate", {str(run)!r}, "--test", "O", "--episodes", "4"]) == 0
         bad = sorted(m for m in ("jax", "jaxlib", "torch", "optax", "stable_baselines3") if m in sys.modules)
         print("IMPORTED", bad)
         sys.exit(1 if bad else 0)

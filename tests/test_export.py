@@ -10,13 +10,14 @@ import pytest
 pytest.importorskip("onnx")
 pytest.importorskip("onnxruntime")
 
-from flexdisassembly.agents.features import make_features  # noqa: E402
-from flexdisassembly.agents.jax_backend.policy import JaxPolicy  # noqa: E402
-from flexdisassembly.cli.main import main  # noqa: E402
-from flexdisassembly.deployment import load_policy  # noqa: E402
-from flexdisassembly.deployment.npz_policy import NpzPolicy  # noqa: E402
-from flexdisassembly.deployment.onnx_policy import OnnxPolicy  # noqa: E402
-from policy_files import fake_jax_run, random_policy_arrays, recorded_observations, write_npz  # noqa: E402
+from policy_files import fake_jax_run, random_policy_arrays, recorded_observations, write_npz
+
+from flexdisassembly.agents.features import make_features
+from flexdisassembly.agents.jax_backend.policy import JaxPolicy
+from flexdisassembly.cli.main import main
+from flexdisassembly.deployment import load_policy
+from flexdisassembly.deployment.npz_policy import NpzPolicy
+from flexdisassembly.deployment.onnx_policy import OnnxPolicy
 
 TOL = 1e-5
 

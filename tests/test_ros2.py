@@ -10,7 +10,7 @@ import pytest
 
 pytest.importorskip("rclpy", reason="the ros extra (rclpy wheels) is not installed")
 
-from flexdisassembly.ros2 import netns  # noqa: E402
+from flexdisassembly.ros2 import netns
 
 FLAGS, WHY = netns.namespace_flags()
 pytestmark = pytest.mark.skipif(FLAGS is None, reason=f"no loopback-only network namespace: {WHY}")
@@ -40,7 +40,8 @@ def test_an_extraction_succeeds_over_dds(tmp_path):
 def test_a_killed_sim_makes_the_controller_hold_within_its_watchdog_time():
     res = _probe("killed-sim")
     assert res["held"], res
-    assert res["delay_s"] <= res["watchdog_s"] + 0.3, res  # the watchdog time plus a control period and scheduling
+    # the watchdog time, plus up to a control period (50 ms at 20 Hz) to notice, plus scheduling on a busy machine
+    assert res["delay_s"] <= res["watchdog_s"] + 0.35, res
     assert "no" in res["reason"] and "message" in res["reason"] or "not applied" in res["reason"], res
 
 

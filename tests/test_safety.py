@@ -82,8 +82,9 @@ def test_shield_on_the_cli(tmp_path):
 
 
 def test_evaluate_shields_a_trained_run_without_touching_its_cache(tmp_path):
-    from flexdisassembly.cli.main import main
     from policy_files import fake_jax_run, random_policy_arrays
+
+    from flexdisassembly.cli.main import main
 
     run = fake_jax_run(tmp_path / "run", random_policy_arrays(seed=4))
     out = tmp_path / "e.json"

@@ -50,8 +50,16 @@ def register(sub) -> None:
         q.add_argument("--debug", action="store_true", help="show tracebacks")
 
 
+def _missing(exc: ImportError) -> int:
+    print(f"flexdis ros2: error: {exc}", file=sys.stderr)
+    return 2
+
+
 def run_controller(args) -> int:
-    from flexdisassembly.ros2.controller import spin
+    try:
+        from flexdisassembly.ros2.controller import spin
+    except ImportError as exc:
+        return _missing(exc)
 
     return spin(args.policy, force_limit=args.force_limit, control_rate=args.rate, step_size=args.step_size,
                 grasp_point=args.grasp_point, frame_id=args.frame, watchdog_timeout=args.watchdog,
@@ -59,7 +67,10 @@ def run_controller(args) -> int:
 
 
 def run_sim(args) -> int:
-    from flexdisassembly.ros2.sim import spin
+    try:
+        from flexdisassembly.ros2.sim import spin
+    except ImportError as exc:
+        return _missing(exc)
 
     if not 0 < args.sensor_rate <= 2000:
         raise ValueError(f"--sensor-rate: {args.sensor_rate} is out of range; allowed: (0, 2000] Hz")
@@ -69,12 +80,15 @@ def run_sim(args) -> int:
 def run_demo(args) -> int:
     import subprocess
 
-    from flexdisassembly.ros2 import netns
+    from flexdisassembly.ros2 import netns, require_rclpy
 
+    try:
+        require_rclpy()
+    except ImportError as exc:
+        return _missing(exc)
     if not args.host_network and not netns.inside():
-        cmd = netns.isolated_command([sys.executable, "-m", "flexdisassembly.cli.main"] + sys.argv[1:]
-                                     if sys.argv[0].endswith(("flexdis", "main.py")) else
-                                     [sys.executable, "-m", "flexdisassembly.cli.main", *_argv(args)])
+        # the same demo again, inside a fresh loopback-only network namespace
+        cmd = netns.isolated_command([sys.executable, "-m", "flexdisassembly.cli.main", *_argv(args)])
         return subprocess.run(cmd, env=netns.isolated_env()).returncode
     from flexdisassembly.io import atomic_write_json
     from flexdisassembly.ros2.demo import run_demo as demo
@@ -90,7 +104,7 @@ def run_demo(args) -> int:
     if args.json:
         atomic_write_json(args.json, result)
         print(f"wrote {args.json}")
-    return 0 if m["success_rate"] >= 0 else 1
+    return 0
 
 
 def _argv(args) -> list[str]:

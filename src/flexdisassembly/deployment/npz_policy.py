@@ -61,7 +61,7 @@ class NpzPolicy:
         self._fresh = True
 
     @classmethod
-    def from_file(cls, path: str | Path, horizon: int = 50) -> "NpzPolicy":
+    def from_file(cls, path: str | Path, horizon: int = 50) -> NpzPolicy:
         return cls(read_arrays(path), horizon, name=Path(path).name)
 
     @property

@@ -28,10 +28,10 @@ from flexdisassembly.ros2 import require_rclpy
 from flexdisassembly.ros2.watchdog import SensorWatchdog
 
 rclpy = require_rclpy()
-from geometry_msgs.msg import PoseStamped, WrenchStamped  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from std_msgs.msg import String  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.node import Node
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
 
 
 class ControllerNode(Node):
@@ -47,7 +47,7 @@ class ControllerNode(Node):
         params.update({k: v for k, v in overrides.items() if v is not None})
         for name, value in params.items():
             self.declare_parameter(name, value)
-        get = lambda n: self.get_parameter(n).value  # noqa: E731
+        get = lambda n: self.get_parameter(n).value
         self.grasp_point = np.asarray(get("grasp_point"), np.float64)
         if self.grasp_point.shape != (3,) or not np.all(np.isfinite(self.grasp_point)):
             raise ValueError(f"grasp_point: must be 3 finite numbers (m, in frame_id), got {get('grasp_point')!r}")

@@ -67,9 +67,13 @@ def run_demo(policy: str, scenario: str, episodes: int, *, robot: bool = False, 
                       "--watchdog", str(watchdog)] + ([] if phi_deg is None else ["--phi-deg", str(phi_deg)])
     logs = Path(log_dir) if log_dir else None
     procs: list[subprocess.Popen] = []
+    handles = []
 
     def start(cmd, name):
-        out = open(logs / f"{name}.log", "w") if logs else subprocess.DEVNULL
+        out = subprocess.DEVNULL
+        if logs:
+            out = open(logs / f"{name}.log", "w")  # noqa: SIM115 (closed in the finally below)
+            handles.append(out)
         procs.append(subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT))
 
     if logs:
@@ -92,7 +96,7 @@ def run_demo(policy: str, scenario: str, episodes: int, *, robot: bool = False, 
 
     reports, timing, t_start = [], {"compute_ms": [], "period_ms": [], "round_trip_ms": []}, time.monotonic()
     try:
-        for name, client in clients.items():
+        for client in clients.values():
             if not client.wait_for_service(timeout_sec=startup_timeout):
                 dead = [p.args[4] for p in procs if p.poll() is not None]
                 raise TimeoutError(f"ros2 demo: service {client.srv_name} did not appear in {startup_timeout:g} s"
@@ -129,6 +133,8 @@ def run_demo(policy: str, scenario: str, episodes: int, *, robot: bool = False, 
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+        for h in handles:
+            h.close()
     ro = _rollout(reports, horizon, scen.name)
     metrics = summarize(ro)
     metrics["max_force"] = float(ro.force.max())

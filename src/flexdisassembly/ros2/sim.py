@@ -24,9 +24,9 @@ from flexdisassembly.ros2 import interface as I
 from flexdisassembly.ros2 import require_rclpy
 
 rclpy = require_rclpy()
-from geometry_msgs.msg import PoseStamped, WrenchStamped  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.node import Node
+from std_srvs.srv import Trigger
 
 
 class SimNode(Node):
