@@ -60,7 +60,7 @@ def main() -> int:
                       f"{d['loop']['measured_rate_hz']:.1f} Hz", file=sys.stderr, flush=True)
     lines = [HEADING, "", "Rebuild: `python experiments/ros2_demo.py " + " ".join(f"--policy {v}" for v in policies.values())
              + f" --episodes {args.episodes} --rate {args.rate:g}" + (" --robot" if args.robot else "")
-             + " --out docs/deployment.md`" + " (agent runs: see the note below).", "",
+             + " --out docs/deployment.md`" + " (agent runs: section "Agents in these measurements").", "",
              f"Cell: {'the MuJoCo iiwa 14' if args.robot else 'the analytic element'}; the controller's shield at its "
              f"default 600 N; {args.episodes} extractions per held-out element (seed 1,000,000 on: the elements "
              "`flexdis evaluate` meets); 'evaluate' is the same policy on the same elements without ROS.", "",

@@ -72,7 +72,7 @@ def main() -> int:
     lines = [HEADING, "",
              "Rebuild: `python experiments/shield.py " + " ".join(f"--limit {x:g}" for x in limits)
              + f" --episodes {args.episodes}" + "".join(f" --agent {names[a]}=RUN" for a in agents)
-             + " --out docs/deployment.md` (agent runs: see the note below the tables).", "",
+             + " --out docs/deployment.md` (agent runs: section "Agents in these measurements").", "",
              f"Scenarios: Table 2 ({', '.join(TABLE2)}), the held-out elements ({', '.join(HELDOUT)}) and "
              f"k=1500,phi=60: {len(scen)} scenarios x {args.episodes} episodes = {len(scen) * args.episodes} episodes "
              "per policy and limit, seed 1,000,000.", "",
