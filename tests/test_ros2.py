@@ -51,3 +51,12 @@ def test_a_nan_wrench_is_refused_and_the_position_held():
     assert "non-finite" in res["reason"] and res["refused"]["wrench"] >= 1, res
     assert res["held_target_error_m"] is not None and res["held_target_error_m"] < 1e-9, res
     assert res["resumed"] and res["final_state"] == "running", res
+
+
+def test_bad_demo_settings_are_refused_before_anything_starts(capsys):
+    from flexdisassembly.cli.main import main
+
+    assert main(["ros2", "demo", "--policy", "force_feedback", "--scenario", "S", "--shield", "-5"]) == 2
+    assert "--force-limit" in capsys.readouterr().err
+    assert main(["ros2", "controller", "--policy", "force_feedback", "--rate", "0"]) == 2
+    assert "--rate" in capsys.readouterr().err

@@ -13,7 +13,8 @@ def register(sub) -> None:
 
     c = s.add_parser("controller", help="run a policy on a cell: F/T + tool pose in, Cartesian target out")
     c.add_argument("--policy", required=True, help="run folder, pretrained:NAME, controller name, .npz or .onnx")
-    c.add_argument("--force-limit", type=float, default=600.0, help="force shield limit, N (600; 0 turns the shield off)")
+    c.add_argument("--force-limit", "--shield", type=float, default=600.0, dest="force_limit", metavar="NEWTONS",
+                   help="force shield limit, N (600; 0 turns the shield off)")
     c.add_argument("--rate", type=float, default=20.0, help="control rate, Hz (20)")
     c.add_argument("--step-size", type=float, default=0.05, help="largest move per axis per step, m (0.05)")
     c.add_argument("--grasp-point", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
@@ -37,7 +38,8 @@ def register(sub) -> None:
     d.add_argument("--episodes", type=positive_int("--episodes"), default=5, help="extractions (5)")
     d.add_argument("--json", default=None, help="write the metrics here")
     d.add_argument("--robot", action="store_true", help="the MuJoCo iiwa 14 as the cell")
-    d.add_argument("--force-limit", type=float, default=600.0, help="controller's shield, N (600; 0: off)")
+    d.add_argument("--force-limit", "--shield", type=float, default=600.0, dest="force_limit", metavar="NEWTONS",
+                   help="controller's shield, N (600; 0: off)")
     d.add_argument("--rate", type=float, default=20.0, help="control rate, Hz (20)")
     d.add_argument("--seed", type=int, default=1_000_000, help="seed of the first element")
     d.add_argument("--phi-deg", type=float, default=None, help="for ideal/deg45 on a fixed-direction scenario")
@@ -50,12 +52,22 @@ def register(sub) -> None:
         q.add_argument("--debug", action="store_true", help="show tracebacks")
 
 
+def _check(args) -> None:
+    import math
+
+    if not (math.isfinite(args.force_limit) and args.force_limit >= 0):
+        raise ValueError(f"--force-limit: {args.force_limit:g} is out of range; allowed: >= 0 N (0: shield off)")
+    if not 0 < args.rate <= 1000:
+        raise ValueError(f"--rate: {args.rate:g} is out of range; allowed: (0, 1000] Hz")
+
+
 def _missing(exc: ImportError) -> int:
     print(f"flexdis ros2: error: {exc}", file=sys.stderr)
     return 2
 
 
 def run_controller(args) -> int:
+    _check(args)
     try:
         from flexdisassembly.ros2.controller import spin
     except ImportError as exc:
@@ -80,6 +92,7 @@ def run_sim(args) -> int:
 def run_demo(args) -> int:
     import subprocess
 
+    _check(args)
     from flexdisassembly.ros2 import netns, require_rclpy
 
     try:
