@@ -71,6 +71,11 @@ class ControllerNode(Node):
 
         cfg = TaskConfig(max_step=self.step_size, horizon=self.horizon)
         phi = float(get("phi_deg"))
+        from flexdisassembly.deployment.policy import PRIVILEGED
+
+        if str(get("policy")) in PRIVILEGED and math.isnan(phi):
+            raise ValueError(f"phi_deg: {get('policy')} is privileged and steers by the element's direction; "
+                             "give it (--phi-deg, deg)")
         self.policy = load_policy(str(get("policy")), config=cfg, phi_deg=None if math.isnan(phi) else phi)
         self.shield = ForceShield(self.policy, self.force_limit, cfg) if self.force_limit > 0 else None
         self.act = self.shield or self.policy

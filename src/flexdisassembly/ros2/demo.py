@@ -61,6 +61,13 @@ def run_demo(policy: str, scenario: str, episodes: int, *, robot: bool = False, 
     from flexdisassembly.evaluation.metrics import summarize
 
     scen = scenarios.parse(scenario)
+    from flexdisassembly.deployment.policy import PRIVILEGED
+
+    if str(policy) in PRIVILEGED and phi_deg is None:
+        if not scen.phi_deg.fixed:
+            raise ValueError(f"--phi-deg: {policy} is privileged; on a scenario with a range of directions "
+                             f"({scen.text()}) it cannot be told the element's direction over ROS")
+        phi_deg = scen.phi_deg.lo  # the door model's direction, as a real cell would be told
     base = [sys.executable, "-m", "flexdisassembly.cli.main", "ros2"]
     sim_cmd = base + ["sim", "--scenario", scen.text(), "--seed", str(seed)] + (["--robot"] if robot else [])
     ctl_cmd = base + ["controller", "--policy", str(policy), "--force-limit", str(force_limit), "--rate", str(rate),

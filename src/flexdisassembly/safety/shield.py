@@ -70,6 +70,8 @@ class ForceShield:
         self.backoffs = np.zeros(n, dtype=np.int64)
 
     def __call__(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
+        if getattr(self, "k_hat", None) is None or len(self.k_hat) != len(obs):
+            raise ValueError(f"shield: call reset({len(obs)}) before a batch of {len(obs)} observations")
         action = np.clip(np.asarray(self.policy(obs, info), dtype=np.float64), -1.0, 1.0)
         e = np.asarray(obs, dtype=np.float64)[:, :3]
         force = np.asarray(obs, dtype=np.float64)[:, 3]
