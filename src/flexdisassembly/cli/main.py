@@ -23,6 +23,8 @@ COMMANDS = (
     "cmd_bench",
     "cmd_disassemble",
     "cmd_pretrained",
+    "cmd_export",
+    "cmd_ros2",
 )
 
 
