@@ -150,3 +150,22 @@ def test_a_damaged_policy_file_is_one_clear_error(runs, tmp_path, damage):
         np.savez(path, **arrays)
     with pytest.raises(PolicyFileError, match=r"^policy\.npz: "):
         load_npz_policy(path)
+
+
+@pytest.mark.parametrize("algo", ["sac", "ddpg", "ppo"])
+def test_sb3_run_exports_to_onnx_matching_sb3_predict(runs, algo, tmp_path):
+    """flexdis export on an SB3 run (policy.npz written at the end of training): the ONNX
+    graph alone reproduces SB3's deterministic predict on raw observations."""
+    ort = pytest.importorskip("onnxruntime")
+    from flexdisassembly.cli.main import main
+
+    d, rc = runs[algo]
+    out = tmp_path / f"{algo}.onnx"
+    assert main(["export", str(d), "--out", str(out)]) == 0
+    model, vn = _sb3_reference(d, rc)
+    obs = _observations()
+    ref, _ = model.predict(vn.normalize_obs(obs), deterministic=True)
+    sess = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    got = sess.run(None, {sess.get_inputs()[0].name: obs})[0]
+    assert got.shape == (len(obs), 3)
+    assert np.abs(got - ref).max() <= 1e-5, np.abs(got - ref).max()
