@@ -32,12 +32,21 @@ CURVE_COLUMNS = ("step", "episodes", "mean_reward", "success_rate")
 
 
 def agent_config_dir() -> Path:
-    """The shipped agent configs (``configs/agents`` in the source tree, packaged copy)."""
-    here = Path(__file__).resolve()
-    repo = here.parents[3] / "configs" / "agents"
-    if repo.is_dir():
-        return repo
+    """The shipped agent configs: package data (``flexdisassembly/data/agents``), so an
+    installed wheel finds them as a checkout does."""
     return Path(str(resources.files("flexdisassembly") / "data" / "agents"))
+
+
+def find_agent_config(text: str) -> Path:
+    """``--config``: a YAML file, or the name of a shipped agent config (``ppo_tuned``)."""
+    path = Path(text)
+    if path.is_file():
+        return path
+    shipped = agent_config_dir() / f"{text}.yaml"
+    if shipped.is_file():
+        return shipped
+    names = sorted(p.stem for p in agent_config_dir().glob("*.yaml"))
+    raise FileNotFoundError(f"--config: {text!r} is neither a file nor a shipped agent config ({', '.join(names)})")
 
 
 def default_hyperparameters(algo: str) -> dict[str, Any]:

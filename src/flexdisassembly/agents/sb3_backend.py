@@ -14,7 +14,6 @@
 from __future__ import annotations
 
 import shutil
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -222,14 +221,17 @@ def train(
     callbacks = [_curve_callback(curve, run_dir, rc, checkpoint_every, state)]
     if callback is not None:
         callbacks.append(callback)
-    show = sys.stderr.isatty() if progress is None else progress
+    if progress is not False:  # a bar on a terminal, status lines in a log (flexdisassembly.progress)
+        from flexdisassembly.progress import sb3_callback
+
+        callbacks.append(sb3_callback(f"train {rc.algo} {rc.scenario}", rc.steps, done_steps, curve))
     remaining = rc.steps - done_steps
     if remaining > 0:
         model.learn(
             total_timesteps=remaining,
             callback=callbacks,
             reset_num_timesteps=resumed_from is None,
-            progress_bar=show,
+            progress_bar=False,
             tb_log_name="run",
         )
     wall = time.perf_counter() - started

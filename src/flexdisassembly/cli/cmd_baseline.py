@@ -29,6 +29,10 @@ def run(args) -> int:
 
     cfg = TaskConfig(**task_settings(args))
     tests = args.scenario or [scenarios.preset(n) for n in ("S", "O", "U")]
+    if args.env == "mujoco":
+        from flexdisassembly.extras import require
+
+        require("mujoco", "--env mujoco")
     make_env = env_factory(args.env)
     results = {}
     for scen in tests:

@@ -13,7 +13,7 @@ VIDEO_SUFFIXES = (".mp4", ".gif")
 def register(sub) -> None:
     p = sub.add_parser("disassemble", help="remove a door's seal with the hybrid planner (global + local + manager)")
     p.add_argument("--door", default=None,
-                   help="door config YAML or a shipped door name (default: the refrigerator door, configs/doors/refrigerator.yaml)")
+                   help="door config YAML or a shipped door name (default: the shipped refrigerator door; shipped: refrigerator, small)")
     p.add_argument("--local-planner", required=True, dest="local_planner", metavar="RUN_DIR|CONTROLLER",
                    help=f"a trained run folder (either backend) or a scripted controller ({', '.join(CONTROLLERS)})")
     p.add_argument("--seal", choices=("analytic", "deformable"), default="analytic",
@@ -26,7 +26,8 @@ def register(sub) -> None:
     p.add_argument("--height", type=int, default=480, help="video height, pixels (480)")
     p.add_argument("--speed", type=float, default=4.0,
                    help="video playback speed over simulated time (4: one frame every 0.2 s simulated, at 20 fps)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", "--quiet", action="store_true", dest="no_progress",
+                   help="no progress output (bar on a terminal, a line per point otherwise)")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.set_defaults(func=run)
 
@@ -46,6 +47,14 @@ def _check_args(args) -> None:
 
 def run(args) -> int:
     _check_args(args)
+    from flexdisassembly.extras import require, require_gl
+
+    require("mujoco", "flexdis disassemble (the robot cell)")
+    if args.video or args.frames:
+        require("video")
+        if args.video and args.video.lower().endswith(".mp4"):
+            require("mp4")
+        require_gl()
     from flexdisassembly.cli.common import print_table
     from flexdisassembly.io import atomic_write_json
     from flexdisassembly.planning.door import load_door

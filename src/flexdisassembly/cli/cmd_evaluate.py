@@ -51,6 +51,12 @@ def run(args) -> int:
     from flexdisassembly.evaluation.runs import aggregate, evaluate_run
 
     runs = find_runs(args.runs)
+    from flexdisassembly.extras import require
+
+    if args.env == "mujoco":
+        require("mujoco", "--env mujoco")
+    for backend in sorted({RunConfig.load(d).backend for d in runs} - {"jax"}):
+        require(backend, f"evaluating {backend} run folders")
     tests = args.test or [scenario_arg("SS")]
     per_run: dict[str, dict[str, dict]] = defaultdict(dict)
     groups: dict[tuple[str, str], list[dict]] = defaultdict(list)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from flexdisassembly.baselines.controllers import CONTROLLERS
-from flexdisassembly.cli.common import add_task_options, scenario_arg, task_settings
+from flexdisassembly.cli.common import add_quiet_option, add_task_options, scenario_arg, task_settings
 from flexdisassembly.envs.backends import ENV_BACKENDS
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
@@ -24,6 +24,7 @@ def register(sub) -> None:
     p.add_argument("--substeps", type=int, default=4,
                    help="frames per control step on the robot, for smooth video (4)")
     add_task_options(p)
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
@@ -51,6 +52,13 @@ def run(args) -> int:
         raise ValueError(f"--out: {args.out!r} has suffix {out.suffix!r}; allowed: {', '.join(VIDEO_SUFFIXES)}")
     if args.substeps < 1:
         raise ValueError(f"--substeps: {args.substeps} is out of range; allowed: >= 1")
+    from flexdisassembly.extras import require, require_gl
+
+    require("video")
+    if out.suffix.lower() == ".mp4":
+        require("mp4")
+    if args.env == "mujoco":
+        require_gl()  # before loading the policy or the robot
     from flexdisassembly.robot.video import film_episode
     from flexdisassembly.task import TaskConfig
 

@@ -6,7 +6,7 @@ import shlex
 import sys
 
 from flexdisassembly.agents.run_config import ALGOS, BACKENDS
-from flexdisassembly.cli.common import add_executor_options, agent_config_arg, positive_int
+from flexdisassembly.cli.common import add_executor_options, add_quiet_option, agent_config_arg, positive_int
 from flexdisassembly.experiments.protocol import TARGETS
 
 
@@ -21,10 +21,11 @@ def register(sub) -> None:
     p.add_argument("--backend", choices=BACKENDS, default=None,
                    help="training backend (default: the fastest installed: jax if JAX is installed, else sb3)")
     p.add_argument("--config", type=agent_config_arg, action="append", default=[], metavar="ALGO=FILE",
-                   help="agent config of one algorithm (repeatable), e.g. ppo=configs/agents/ppo_tuned.yaml")
+                   help="agent config of one algorithm (repeatable), e.g. ppo=ppo_tuned (a shipped config) or ppo=FILE")
     add_executor_options(p, "parallel processes, or Ray CPUs (all cores)")
     p.add_argument("--quick", action="store_true", help="a small preset that finishes in minutes")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
@@ -49,7 +50,12 @@ def run(args) -> int:
     from flexdisassembly.cli.common import executor_from_args
     from flexdisassembly.experiments.report import write_report
 
+    from flexdisassembly.extras import require, require_backend
+
     proto = build_protocol(args)
+    require_backend(proto.backend)  # before launching any job (else every job fails alike)
+    if args.executor == "ray":
+        require("ray")
     targets = TARGETS if args.target == "all" else (args.target,)
     print(f"reproduce {args.target}: {proto.describe()} -> {proto.out}", flush=True)
     with executor_from_args(args) as executor:

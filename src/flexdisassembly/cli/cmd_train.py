@@ -7,8 +7,8 @@ from typing import Any
 
 import yaml
 
-from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig
-from flexdisassembly.cli.common import add_task_options, positive_int, scenario_arg, task_settings
+from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, find_agent_config
+from flexdisassembly.cli.common import add_quiet_option, add_task_options, positive_int, scenario_arg, task_settings
 
 
 def register(sub) -> None:
@@ -25,6 +25,7 @@ def register(sub) -> None:
     p.add_argument("--checkpoint-every", type=positive_int("--checkpoint-every"), default=50_000, help="steps between checkpoints")
     p.add_argument("--out", required=True, help="run folder")
     add_task_options(p)
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
@@ -41,9 +42,7 @@ def _overrides(items: list[str]) -> dict[str, Any]:
 def resolve(args) -> RunConfig:
     base: dict[str, Any] = {}
     if args.config:
-        path = Path(args.config)
-        if not path.is_file():
-            raise FileNotFoundError(f"--config: {args.config!r} does not exist")
+        path = find_agent_config(args.config)
         data = yaml.safe_load(path.read_text()) or {}
         if not isinstance(data, dict):
             raise ValueError(f"--config: {args.config!r} must hold a mapping")
@@ -68,7 +67,10 @@ def resolve(args) -> RunConfig:
 def run(args) -> int:
     from flexdisassembly.agents import train
 
+    from flexdisassembly.extras import require_backend
+
     rc = resolve(args)
+    require_backend(rc.backend)
     kwargs = {"checkpoint_every": args.checkpoint_every} if rc.backend == "sb3" else {}
     print(f"training {rc.algo} ({rc.backend}) on {rc.scenario} for {rc.steps:,} steps, seed {rc.seed} -> {args.out}")
     result = train(rc, args.out, **kwargs)

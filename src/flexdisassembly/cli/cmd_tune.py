@@ -14,7 +14,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from flexdisassembly.agents.run_config import ALGOS
-from flexdisassembly.cli.common import add_executor_options, add_task_options, positive_int, scenario_arg, task_settings
+from flexdisassembly.cli.common import add_executor_options, add_quiet_option, add_task_options, positive_int, scenario_arg, task_settings
 
 
 def register(sub) -> None:
@@ -33,7 +33,7 @@ def register(sub) -> None:
     p.add_argument("--study", default=None, help="study name (ALGO-SCENARIO)")
     p.add_argument("--out", default=None,
                    help="folder of the trials' run folders (tuning/STUDY, or beside an SQLite --storage)")
-    p.add_argument("--space", default=None, metavar="FILE", help="search space (configs/tuning/ALGO.yaml)")
+    p.add_argument("--space", default=None, metavar="FILE", help="search space (default: the shipped flexdisassembly/data/tuning/ALGO.yaml)")
     p.add_argument("--export", default=None, metavar="FILE",
                    help="write the best trial as an agent config (for train --config / reproduce --config)")
     p.add_argument("--seed", type=int, default=0, help="study seed: sampler and the trials' training seeds (0)")
@@ -112,6 +112,12 @@ def run(args) -> int:
     from flexdisassembly.tuning.export import export_best
     from flexdisassembly.tuning.study import ERROR, open_study, plan, run_worker
 
+    from flexdisassembly.extras import require, require_backend
+
+    require("tune")
+    require_backend("sb3")  # the trials train with Stable-Baselines3
+    if args.executor == "ray":
+        require("ray")
     job = build_job(args)
     study = open_study(job, create=True)
     have = plan(study.get_trials(deepcopy=False), job.trials)

@@ -42,6 +42,11 @@ def add_executor_options(parser: argparse.ArgumentParser, workers_help: str = "p
                    help="with --executor ray: a running cluster (auto, ray://HOST:10001); default: start a local one")
 
 
+def add_quiet_option(parser: argparse.ArgumentParser) -> None:
+    """``--quiet``: no progress bar or status lines (flexdisassembly.progress), results only."""
+    parser.add_argument("--quiet", action="store_true", help="no progress output (bar or status lines)")
+
+
 def executor_from_args(args: argparse.Namespace, workers: int | None = None):
     from flexdisassembly.experiments.executors import make_executor
 
@@ -59,9 +64,12 @@ def agent_config_arg(text: str) -> tuple[str, dict[str, Any]]:
     algo, sep, path = text.partition("=")
     if not sep or algo not in ALGOS:
         raise argparse.ArgumentTypeError(f"--config: {text!r} is not ALGO=FILE with ALGO one of {', '.join(ALGOS)}")
-    file = Path(path)
-    if not file.is_file():
-        raise argparse.ArgumentTypeError(f"--config: {path!r} does not exist")
+    from flexdisassembly.agents.run_config import find_agent_config
+
+    try:
+        file = find_agent_config(path)
+    except FileNotFoundError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
     data = yaml.safe_load(file.read_text()) or {}
     if not isinstance(data, dict) or "algo" in data:
         raise argparse.ArgumentTypeError(f"--config: {path!r} must be an agent config (a mapping of hyperparameters)")

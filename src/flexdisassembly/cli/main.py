@@ -45,8 +45,24 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    from flexdisassembly.extras import MissingPiece, hint_for
+    from flexdisassembly.progress import set_quiet
+
+    if getattr(args, "quiet", False):
+        set_quiet(True)
     try:
         return int(args.func(args) or 0)
+    except MissingPiece as exc:  # an optional piece (extra, OS library): one line saying what to install
+        if getattr(args, "debug", False):
+            raise
+        print(f"flexdis {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except ModuleNotFoundError as exc:
+        hint = hint_for(exc)
+        if hint is None or getattr(args, "debug", False):
+            raise
+        print(f"flexdis {args.command}: error: {hint}", file=sys.stderr)
+        return 2
     except (ValueError, TypeError, KeyError, FileNotFoundError) as exc:
         if getattr(args, "debug", False):
             raise

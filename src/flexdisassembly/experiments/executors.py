@@ -12,8 +12,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing as mp
 import os
-import sys
-import time
 import traceback
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
@@ -126,17 +124,18 @@ class LocalExecutor:
 
 
 class _Progress:
-    """One line per finished job with the count and the elapsed time (log friendly)."""
+    """Finished jobs: a bar on a terminal, else one line per job with the count, the rate
+    and the time left (:mod:`flexdisassembly.progress`; silent with ``--quiet``)."""
 
     def __init__(self, label: str, total: int):
-        self.label, self.total, self.count, self.start = label, total, 0, time.perf_counter()
+        from flexdisassembly.progress import Progress
+
+        self._p = Progress(label, total, unit="jobs", every_s=0.0)
 
     def done(self, name: str) -> None:
-        self.count += 1
-        elapsed = time.perf_counter() - self.start
-        eta = elapsed / self.count * (self.total - self.count)
-        print(f"[{self.label} {self.count}/{self.total}] {name}  ({elapsed:.0f} s elapsed, ~{eta:.0f} s left)",
-              file=sys.stderr, flush=True)
+        self._p.advance(1, last=name or None)
+        if self._p.done >= self._p.total:
+            self._p.close()
 
 
 def raise_failures(results: list[Any]) -> None:

@@ -301,10 +301,7 @@ class DoorConfig:
 
 
 def door_config_dir() -> Path:
-    """The shipped door configs (``configs/doors`` in the source tree, packaged copy)."""
-    repo = Path(__file__).resolve().parents[3] / "configs" / "doors"
-    if repo.is_dir():
-        return repo
+    """The shipped door configs: package data (``flexdisassembly/data/doors``)."""
     return Path(str(resources.files("flexdisassembly") / "data" / "doors"))
 
 

@@ -32,6 +32,10 @@ def film_episode(policy: Any, scenario: Any, out: str | Path, *, env: str = "muj
         fps = float(sim.metadata["render_fps"])
     else:
         raise ValueError(f"env: unknown simulator {env!r}; allowed: analytic, mujoco")
+    from flexdisassembly.progress import Progress
+    from flexdisassembly.task import TaskConfig
+
+    bar = Progress(f"render {env}", TaskConfig(**task_settings).horizon, every_s=10.0)
     try:
         obs, info = sim.reset(seed=seed)
         frames = [sim.render()]
@@ -45,7 +49,9 @@ def film_episode(policy: Any, scenario: Any, out: str | Path, *, env: str = "muj
             forces.append(info["force"])
             frames.extend(getattr(sim, "step_frames", None) or [sim.render()])
             done = term or trunc
+            bar.update(steps)
     finally:
+        bar.close()
         sim.close()
     write_video(out, frames, fps)
     return {

@@ -35,10 +35,7 @@ PRUNER_KEYS = {"n_startup_trials": 3, "n_warmup_evaluations": 1}
 
 
 def tuning_config_dir() -> Path:
-    """The shipped search spaces (``configs/tuning`` in the source tree, packaged copy)."""
-    repo = Path(__file__).resolve().parents[3] / "configs" / "tuning"
-    if repo.is_dir():
-        return repo
+    """The shipped search spaces: package data (``flexdisassembly/data/tuning``)."""
     return Path(str(resources.files("flexdisassembly") / "data" / "tuning"))
 
 

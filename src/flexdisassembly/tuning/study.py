@@ -163,12 +163,16 @@ def run_worker(job: TuneJob) -> dict[str, Any]:
     from flexdisassembly.experiments.jobs import _limit_threads
     from flexdisassembly.tuning.storage import study_lock
 
+    from flexdisassembly.progress import Progress, is_quiet
+
     _limit_threads()
-    optuna.logging.set_verbosity(optuna.logging.INFO)
+    optuna.logging.set_verbosity(optuna.logging.WARNING if is_quiet() else optuna.logging.INFO)
     space = job.search_space()
     study = open_study(job)
     lock = study_lock(job.storage, job.study)
     ran: list[int] = []
+    bar = Progress(f"tune {job.study}" + (f" worker {job.worker}" if job.worker else ""), job.trials, unit="trials",
+                   every_s=0.0, start=sum(1 for t in study.get_trials(deepcopy=False) if t.state.is_finished()))
     try:
         while True:
             lock.acquire()
@@ -205,9 +209,13 @@ def run_worker(job: TuneJob) -> dict[str, Any]:
                     study.enqueue_trial(next_trial.params, user_attrs={RETRY_OF: next_trial.root,
                                                                        "attempt": next_trial.attempt})
                 study.optimize(objective, n_trials=1, catch=(Exception,), gc_after_trial=True)
+                best = summarize(study)["best"]
+                bar.update(sum(1 for t in study.get_trials(deepcopy=False) if t.state.is_finished()),
+                           best_score=None if best is None else float(best.value))
             finally:
                 release()
     finally:
+        bar.close()
         lock.close()
     return {"worker": job.worker, "trials": ran}
 

@@ -18,7 +18,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import sys
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -31,9 +30,11 @@ from flexdisassembly.agents.jax_backend.common import stats_clear
 from flexdisassembly.agents.jax_backend.ddpg import DDPG
 from flexdisassembly.agents.jax_backend.ppo import PPO
 from flexdisassembly.agents.jax_backend.sac import SAC
+from flexdisassembly.agents.jax_backend.tb_log import ScalarLogs
 from flexdisassembly.agents.run_config import CURVE_COLUMNS, CURVE_FILE, RESULT_FILE, RunConfig, is_finished
 from flexdisassembly.envs.jax_env import JaxExtractionEnv
 from flexdisassembly.io import atomic_write_bytes, atomic_write_json, atomic_write_text, read_json
+from flexdisassembly.progress import Progress, say
 
 AGENTS = {"sac": SAC, "ddpg": DDPG, "ppo": PPO}
 POLICY_FILE = "policy.npz"
@@ -221,6 +222,9 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress)
 
     t_train = time.perf_counter()
     steps_this_session = 0
+    bar = Progress(f"train {rc0.algo} {rc0.scenario}" + (f" ({n} seeds)" if n > 1 else ""), agent.total_steps,
+                   start=chunk_done * iters_per_chunk * agent.steps_per_iter, enabled=progress is None)
+    tb = ScalarLogs(run_dirs)
     last_ckpt = time.perf_counter()
     for c in range(chunk_done, n_chunks):
         t0 = c * iters_per_chunk
@@ -239,9 +243,13 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress)
             last_ckpt = time.perf_counter()
         srs = [row[-1][3] for row in curves if math.isfinite(row[-1][3])]
         mean_sr = f"{sum(srs) / len(srs):.2f}" if srs else "-"
+        bar.update(step, training_success=sum(srs) / len(srs) if srs else None)
+        tb.add(step, st, steps_this_session / max(elapsed, 1e-9))
         say(f"  {rc0.algo} {rc0.scenario} step {step}/{agent.total_steps} per seed, {n * steps_this_session / max(elapsed, 1e-9):,.0f} "
             f"env steps/s, training success {mean_sr}")
     jax.block_until_ready(state)
+    bar.close()
+    tb.close()
     train_s = time.perf_counter() - t_train
     wall_s = time.perf_counter() - t_start
 
@@ -276,4 +284,4 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress)
 
 
 def stderr_progress(line: str) -> None:
-    print(line, file=sys.stderr, flush=True)
+    say(line)  # on stderr, unless --quiet
