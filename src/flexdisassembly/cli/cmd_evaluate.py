@@ -67,11 +67,13 @@ def run(args) -> int:
             per_run[str(run_dir)][test.name] = m
             groups[(group_name(rc), test.name)].append(m)
     summary = {f"{g} | test {t}": aggregate(ms) for (g, t), ms in groups.items()}
-    cols = ["runs | test", "seeds", "success (mean ± std)", "95% CI", "mean reward", "force/ideal", "force/deg45", "steps to extr."]
+    # success CI: bootstrap over seeds (Wilson over one seed's episodes), inside [0, 1]; IQM: interquartile mean
+    cols = ["runs | test", "seeds", "success (mean ± std)", "95% CI", "IQM [95% CI]", "mean reward", "force/ideal", "force/deg45", "steps to extr."]
     rows = []
     for name, agg in summary.items():
         s, r = agg["success_rate"], agg["mean_reward"]
         rows.append([name, agg["seeds"], f"{s['mean']:.3f} ± {s['std']:.3f}", f"[{s['ci95'][0]:.3f}, {s['ci95'][1]:.3f}]",
+                     f"{s['iqm']:.3f} [{s['iqm_ci95'][0]:.3f}, {s['iqm_ci95'][1]:.3f}]",
                      f"{r['mean']:.3f} ± {r['std']:.3f}", agg["force_ratio_ideal"]["mean"], agg["force_ratio_deg45"]["mean"],
                      agg["steps_to_extraction"]["mean"]])
     print_table(f"evaluation, {args.episodes} episodes per run, env {args.env}", cols, rows)

@@ -100,8 +100,16 @@ def t_interval(values: np.ndarray, level: float = 0.95) -> tuple[float, float]:
     return (float(values.mean() - half), float(values.mean() + half))
 
 
+#: Metrics that are rates in [0, 1]: their intervals stay inside (evaluation/intervals.py).
+RATE_METRICS = ("success_rate", "extraction_rate")
+
+
 def aggregate(per_seed: list[dict[str, Any]]) -> dict[str, Any]:
-    """Mean, std (ddof=1) and 95 % t-interval over seeds of every numeric metric."""
+    """Mean, std (ddof=1) and a 95 % interval over seeds of every numeric metric: for a
+    rate a bootstrap over seeds (Wilson over the episodes of a single seed), plus its
+    interquartile mean with a bootstrap interval; a Student-t interval otherwise."""
+    from flexdisassembly.evaluation.intervals import bootstrap_ci, iqm, rate_interval
+
     out: dict[str, Any] = {"seeds": len(per_seed)}
     if not per_seed:
         return out
@@ -118,4 +126,9 @@ def aggregate(per_seed: list[dict[str, Any]]) -> dict[str, Any]:
             "std": float(finite.std(ddof=1)) if len(finite) > 1 else 0.0 if len(finite) == 1 else float("nan"),
             "ci95": t_interval(finite),
         }
+        if key in RATE_METRICS:
+            episodes = [m.get("episodes", 0) for m in per_seed]
+            out[key]["ci95"] = rate_interval(vals, episodes)
+            out[key]["iqm"] = iqm(finite) if len(finite) else float("nan")
+            out[key]["iqm_ci95"] = bootstrap_ci(finite, lambda a: iqm(a, axis=1))
     return out

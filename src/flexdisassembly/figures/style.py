@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 
@@ -36,7 +35,9 @@ def save_figure(fig, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=path.suffix)
+    from flexdisassembly.io import user_mode_temp
+
+    fd, tmp = user_mode_temp(path)  # the user's umask, not mkstemp's 0600
     os.close(fd)
     try:
         fig.savefig(tmp, format=path.suffix.lstrip(".") or "png")

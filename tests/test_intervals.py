@@ -1,0 +1,66 @@
+"""Intervals of rates stay in [0, 1]; IQM and the stratified bootstrap match rliable's."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexdisassembly.evaluation.intervals import bootstrap_ci, iqm, rate_interval, stratified_bootstrap_ci, wilson
+from flexdisassembly.evaluation.runs import aggregate
+
+
+def test_wilson_known_values():
+    # 0/10 and 10/10: the textbook Wilson bounds (z = 1.96)
+    assert wilson(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
+    assert wilson(10, 10) == pytest.approx((0.7225, 1.0), abs=1e-4)
+    lo, hi = wilson(7, 20)
+    assert lo == pytest.approx(0.1812, abs=1e-4) and hi == pytest.approx(0.5671, abs=1e-4)
+    with pytest.raises(ValueError, match="successes: 11 is out of range"):
+        wilson(11, 10)
+
+
+def test_two_seed_success_interval_stays_in_unit_range():
+    # the issue's case: two seeds far apart gave the t interval [-1.947, 2.627]
+    per_seed = [{"episodes": 20, "success_rate": 0.0, "mean_reward": 0.1},
+                {"episodes": 20, "success_rate": 0.68, "mean_reward": 0.3}]
+    s = aggregate(per_seed)["success_rate"]
+    lo, hi = s["ci95"]
+    assert 0.0 <= lo <= s["mean"] <= hi <= 1.0
+    assert (lo, hi) == pytest.approx((0.0, 0.68))
+    one = aggregate(per_seed[:1])["success_rate"]["ci95"]
+    assert one == pytest.approx(wilson(0, 20))  # one seed: Wilson over its episodes
+
+
+def test_bootstrap_is_seeded_and_bounded():
+    rng = np.random.default_rng(1)
+    x = rng.uniform(0, 1, 50)
+    a, b = bootstrap_ci(x), bootstrap_ci(x)
+    assert a == b and x.min() <= a[0] < x.mean() < a[1] <= x.max()
+    assert np.isnan(rate_interval([], [])).all()
+
+
+def test_iqm_is_the_25_percent_trimmed_mean():
+    scipy_stats = pytest.importorskip("scipy.stats")
+    x = np.random.default_rng(2).normal(size=(7, 40))
+    assert np.allclose(iqm(x, axis=1), scipy_stats.trim_mean(x, 0.25, axis=1))
+    assert iqm(x) == pytest.approx(scipy_stats.trim_mean(x.ravel(), 0.25))
+
+
+def test_stratified_bootstrap_resamples_within_tests():
+    # seeds of test "a" all 0, of test "b" all 1: every resample's IQM is 0.5 exactly
+    lo, hi = stratified_bootstrap_ci({"a": [0.0] * 10, "b": [1.0] * 10})
+    assert lo == hi == 0.5
+    with pytest.raises(ValueError, match="same number of seeds"):
+        stratified_bootstrap_ci({"a": [0.0, 1.0], "b": [1.0]})
+
+
+def test_matches_rliable_where_installed():
+    rly = pytest.importorskip("rliable")
+    from rliable import library as rl
+    from rliable import metrics
+
+    scores = np.random.default_rng(3).uniform(0, 1, size=(50, 4))
+    ours = stratified_bootstrap_ci(scores, resamples=4000)
+    point, cis = rl.get_interval_estimates({"x": scores}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=4000)
+    assert iqm(scores) == pytest.approx(point["x"][0])
+    assert ours == pytest.approx(tuple(cis["x"][:, 0]), abs=0.02), rly.__name__
