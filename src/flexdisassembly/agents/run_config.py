@@ -67,7 +67,7 @@ class RunConfig:
         steps: environment steps to train (all parallel envs together).
         seed: training seed.
         backend: ``sb3`` or ``jax``.
-        hyperparameters: the agent config (see ``configs/agents/<algo>.yaml``).
+        hyperparameters: the agent config (see ``src/flexdisassembly/data/agents/<algo>.yaml``).
         task: :class:`~flexdisassembly.task.TaskConfig` settings that differ from the defaults
             (the reward mode and ``R_min`` strategy live here).
     """

@@ -30,7 +30,7 @@ MODEL_FILE = "model.zip"
 NORMALIZER_FILE = "vecnormalize.pkl"
 CHECKPOINT_DIR = "checkpoint"
 
-#: Hyperparameter keys each algorithm accepts (``configs/agents/<algo>.yaml``).
+#: Hyperparameter keys each algorithm accepts (``src/flexdisassembly/data/agents/<algo>.yaml``).
 COMMON_KEYS = {"learning_rate", "learning_rate_schedule", "gamma", "net_arch", "n_envs", "normalize_observations", "features"}
 SCHEDULES = ("constant", "linear")
 

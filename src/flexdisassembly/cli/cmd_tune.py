@@ -112,10 +112,10 @@ def run(args) -> int:
     from flexdisassembly.tuning.export import export_best
     from flexdisassembly.tuning.study import ERROR, open_study, plan, run_worker
 
-    from flexdisassembly.extras import require, require_backend
+    from flexdisassembly.extras import require
 
     require("tune")
-    require_backend("sb3")  # the trials train with Stable-Baselines3
+    require("sb3", "flexdis tune (its trials train with Stable-Baselines3)")
     if args.executor == "ray":
         require("ray")
     job = build_job(args)

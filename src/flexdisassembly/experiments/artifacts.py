@@ -148,6 +148,22 @@ def table2(proto) -> str:
 
 
 # -- Figure 2 -----------------------------------------------------------------------------
+def _bar_errors(vals: list[Any], metric: str, means: np.ndarray) -> np.ndarray:
+    """Asymmetric error bars inside the metric's range: a success rate's 95 % interval
+    (bootstrap over seeds, evaluation/intervals.py), the mean reward's ± std clipped to [-1, 1]."""
+    lo_hi = []
+    for v, m in zip(vals, means):
+        if not v or not np.isfinite(m):
+            lo_hi.append((0.0, 0.0))
+        elif metric == "success_rate":
+            lo, hi = v[metric]["ci95"]
+            lo_hi.append((m - lo, hi - m) if np.isfinite(lo) and np.isfinite(hi) else (0.0, 0.0))
+        else:
+            s = v[metric]["std"]
+            lo_hi.append((m - max(m - s, -1.0), min(m + s, 1.0) - m))
+    return np.clip(np.array(lo_hi).T, 0.0, None)
+
+
 def fig2(proto) -> str:
     plt = setup_matplotlib()
     from flexdisassembly.experiments.protocol import FIG2_TESTS
@@ -181,17 +197,19 @@ def fig2(proto) -> str:
                 ax = axes[row, col]
                 for j, reward in enumerate(("fixed", "adaptive")):
                     vals = [table.get((algo, f"fig2-{panel}-{reward}", t)) for t in FIG2_TESTS]
-                    means = [v[metric]["mean"] if v else np.nan for v in vals]
-                    stds = [v[metric]["std"] if v else 0 for v in vals]
-                    ax.bar(x + (j - 0.5) * 0.38, means, 0.38, yerr=stds, capsize=3, label=f"{reward} reward",
-                           color=("0.6" if reward == "fixed" else "tab:green"))
+                    means = np.array([v[metric]["mean"] if v else np.nan for v in vals])
+                    ax.bar(x + (j - 0.5) * 0.38, means, 0.38, yerr=_bar_errors(vals, metric, means), capsize=3,
+                           label=f"{reward} reward", color=("0.6" if reward == "fixed" else "tab:green"))
                 ax.set_title(f"{algo.upper()} {label}")
                 ax.set_ylabel("success rate" if metric == "success_rate" else "mean normalised reward")
-                ax.set_ylim(0 if metric == "success_rate" else -1, 1.05)
+                # headroom above the [0, 1] / [-1, 1] range holds the legend, clear of the bars
+                ax.set_ylim(0 if metric == "success_rate" else -1, 1.35)
+                ax.set_yticks(np.linspace(0 if metric == "success_rate" else -1, 1, 5))
+                ax.axhline(1.0, color="0.8", lw=0.6)
                 ax.set_xticks(x, [f"k = {k}" for k in ks])
                 if row == 1:
                     ax.set_xlabel("test element (N/m)")
-                ax.legend(fontsize=7)
+                ax.legend(fontsize=7, loc="upper center", ncol=2, frameon=False)
         path = save_figure(fig, proto.out / f"fig2_{algo}.png")
         images.append(path)
         # the paper's view: what the agents do over a test episode
@@ -222,7 +240,8 @@ def fig2(proto) -> str:
     md = (
         "## Figure 2: fixed against adaptive reward\n\n"
         "The paper's experiment (trained on k = 50 N/m, direction 0) and a second one trained across k in [10, 200] N/m, "
-        "where a fixed reward gives each element a different optimum. All agents are scored with the adaptive reward.\n\n"
+        "where a fixed reward gives each element a different optimum. All agents are scored with the adaptive reward. "
+        "Error bars: success, its 95 % interval over seeds (bootstrap); mean reward, ± std over seeds.\n\n"
         + _md_table(header, rows_md) + "\n\n" + "\n\n".join(f"![{p.stem}]({p.name})" for p in images) + "\n"
     )
     atomic_write_text(proto.out / "fig2.md", md)
@@ -319,7 +338,8 @@ def curves(proto) -> str:
                 m, s = ys.mean(0), ys.std(0)
                 color = ALGO_COLORS.get(spec.algo)
                 axes[row, col].plot(grid, m, color=color, label=f"{spec.algo.upper()} ({len(curves_)} seeds)")
-                axes[row, col].fill_between(grid, m - s, m + s, color=color, alpha=0.2)
+                lo, hi = (0.0, 1.0) if key == "success_rate" else (-1.0, 1.0)  # the metric's range
+                axes[row, col].fill_between(grid, np.clip(m - s, lo, hi), np.clip(m + s, lo, hi), color=color, alpha=0.2)
         axes[0, col].set_title(f"Learning curves, trained on {train}")
         axes[0, col].set_ylabel("mean normalised reward per step")
         axes[1, col].set_ylabel("training success rate")
@@ -343,7 +363,8 @@ def curves(proto) -> str:
                 steps = np.arange(1, r.shape[1] + 1)
                 color = ALGO_COLORS.get(spec.algo)
                 ax.plot(steps, r.mean(0), color=color, label=spec.algo.upper())
-                ax.fill_between(steps, r.mean(0) - r.std(0), r.mean(0) + r.std(0), color=color, alpha=0.2)
+                ax.fill_between(steps, np.clip(r.mean(0) - r.std(0), -1, 1), np.clip(r.mean(0) + r.std(0), -1, 1),
+                                color=color, alpha=0.2)
             ax.set_title(f"test {test}")
             ax.set_xlabel("step")
             ax.set_ylim(-1.05, 1.05)

@@ -61,9 +61,14 @@ def plot_fields(out_dir: str | Path, k: float = 200.0, phi_deg: float = 0.0, con
     ax1.set_title(f"Adaptive reward, k = {k:g} N/m")
     d = np.linspace(0.0, cfg.workspace_radius, 400)
     spec = cfg.reward_spec()
-    for kk in (10.0, 50.0, 200.0, 700.0, 1000.0):
-        r = spec(d, kk * d, spec.coefficients(np.asarray(kk)))
-        ax2.plot(d, r, label=f"k = {kk:g} N/m", lw=1.6)
+    ks = (10.0, 50.0, 200.0, 700.0, 1000.0)
+    curves = np.array([spec(d, kk * d, spec.coefficients(np.asarray(kk))) for kk in ks])
+    if np.allclose(curves, curves[0], atol=1e-9):  # one line, not five colours for one curve
+        ax2.plot(d, curves[0], lw=1.8, color="tab:green",
+                 label=f"adaptive reward, k = {ks[0]:g} to {ks[-1]:g} N/m (all {len(ks)} identical)")
+    else:
+        for kk, r in zip(ks, curves):
+            ax2.plot(d, r, label=f"adaptive reward, k = {kk:g} N/m", lw=1.6)
     fixed = RewardSpec(mode="fixed", r_min=spec.r_min, k_ref=cfg.k_ref, extraction_distance=cfg.extraction_distance)
     for kk, ls in ((10.0, ":"), (200.0, "--")):
         r = fixed(d, kk * d, fixed.coefficients(np.asarray(kk)))
@@ -73,8 +78,9 @@ def plot_fields(out_dir: str | Path, k: float = 200.0, phi_deg: float = 0.0, con
     ax2.set_xlabel("distance along the preferred direction d (m)")
     ax2.set_ylabel(r"normalised reward $R_{norm}$")
     ax2.set_ylim(-1.05, 1.05)
-    ax2.set_title("Reward along p: adaptive curves coincide")
-    ax2.legend(fontsize=7, loc="lower left")
+    ax2.set_title("Reward along p")
+    ax2.legend(fontsize=7, loc="lower left", bbox_to_anchor=(0.21, 0.08), frameon=True, framealpha=1.0,
+               facecolor="white", edgecolor="0.8")  # between the curves, over the d_s line
     paths.append(save_figure(fig, out_dir / "reward_field.png"))
     return paths
 

@@ -254,7 +254,7 @@ class ProcessConfig:
 
 @dataclass(frozen=True)
 class DoorConfig:
-    """A whole door: geometry, seal, cell and process settings (``configs/doors/*.yaml``)."""
+    """A whole door: geometry, seal, cell and process settings (``src/flexdisassembly/data/doors/*.yaml``)."""
 
     name: str = "refrigerator"
     door: DoorGeometry = field(default_factory=DoorGeometry)

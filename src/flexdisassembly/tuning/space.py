@@ -1,13 +1,13 @@
 """Search spaces: which hyperparameters a study samples, and how.
 
-A search space is a YAML file (shipped: ``configs/tuning/<algo>.yaml``; any other with
+A search space is a YAML file (shipped: ``src/flexdisassembly/data/tuning/<algo>.yaml``; any other with
 ``flexdis tune --space FILE``)::
 
     params:                      # sampled; only keys the SB3 backend accepts for the algo
       learning_rate: {type: float, low: 1.0e-4, high: 1.0e-2, log: true}
       n_epochs:      {type: int, low: 3, high: 20}
       batch_size:    {type: categorical, choices: [32, 64, 128, 256]}
-    fixed: {n_steps: 256}        # optional: set, not sampled (the rest: configs/agents/<algo>.yaml)
+    fixed: {n_steps: 256}        # optional: set, not sampled (the rest: flexdisassembly/data/agents/<algo>.yaml)
     sampler: {n_startup_trials: 5}                       # TPE: random trials before modelling
     pruner:  {n_startup_trials: 3, n_warmup_evaluations: 1}  # median pruner
 
@@ -110,7 +110,7 @@ class SearchSpace:
 
 
 def load_space(algo: str, path: str | Path | None = None) -> SearchSpace:
-    """The search space of ``algo``: ``path``, or the shipped ``configs/tuning/<algo>.yaml``."""
+    """The search space of ``algo``: ``path``, or the shipped ``src/flexdisassembly/data/tuning/<algo>.yaml``."""
     if algo not in ALGOS:
         raise ValueError(f"algo: unknown algorithm {algo!r}; allowed: {', '.join(ALGOS)}")
     file = Path(path) if path is not None else tuning_config_dir() / f"{algo}.yaml"
@@ -211,9 +211,9 @@ def _parse(algo: str, data: Any, source: str) -> SearchSpace:
     defaults = default_hyperparameters(algo)
     for p in space.params:
         if p.name not in defaults:
-            raise ValueError(f"search space {source}: params.{p.name}: configs/agents/{algo}.yaml has no value for it "
+            raise ValueError(f"search space {source}: params.{p.name}: flexdisassembly/data/agents/{algo}.yaml has no value for it "
                              "(the study's first trial is the shipped config)")
         if not p.contains(defaults[p.name]):
             raise ValueError(f"search space {source}: params.{p.name}: the shipped value {defaults[p.name]!r} "
-                             f"(Table 1 / configs/agents/{algo}.yaml) is outside {p.describe()}")
+                             f"(Table 1 / flexdisassembly/data/agents/{algo}.yaml) is outside {p.describe()}")
     return space

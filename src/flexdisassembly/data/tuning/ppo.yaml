@@ -1,7 +1,7 @@
 # Search space of `flexdis tune --algo ppo` (format: src/flexdisassembly/tuning/space.py).
 # Ranges around the paper's Table 1 (learning rate 0.003, minibatch 64, gamma 0.99,
 # GAE lambda 0.95), which every range contains: a study's first trial is that config.
-# Learning rates on a log scale. Rollout = n_envs (8, configs/agents/ppo.yaml) x n_steps;
+# Learning rates on a log scale. Rollout = n_envs (8, flexdisassembly/data/agents/ppo.yaml) x n_steps;
 # every choice of n_steps x 8 is a multiple of every batch_size choice.
 params:
   learning_rate: {type: float, low: 1.0e-4, high: 1.0e-2, log: true}
