@@ -35,16 +35,14 @@ flexdis train --algo ppo --backend jax --scenario OO --steps 4096 --seed 0 --out
 test -f runs/ppo/result.json && test -f runs/ppo/policy.npz
 flexdis evaluate runs/ppo --test SS --test UO --episodes 5 --json eval.json
 test -s eval.json
-step "train --config ppo_tuned (a shipped config by name)"
-flexdis train --algo ppo --backend jax --config ppo_tuned --scenario SS --steps 2048 --out runs/tuned $q
 step "tune without torch: one line naming the extra"
 set +e; msg="$(flexdis tune --algo ppo --scenario OO --trials 2 --steps 2048 --out tuning 2>&1)"; rc=$?; set -e
 echo "$msg"
 [ "$rc" = 2 ] && [ "$(printf '%s\n' "$msg" | wc -l)" = 1 ] && printf '%s' "$msg" | grep -q "flexdisassembly\[rl\]"
-step "reproduce all (quick, smaller)"
-flexdis reproduce all --quick --algos ppo --seeds 1 --steps 4096 --episodes 5 --workers 1 --out quick $q
+step "reproduce all (quick, smaller; PPO with the shipped ppo_tuned config, by name)"
+flexdis reproduce all --quick --algos ppo --config ppo=ppo_tuned --seeds 1 --steps 4096 --episodes 5 --workers 2 --out quick $q
 test -f quick/report.md
 step "disassemble --door small"
 flexdis disassemble --door small --local-planner force_feedback --json door.json $q
 test -s door.json
-step "ok"
+step "ok (${SECONDS} s)"
