@@ -106,6 +106,14 @@ def test_reproduce_checks_its_backend_before_launching_jobs(monkeypatch, capsys,
     assert "flexdisassembly[rl]" in _one_error_line(capsys)
 
 
+def test_reproduce_without_any_backend_names_the_jax_extra(monkeypatch, capsys, tmp_path):
+    _hide(monkeypatch, "stable_baselines3", "torch", "jax", "jaxlib", "optax")
+    assert main(["reproduce", "all", "--quick", "--out", str(tmp_path / "q")]) == 2
+    line = _one_error_line(capsys)
+    assert "flexdisassembly[jax]" in line and "flexdisassembly[rl]" in line
+    assert not (tmp_path / "q").exists()
+
+
 def test_tune_names_the_tune_extra(monkeypatch, capsys, tmp_path):
     _hide(monkeypatch, "optuna")
     assert main(["tune", "--algo", "ppo", "--scenario", "OO", "--trials", "1", "--out", str(tmp_path / "t")]) == 2

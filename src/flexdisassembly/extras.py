@@ -79,6 +79,13 @@ def require_backend(backend: str) -> None:
     require(backend, f"the {backend.upper() if backend == 'sb3' else 'JAX'} training backend (--backend {backend})")
 
 
+def require_any_backend(what: str) -> None:
+    """At least one training backend is installed (for ``reproduce`` without ``--backend``)."""
+    if missing_modules(FEATURES["jax"][0]) and missing_modules(FEATURES["sb3"][0]):
+        raise MissingPiece(f"{what} needs a training backend, none is installed: {install_hint('jax')} "
+                           f"(the fast one, no torch), or {install_hint('rl')}")
+
+
 def require_gl() -> None:
     """MuJoCo can render offscreen here (:func:`flexdisassembly.robot.render.gl_backend_available`),
     else one line naming the OS packages of the chosen ``MUJOCO_GL``."""

@@ -50,8 +50,10 @@ def run(args) -> int:
     from flexdisassembly.cli.common import executor_from_args
     from flexdisassembly.experiments.report import write_report
 
-    from flexdisassembly.extras import require, require_backend
+    from flexdisassembly.extras import require, require_any_backend, require_backend
 
+    if args.backend is None:
+        require_any_backend("flexdis reproduce")
     proto = build_protocol(args)
     require_backend(proto.backend)  # before launching any job (else every job fails alike)
     if args.executor == "ray":
