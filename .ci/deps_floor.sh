@@ -43,7 +43,18 @@ smoke() {  # $1: core, jax or sb3; runs in $work/run
     flexdis scenarios >/dev/null &&
     flexdis baseline force_feedback --scenario UU --episodes 5 >/dev/null &&
     flexdis fields --out fields >/dev/null &&
-    python -m pytest -q -p no:cacheprovider "$src/tests/test_env.py" >/dev/null 2>&1 || return 1
+    python - <<'EOF' || return 1
+import gymnasium as gym
+from gymnasium.utils.env_checker import check_env
+import flexdisassembly  # registers the envs
+env = gym.make(flexdisassembly.ENV_ID, scenario="UO")
+check_env(env.unwrapped, skip_render_check=True)
+vec = gym.make_vec(flexdisassembly.ENV_ID, num_envs=8, vectorization_mode="vector_entry_point", scenario="OO")
+obs, _ = vec.reset(seed=0)
+for _ in range(60):
+    obs, *_ = vec.step(vec.action_space.sample())
+assert obs.shape[0] == 8
+EOF
     case "$kind" in
         jax) flexdis train --algo ppo --backend jax --scenario OO --steps 4096 --out r --quiet >/dev/null &&
              flexdis evaluate r --episodes 5 >/dev/null ;;
@@ -61,7 +72,7 @@ for entry in "${FLOORS[@]}"; do
     # constraints.txt without the packages under test
     names="$(for r in $reqs; do echo "${r%%[=<>!]*}"; done)"
     grep -v -i -E "^($(echo $names | tr ' ' '|'))==" "$src/constraints.txt" > "$work/constraints.txt"
-    target="$src"; [ -n "$extras" ] && target="$src[$extras,test]" || target="$src[test]"
+    target="$src"; [ -n "$extras" ] && target="$src[$extras]"
     if ! "$venv/bin/python" -m pip install -q -c "$work/constraints.txt" "$target" $reqs > "$work/pip.log" 2>&1; then
         echo "NO-RESOLVE $reqs: $(grep -m1 -E 'ERROR|conflict' "$work/pip.log")"; status=1; continue
     fi

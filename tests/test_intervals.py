@@ -31,6 +31,13 @@ def test_two_seed_success_interval_stays_in_unit_range():
     assert one == pytest.approx(wilson(0, 20))  # one seed: Wilson over its episodes
 
 
+def test_aggregate_takes_nan_back_from_a_json_cache():
+    # the cache writes NaN as null; the first seed's None once dropped the metric (KeyError in evaluate)
+    per_seed = [{"episodes": 5, "success_rate": 0.0, "steps_to_extraction": None},
+                {"episodes": 5, "success_rate": 0.2, "steps_to_extraction": 7.0}]
+    assert aggregate(per_seed)["steps_to_extraction"]["mean"] == 7.0
+
+
 def test_bootstrap_is_seeded_and_bounded():
     rng = np.random.default_rng(1)
     x = rng.uniform(0, 1, 50)

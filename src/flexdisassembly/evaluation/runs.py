@@ -117,7 +117,8 @@ def aggregate(per_seed: list[dict[str, Any]]) -> dict[str, Any]:
         if isinstance(value, dict):
             out[key] = {k: float(np.nanmean([m[key][k] for m in per_seed])) for k in value}
             continue
-        if not isinstance(value, (int, float)) or key == "episodes":
+        # None: a NaN that went through a JSON cache (e.g. steps_to_extraction with no extraction)
+        if not (value is None or isinstance(value, (int, float))) or key == "episodes":
             continue
         vals = np.array([m[key] for m in per_seed], dtype=float)
         finite = vals[np.isfinite(vals)]

@@ -241,6 +241,8 @@ def fig2(proto) -> str:
         "## Figure 2: fixed against adaptive reward\n\n"
         "The paper's experiment (trained on k = 50 N/m, direction 0) and a second one trained across k in [10, 200] N/m, "
         "where a fixed reward gives each element a different optimum. All agents are scored with the adaptive reward. "
+        "Trained on k = 50 N/m = k_ref, the fixed and the adaptive reward are the same function, so those two runs (same "
+        "seeds) and their bars and episodes are identical; the rewards differ only when training spans several k. "
         "Error bars: success, its 95 % interval over seeds (bootstrap); mean reward, ± std over seeds.\n\n"
         + _md_table(header, rows_md) + "\n\n" + "\n\n".join(f"![{p.stem}]({p.name})" for p in images) + "\n"
     )
