@@ -22,7 +22,8 @@ FLOORS=(
     "pyyaml==6.0||core"
     "rich==13.0.0||core"
     "matplotlib==3.8.0||core"
-    "jax==0.5.0 jaxlib==0.5.0|jax|jax"
+    # the JAX stack together: optax 0.2.9 (constraints.txt) needs jax >= 0.5.3, so jax's floor goes with optax's
+    "jax==0.5.0 jaxlib==0.5.0 optax==0.2.4|jax|jax"
     "optax==0.2.4|jax|jax"
     "tensorboardX==2.6|jax|jax"
 )

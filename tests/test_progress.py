@@ -64,7 +64,7 @@ def test_a_bar_on_a_terminal(monkeypatch):
         p.update(10)
     text = out.getvalue()
     assert "fit" in text and "10/10" in text and "━" in text  # rich's bar, not status lines
-    assert "steps/s" not in text
+    assert "steps (" not in text and "training success 0.20" in text
 
 
 def test_bad_interval_is_one_clear_error(monkeypatch):

@@ -142,7 +142,9 @@ class Progress:
         if not self.enabled:
             return
         if self._bar is not None:
-            info = _fmt_status(self.status)
+            rate = self.rate()
+            info = ", ".join(x for x in (f"{rate:,.0f} {self.unit}/s" if rate == rate and self.done > self.start else "",
+                                         _fmt_status(self.status)) if x)
             self._bar.update(self._task, completed=self.done, info=info)
             return
         now = time.perf_counter()
