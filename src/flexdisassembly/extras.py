@@ -98,9 +98,11 @@ def require_gl() -> None:
     if not ok:
         backend = os.environ.get("MUJOCO_GL", "") or "egl"
         packages = GL_PACKAGES.get(backend, GL_PACKAGES["egl"] + " or " + GL_PACKAGES["osmesa"])
-        reason = reason.strip().splitlines()[0][:160] if reason.strip() else "no renderer"
+        reason = reason.strip().splitlines()[0] if reason.strip() else "no renderer"
+        reason = reason if len(reason) <= 120 else reason[:117].rsplit(" ", 1)[0] + " ..."
+        others = ", ".join(b for b in ("egl", "osmesa") if b != backend)
         raise MissingPiece(f"no offscreen OpenGL for MuJoCo ({reason}); install the OS packages {packages} "
-                           f"(Debian/Ubuntu: sudo apt-get install {packages.split(' (')[0]}), or set MUJOCO_GL=egl/osmesa")
+                           f"(Debian/Ubuntu: sudo apt-get install {packages.split(' (')[0]}), or try MUJOCO_GL={others}")
 
 
 def hint_for(exc: ModuleNotFoundError) -> str | None:

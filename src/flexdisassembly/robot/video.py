@@ -35,7 +35,7 @@ def film_episode(policy: Any, scenario: Any, out: str | Path, *, env: str = "muj
     from flexdisassembly.progress import Progress
     from flexdisassembly.task import TaskConfig
 
-    bar = Progress(f"render {env}", TaskConfig(**task_settings).horizon, every_s=10.0)
+    bar = Progress(f"render {env}", TaskConfig(**task_settings).horizon)
     try:
         obs, info = sim.reset(seed=seed)
         frames = [sim.render()]
