@@ -25,7 +25,7 @@ FLOORS=(
     # the JAX stack together: optax 0.2.9 (constraints.txt) needs jax >= 0.5.3, so jax's floor goes with optax's
     "jax==0.5.0 jaxlib==0.5.0 optax==0.2.4|jax|jax"
     "optax==0.2.4|jax|jax"
-    "tensorboardX==2.6|jax|jax"
+    "tensorboardX==2.6.2.2|jax|jax"  # 2.6 and 2.6.1 fail under numpy 2 (float() of a 1-element array)
 )
 # The rl extra's floors (torch>=2.3, stable-baselines3>=2.4) pull a torch wheel each; add them with
 # FLOORS_EXTRA="torch==2.3.0|rl|sb3;stable-baselines3==2.4.0|rl|sb3".
