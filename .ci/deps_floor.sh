@@ -27,8 +27,9 @@ FLOORS=(
     "optax==0.2.4|jax|jax"
     "tensorboardX==2.6.2.2|jax|jax"  # 2.6 and 2.6.1 fail under numpy 2 (float() of a 1-element array)
 )
-# The rl extra's floors (torch>=2.3, stable-baselines3>=2.4) pull a torch wheel each; add them with
-# FLOORS_EXTRA="torch==2.3.0|rl|sb3;stable-baselines3==2.4.0|rl|sb3".
+# The rl extra's floors (torch>=2.3, stable-baselines3>=2.6: 2.4 and 2.5 cap gymnasium below 1.1) pull a torch
+# wheel each (torch 2.3 from PyPI is the CUDA build); add them with
+# FLOORS_EXTRA="torch==2.3.0|rl|sb3;stable-baselines3==2.6.0|rl|sb3".
 IFS=';' read -r -a more <<< "${FLOORS_EXTRA:-}"
 FLOORS+=("${more[@]}")
 if [ $# -gt 0 ]; then
