@@ -111,6 +111,7 @@ def table2(proto) -> str:
                 "algo": spec.algo, "backend": proto.backend, "train": spec.group, "test": test, "seeds": agg["seeds"],
                 "mean_reward": r["mean"], "mean_reward_std": r["std"], "success_rate": s["mean"], "success_std": s["std"],
                 "success_ci95_lo": s["ci95"][0], "success_ci95_hi": s["ci95"][1],
+                "success_iqm": s["iqm"], "success_iqm_ci95_lo": s["iqm_ci95"][0], "success_iqm_ci95_hi": s["iqm_ci95"][1],
                 "force_ratio_ideal": agg["force_ratio_ideal"]["mean"], "force_ratio_deg45": agg["force_ratio_deg45"]["mean"],
                 "final_theta_deg": agg["final_theta_deg"]["mean"], "final_distance": agg["final_distance"]["mean"],
                 "paper_mean_reward": pr, "paper_success": ps,
@@ -127,6 +128,7 @@ def table2(proto) -> str:
             rows_csv.append({"algo": name, "backend": "scripted", "train": "-", "test": test, "seeds": 1,
                              "mean_reward": m["mean_reward"], "mean_reward_std": 0.0, "success_rate": m["success_rate"],
                              "success_std": 0.0, "success_ci95_lo": None, "success_ci95_hi": None,
+                             "success_iqm": None, "success_iqm_ci95_lo": None, "success_iqm_ci95_hi": None,
                              "force_ratio_ideal": m["force_ratio_ideal"], "force_ratio_deg45": m["force_ratio_deg45"],
                              "final_theta_deg": m["final_theta_deg"], "final_distance": m["final_distance"],
                              "paper_mean_reward": None, "paper_success": None, "diff_mean_reward": None, "diff_success": None})
