@@ -78,7 +78,7 @@ for entry in "${FLOORS[@]}"; do
     if ! "$venv/bin/python" -m pip install -q -c "$work/constraints.txt" "$target" $reqs > "$work/pip.log" 2>&1; then
         echo "NO-RESOLVE $reqs: $(grep -m1 -E 'ERROR|conflict' "$work/pip.log")"; status=1; continue
     fi
-    got="$("$venv/bin/python" -m pip list 2>/dev/null | grep -i -E "^($(echo $names | tr ' ' '|')) " | tr -s ' ' | tr '\n' ' ')"
+    got="$("$venv/bin/python" -m pip list 2>/dev/null | grep -i -E "^($(echo $names | tr ' ' '|' | sed 's/[-_]/[-_]/g')) " | tr -s ' ' | tr '\n' ' ')"
     if (cd "$work/run" && PATH="$venv/bin:$PATH" MPLBACKEND=Agg smoke "$kind"); then
         echo "ok         $reqs (installed: $got)"
     else
