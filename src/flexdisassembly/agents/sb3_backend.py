@@ -17,7 +17,6 @@
 from __future__ import annotations
 
 import shutil
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -38,7 +37,7 @@ CHECKPOINT_DIR = "checkpoint"
 #: The files of a checkpoint that hold pickles (loaded only when signed or trusted).
 PICKLED = [MODEL_FILE, "replay_buffer.pkl"]
 
-#: Hyperparameter keys each algorithm accepts (``configs/agents/<algo>.yaml``).
+#: Hyperparameter keys each algorithm accepts (``src/flexdisassembly/data/agents/<algo>.yaml``).
 COMMON_KEYS = {"learning_rate", "learning_rate_schedule", "gamma", "net_arch", "n_envs", "normalize_observations", "features"}
 SCHEDULES = ("constant", "linear")
 
@@ -240,14 +239,17 @@ def _train_locked(rc, run_dir, checkpoint_every, log_every, progress, torch_thre
     callbacks = [_curve_callback(curve, run_dir, rc, checkpoint_every, state)]
     if callback is not None:
         callbacks.append(callback)
-    show = sys.stderr.isatty() if progress is None else progress
+    if progress is not False:  # a bar on a terminal, status lines in a log (flexdisassembly.progress)
+        from flexdisassembly.progress import sb3_callback
+
+        callbacks.append(sb3_callback(f"train {rc.algo} {rc.scenario}", rc.steps, done_steps, curve))
     remaining = rc.steps - done_steps
     if remaining > 0:
         model.learn(
             total_timesteps=remaining,
             callback=callbacks,
             reset_num_timesteps=resumed_from is None,
-            progress_bar=show,
+            progress_bar=False,
             tb_log_name="run",
         )
     wall = time.perf_counter() - started

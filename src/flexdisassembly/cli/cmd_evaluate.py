@@ -77,6 +77,12 @@ def run(args) -> int:
     from flexdisassembly.evaluation.runs import aggregate, evaluate_run
 
     runs = find_runs(args.runs)
+    from flexdisassembly.extras import require
+
+    if args.env == "mujoco":
+        require("mujoco", "--env mujoco")
+    for backend in sorted({RunConfig.load(d).backend for d in runs} - {"jax"}):
+        require(backend, f"evaluating {backend} run folders")
     tests = args.test or [scenario_arg("SS")]
     per_run: dict[str, dict[str, dict]] = defaultdict(dict)
     groups: dict[tuple[str, str], dict[int, list[dict]]] = defaultdict(lambda: defaultdict(list))
@@ -93,11 +99,13 @@ def run(args) -> int:
     # runs trained with the same seed are one sample, not several: averaged into one per seed
     summary = {f"{g} | test {t}": aggregate([mean_metrics(ms) for ms in by_seed.values()])
                for (g, t), by_seed in groups.items()}
-    cols = ["runs | test", "seeds", "success (mean ± std)", "95% CI", "mean reward", "force/ideal", "force/deg45", "steps to extr."]
+    # success CI: bootstrap over seeds (Wilson over one seed's episodes), inside [0, 1]; IQM: interquartile mean
+    cols = ["runs | test", "seeds", "success (mean ± std)", "95% CI", "IQM [95% CI]", "mean reward", "force/ideal", "force/deg45", "steps to extr."]
     rows = []
     for name, agg in summary.items():
         s, r = agg["success_rate"], agg["mean_reward"]
         rows.append([name, agg["seeds"], f"{s['mean']:.3f} ± {s['std']:.3f}", f"[{s['ci95'][0]:.3f}, {s['ci95'][1]:.3f}]",
+                     f"{s['iqm']:.3f} [{s['iqm_ci95'][0]:.3f}, {s['iqm_ci95'][1]:.3f}]",
                      f"{r['mean']:.3f} ± {r['std']:.3f}", agg["force_ratio_ideal"]["mean"], agg["force_ratio_deg45"]["mean"],
                      agg["steps_to_extraction"]["mean"]])
     shield = "" if args.shield is None else f", shield {args.shield:g} N"

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from flexdisassembly.baselines.controllers import CONTROLLERS
-from flexdisassembly.cli.common import add_task_options, nonnegative_int, scenario_arg, task_settings
+from flexdisassembly.cli.common import add_quiet_option, add_task_options, nonnegative_int, scenario_arg, task_settings
 from flexdisassembly.cli.shield import add_shield_option, apply_shield
 from flexdisassembly.envs.backends import ENV_BACKENDS
 
@@ -26,6 +26,7 @@ def register(sub) -> None:
                    help="frames per control step on the robot, for smooth video (4)")
     add_shield_option(p)
     add_task_options(p)
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
@@ -54,6 +55,13 @@ def run(args) -> int:
         raise ValueError(f"--out: {args.out!r} has suffix {out.suffix!r}; allowed: {', '.join(VIDEO_SUFFIXES)}")
     if args.substeps < 1:
         raise ValueError(f"--substeps: {args.substeps} is out of range; allowed: >= 1")
+    from flexdisassembly.extras import require, require_gl
+
+    require("video")
+    if out.suffix.lower() == ".mp4":
+        require("mp4")
+    if args.env == "mujoco":
+        require_gl()  # before loading the policy or the robot
     from flexdisassembly.robot.video import film_episode
     from flexdisassembly.task import TaskConfig
 

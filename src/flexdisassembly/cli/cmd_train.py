@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
-from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig
-from flexdisassembly.cli.common import add_task_options, nonnegative_int, positive_int, scenario_arg, task_settings
+from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, find_agent_config
+from flexdisassembly.cli.common import add_quiet_option, add_task_options, nonnegative_int, positive_int, scenario_arg, task_settings
 from flexdisassembly.validation import load_yaml, parse_yaml
 
 
@@ -27,6 +26,7 @@ def register(sub) -> None:
                    help="sb3: resume from a checkpoint this user did not write (loads its pickles; docs/reliability.md)")
     p.add_argument("--out", required=True, help="run folder")
     add_task_options(p)
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
@@ -43,9 +43,7 @@ def _overrides(items: list[str]) -> dict[str, Any]:
 def resolve(args) -> RunConfig:
     base: dict[str, Any] = {}
     if args.config:
-        path = Path(args.config)
-        if not path.is_file():
-            raise FileNotFoundError(f"--config: {args.config!r} does not exist")
+        path = find_agent_config(args.config)
         data = load_yaml(path, "--config") or {}
         if not isinstance(data, dict):
             raise ValueError(f"--config: {args.config!r} must hold a mapping")
@@ -70,7 +68,10 @@ def resolve(args) -> RunConfig:
 def run(args) -> int:
     from flexdisassembly.agents import train
 
+    from flexdisassembly.extras import require_backend
+
     rc = resolve(args)
+    require_backend(rc.backend)
     kwargs = {} if args.checkpoint_every is None else {"checkpoint_every": args.checkpoint_every}
     if rc.backend == "sb3" and args.trust_checkpoint:
         kwargs["trust_checkpoint"] = True

@@ -40,7 +40,7 @@ def register(sub) -> None:
     p.add_argument("--study", default=None, help="study name (ALGO-SCENARIO)")
     p.add_argument("--out", default=None,
                    help="folder of the trials' run folders (tuning/STUDY, or beside an SQLite --storage)")
-    p.add_argument("--space", default=None, metavar="FILE", help="search space (configs/tuning/ALGO.yaml)")
+    p.add_argument("--space", default=None, metavar="FILE", help="search space (default: the shipped flexdisassembly/data/tuning/ALGO.yaml)")
     p.add_argument("--export", default=None, metavar="FILE",
                    help="write the best trial as an agent config (for train --config / reproduce --config)")
     p.add_argument("--seed", type=nonnegative_int("--seed"), default=0, help="study seed: sampler and the trials' training seeds (0)")
@@ -125,6 +125,12 @@ def run(args) -> int:
     from flexdisassembly.tuning.export import export_best
     from flexdisassembly.tuning.study import ERROR, open_study, plan, run_worker
 
+    from flexdisassembly.extras import require
+
+    require("tune")
+    require("sb3", "flexdis tune (its trials train with Stable-Baselines3)")
+    if args.executor == "ray":
+        require("ray")
     job = build_job(args)
     study = open_study(job, create=True)
     have = plan(study.get_trials(deepcopy=False), job.trials)

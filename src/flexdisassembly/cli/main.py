@@ -49,11 +49,26 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     from flexdisassembly.experiments.lifeline import exit_on_sigterm
+    from flexdisassembly.extras import MissingPiece, hint_for
+    from flexdisassembly.progress import set_quiet
     from flexdisassembly.runlock import FolderBusyError
 
+    if getattr(args, "quiet", False):
+        set_quiet(True)
     exit_on_sigterm()
     try:
         return int(args.func(args) or 0)
+    except MissingPiece as exc:  # an optional piece (extra, OS library): one line saying what to install
+        if getattr(args, "debug", False):
+            raise
+        print(f"flexdis {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except ModuleNotFoundError as exc:
+        hint = hint_for(exc)
+        if hint is None or getattr(args, "debug", False):
+            raise
+        print(f"flexdis {args.command}: error: {hint}", file=sys.stderr)
+        return 2
     except (ValueError, TypeError, KeyError, OSError, FolderBusyError) as exc:
         if getattr(args, "debug", False):
             raise

@@ -113,8 +113,16 @@ def t_interval(values: np.ndarray, level: float = 0.95) -> tuple[float, float]:
     return (float(values.mean() - half), float(values.mean() + half))
 
 
+#: Metrics that are rates in [0, 1]: their intervals stay inside (evaluation/intervals.py).
+RATE_METRICS = ("success_rate", "extraction_rate")
+
+
 def aggregate(per_seed: list[dict[str, Any]]) -> dict[str, Any]:
-    """Mean, std (ddof=1) and 95 % t-interval over seeds of every numeric metric."""
+    """Mean, std (ddof=1) and a 95 % interval over seeds of every numeric metric: for a
+    rate a bootstrap over seeds (Wilson over the episodes of a single seed), plus its
+    interquartile mean with a bootstrap interval; a Student-t interval otherwise."""
+    from flexdisassembly.evaluation.intervals import bootstrap_ci, iqm, rate_interval
+
     out: dict[str, Any] = {"seeds": len(per_seed)}
     if not per_seed:
         return out
@@ -122,7 +130,8 @@ def aggregate(per_seed: list[dict[str, Any]]) -> dict[str, Any]:
         if isinstance(value, dict):
             out[key] = {k: float(np.nanmean([m[key][k] for m in per_seed])) for k in value}
             continue
-        if not isinstance(value, (int, float)) or key == "episodes":
+        # None: a NaN that went through a JSON cache (e.g. steps_to_extraction with no extraction)
+        if not (value is None or isinstance(value, (int, float))) or key == "episodes":
             continue
         vals = np.array([m[key] for m in per_seed], dtype=float)
         finite = vals[np.isfinite(vals)]
@@ -131,4 +140,9 @@ def aggregate(per_seed: list[dict[str, Any]]) -> dict[str, Any]:
             "std": float(finite.std(ddof=1)) if len(finite) > 1 else 0.0 if len(finite) == 1 else float("nan"),
             "ci95": t_interval(finite),
         }
+        if key in RATE_METRICS:
+            episodes = [m.get("episodes", 0) for m in per_seed]
+            out[key]["ci95"] = rate_interval(vals, episodes)
+            out[key]["iqm"] = iqm(finite) if len(finite) else float("nan")
+            out[key]["iqm_ci95"] = bootstrap_ci(finite, lambda a: iqm(a, axis=1))
     return out

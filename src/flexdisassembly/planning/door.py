@@ -253,7 +253,7 @@ class ProcessConfig:
 
 @dataclass(frozen=True)
 class DoorConfig:
-    """A whole door: geometry, seal, cell and process settings (``configs/doors/*.yaml``)."""
+    """A whole door: geometry, seal, cell and process settings (``src/flexdisassembly/data/doors/*.yaml``)."""
 
     name: str = "refrigerator"
     door: DoorGeometry = field(default_factory=DoorGeometry)
@@ -300,10 +300,7 @@ class DoorConfig:
 
 
 def door_config_dir() -> Path:
-    """The shipped door configs (``configs/doors`` in the source tree, packaged copy)."""
-    repo = Path(__file__).resolve().parents[3] / "configs" / "doors"
-    if repo.is_dir():
-        return repo
+    """The shipped door configs: package data (``flexdisassembly/data/doors``)."""
     return Path(str(resources.files("flexdisassembly") / "data" / "doors"))
 
 
