@@ -28,12 +28,12 @@ RMS_EPS = 1e-4
 
 
 def check_features(hp: dict[str, Any]) -> None:
-    """The JAX backend trains on the paper's observation only (``features: {type: paper}``
-    or no ``features`` key); other agent-side features are an SB3-backend extension."""
-    spec = hp.get("features")
-    kind = spec.get("type", "paper") if isinstance(spec, dict) else spec
-    if kind not in (None, "paper"):
-        raise ValueError(f"features: {kind!r} is not supported by the JAX backend; allowed: paper (or use --backend sb3)")
+    """Refuse a bad ``features`` spec by name before anything compiles (any type of
+    :data:`flexdisassembly.agents.features.FEATURES`; computed in the rollout by
+    :mod:`flexdisassembly.agents.jax_backend.features`)."""
+    from flexdisassembly.agents.features import make_features
+
+    make_features(hp.get("features"))
 
 
 # -- networks ------------------------------------------------------------------------

@@ -4,16 +4,22 @@
 its hidden ``activation`` (relu or tanh), how its output becomes an action (``squash``:
 ``tanh`` for SAC's Gaussian mean and DDPG's actor, ``clip`` to [-1, 1] for PPO's mean,
 as SB3's ``predict(deterministic=True)``), and the observation statistics
-(``obs_mean``, ``obs_var``) normalised with as in training.
+(``obs_mean``, ``obs_var``) normalised with as in training. ``features`` (JSON, "" or
+absent for the paper observation) names the agent-side features the actor was trained
+on: they are computed here in numpy by :mod:`flexdisassembly.agents.features` (the
+statistics are then the feature vector's) and the action is turned back to the world
+frame by the feature object.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from flexdisassembly.agents.features import make_features
 from flexdisassembly.agents.jax_backend.common import CLIP_OBS, NORM_EPS
 
 POLICY_FILE = "policy.npz"
@@ -22,7 +28,7 @@ POLICY_FILE = "policy.npz"
 class JaxPolicy:
     """``reset(n)`` / ``__call__(obs (n, 5), info) -> actions (n, 3)``, deterministic."""
 
-    def __init__(self, arrays: dict[str, np.ndarray]):
+    def __init__(self, arrays: dict[str, np.ndarray], horizon: int = 50):
         self.algo = str(arrays["algo"])
         self.activation = str(arrays["activation"])
         self.squash = str(arrays["squash"])
@@ -35,9 +41,14 @@ class JaxPolicy:
         self.layers = [layers[i] for i in sorted(layers)]
         self.obs_mean = np.asarray(arrays["obs_mean"], np.float64)
         self.obs_var = np.asarray(arrays["obs_var"], np.float64)
+        text = str(arrays["features"]) if "features" in arrays else ""
+        self.features_spec = json.loads(text) if text else None
+        self._features = make_features(self.features_spec, horizon)
+        self._fresh = True
 
     def reset(self, n: int) -> None:
         del n
+        self._fresh = True
 
     def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
         if not self.normalize:
@@ -45,18 +56,32 @@ class JaxPolicy:
         return np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + NORM_EPS), -CLIP_OBS, CLIP_OBS)
 
     def __call__(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
-        x = self.normalize_obs(np.asarray(obs, np.float64))
+        x = np.asarray(obs, np.float64)
+        if self._features is not None:
+            x = self._features.reset(x) if self._fresh else self._features.push(x)
+            self._fresh = False
+        x = self.normalize_obs(np.asarray(x, np.float64))
         for layer in self.layers[:-1]:
             x = x @ layer["w"] + layer["b"]
             x = np.maximum(x, 0.0) if self.activation == "relu" else np.tanh(x)
         x = x @ self.layers[-1]["w"] + self.layers[-1]["b"]
         a = np.tanh(x) if self.squash == "tanh" else np.clip(x, -1.0, 1.0)
+        if self._features is not None:
+            return self._features.to_world(a)
         return a.astype(np.float32)
 
 
-def load_jax_policy(run_dir: str | Path) -> JaxPolicy:
+def load_jax_policy(run_dir: str | Path, horizon: int | None = None) -> JaxPolicy:
+    """The policy of a JAX run folder; ``horizon`` (for a features clock) defaults to the run's task's."""
     path = Path(run_dir) / POLICY_FILE
     if not path.is_file():
         raise FileNotFoundError(f"policy: {str(path)!r} does not exist (is the run finished?)")
     with np.load(path) as f:
-        return JaxPolicy({k: f[k] for k in f.files})
+        arrays = {k: f[k] for k in f.files}
+    if horizon is None:
+        horizon = 50
+        if (Path(run_dir) / "run.yaml").is_file():
+            from flexdisassembly.agents.run_config import RunConfig
+
+            horizon = RunConfig.load(run_dir).task_config.horizon
+    return JaxPolicy(arrays, horizon)

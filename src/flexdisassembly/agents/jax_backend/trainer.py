@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import sys
 import time
@@ -29,6 +30,7 @@ import numpy as np
 
 from flexdisassembly.agents.jax_backend.common import stats_clear
 from flexdisassembly.agents.jax_backend.ddpg import DDPG
+from flexdisassembly.agents.jax_backend.features import wrap_env
 from flexdisassembly.agents.jax_backend.ppo import PPO
 from flexdisassembly.agents.jax_backend.sac import SAC
 from flexdisassembly.agents.run_config import CURVE_COLUMNS, CURVE_FILE, RESULT_FILE, RunConfig, is_finished
@@ -53,7 +55,7 @@ def default_log_every(steps: int) -> int:
 
 
 def make_agent(rc: RunConfig):
-    env = JaxExtractionEnv(rc.scenario_obj, rc.task_config)
+    env = wrap_env(JaxExtractionEnv(rc.scenario_obj, rc.task_config), rc.hyperparameters)
     return AGENTS[rc.algo](dict(rc.hyperparameters), env, rc.steps)
 
 
@@ -130,7 +132,9 @@ def _num(x: float) -> str:
     return "" if not math.isfinite(x) else f"{x:.6g}"
 
 
-def save_policy(path: Path, algo: str, arrays: dict[str, np.ndarray], normalize: bool) -> None:
+def save_policy(path: Path, algo: str, arrays: dict[str, np.ndarray], normalize: bool,
+                features: dict[str, Any] | None = None) -> None:
+    """``features``: the agent config's features spec, stored as JSON ("" for the paper observation)."""
     activation, squash = POLICY_KIND[algo]
     buf = io.BytesIO()
     np.savez(
@@ -139,6 +143,7 @@ def save_policy(path: Path, algo: str, arrays: dict[str, np.ndarray], normalize:
         activation=np.asarray(activation),
         squash=np.asarray(squash),
         normalize_observations=np.asarray(normalize),
+        features=np.asarray(json.dumps(features, sort_keys=True) if features and features.get("type", "paper") != "paper" else ""),
         **{k: np.asarray(v) for k, v in arrays.items()},
     )
     atomic_write_bytes(path, buf.getvalue())
@@ -248,7 +253,8 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress)
     arrays = jax.device_get(jax.vmap(agent.policy)(state))
     results = []
     for i, (rc, d) in enumerate(zip(run_configs, run_dirs)):
-        save_policy(d / POLICY_FILE, rc.algo, {k: v[i] for k, v in arrays.items()}, agent.normalize_obs)
+        save_policy(d / POLICY_FILE, rc.algo, {k: v[i] for k, v in arrays.items()}, agent.normalize_obs,
+                    rc.hyperparameters.get("features"))
         _write_curve(d / CURVE_FILE, curves[i])
         last = curves[i][-1] if curves[i] else (0, 0, float("nan"), float("nan"))
         result = {

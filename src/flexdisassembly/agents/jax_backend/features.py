@@ -1,0 +1,93 @@
+"""Agent-side observation features inside the jitted rollout.
+
+:class:`FeatureEnv` wraps :class:`~flexdisassembly.envs.jax_env.JaxExtractionEnv` so an
+agent sees the features of :mod:`flexdisassembly.agents.features` instead of the raw
+observation: the feature buffers (``pos``, ``force``, ``psi``, ``t``) travel in the env
+state, are pushed after every step and restarted where an episode ends, and the
+policy's action is turned back to the world frame before the env steps. The feature
+formulas are the numpy classes' own pure methods, called with ``jax.numpy``, so the
+SB3 path and this one compute the same features (tests/test_jax_features.py).
+
+Optional training-time sensor noise ``force_noise_rel``: the force reading the agent
+sees is multiplied by ``1 + force_noise_rel * N(0, 1)`` (the env's ``force_noise_std``
+is absolute, in N; a relative noise is what a force sensor's spec sheet gives). The
+reward and the true force are untouched.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from flexdisassembly.agents.features import LocalFrameHistory, make_features
+from flexdisassembly.envs.jax_env import EnvState, JaxExtractionEnv
+
+
+class FeatureState(NamedTuple):
+    pos: jax.Array  # (H, 3) newest first
+    force: jax.Array  # (H,)
+    psi: jax.Array  # () heading of the local frame (rad)
+    t: jax.Array  # () steps since the episode start
+
+
+class FeatureEnvState(NamedTuple):
+    env: EnvState
+    feat: FeatureState
+
+
+class FeatureEnv:
+    """The JAX env seen through ``features`` (same ``reset`` / ``step_autoreset`` interface)."""
+
+    action_dim = 3
+
+    def __init__(self, env: JaxExtractionEnv, features: LocalFrameHistory, force_noise_rel: float = 0.0):
+        if not force_noise_rel >= 0:
+            raise ValueError(f"force_noise_rel: must be >= 0, got {force_noise_rel!r}")
+        self.env = env
+        self.features = features
+        self.force_noise_rel = float(force_noise_rel)
+        self.obs_dim = features.dim
+
+    def _sensed(self, key: jax.Array, obs: jax.Array) -> jax.Array:
+        if self.force_noise_rel == 0:
+            return obs
+        f = obs[3] * (1.0 + self.force_noise_rel * jax.random.normal(key, (), jnp.float32))
+        return obs.at[3].set(jnp.maximum(f, 0.0))
+
+    def _start(self, obs: jax.Array) -> FeatureState:
+        return FeatureState(*self.features.initial(obs, jnp))
+
+    def _push(self, fs: FeatureState, obs: jax.Array) -> FeatureState:
+        return FeatureState(*self.features.pushed(fs.pos, fs.force, fs.psi, fs.t, obs, jnp))
+
+    def observe(self, fs: FeatureState) -> jax.Array:
+        return self.features.compute(fs.pos, fs.force, fs.psi, fs.t, jnp)
+
+    def reset(self, key: jax.Array) -> tuple[jax.Array, FeatureEnvState]:
+        k_env, k_noise = jax.random.split(key)
+        obs, es = self.env.reset(k_env)
+        fs = self._start(self._sensed(k_noise, obs))
+        return self.observe(fs), FeatureEnvState(es, fs)
+
+    def step_autoreset(self, key: jax.Array, state: FeatureEnvState, action: jax.Array):
+        """As :meth:`JaxExtractionEnv.step_autoreset`, with observations replaced by features."""
+        k_env, k_last, k_new = jax.random.split(key, 3)
+        world = self.features.world(state.feat.psi, jnp.asarray(action, jnp.float32), jnp)
+        obs, es, reward, terminated, truncated, info, last_obs = self.env.step_autoreset(k_env, state.env, world)
+        last = self._push(state.feat, self._sensed(k_last, last_obs))
+        fresh = self._start(self._sensed(k_new, obs))
+        fs = jax.tree_util.tree_map(lambda a, b: jnp.where(info.done, a, b), fresh, last)
+        return self.observe(fs), FeatureEnvState(es, fs), reward, terminated, truncated, info, self.observe(last)
+
+
+def wrap_env(env: JaxExtractionEnv, hp: dict[str, Any]) -> Any:
+    """``env`` seen through the agent config's ``features`` (itself for the paper observation)."""
+    features = make_features(hp.get("features"), env.config.horizon)
+    noise = float(hp.get("force_noise_rel", 0.0))
+    if features is None:
+        if noise:
+            raise ValueError("force_noise_rel: needs agent-side features (features: {type: local_delta, ...})")
+        return env
+    return FeatureEnv(env, features, noise)

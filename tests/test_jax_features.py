@@ -1,0 +1,81 @@
+"""Memory features on the JAX backend: the jitted rollout computes the same features as
+the numpy classes of the SB3 wrapper on the same trajectory, and a JAX run with
+features evaluates through the numpy policy adapter."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("jax")
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+
+from flexdisassembly.agents import RunConfig, load_policy  # noqa: E402
+from flexdisassembly.agents.features import FeatureWrapper, make_features  # noqa: E402
+from flexdisassembly.agents.jax_backend import train_seeds  # noqa: E402
+from flexdisassembly.agents.jax_backend.features import FeatureEnv, FeatureEnvState  # noqa: E402
+from flexdisassembly.envs import FlexibleExtractionEnv  # noqa: E402
+from flexdisassembly.envs.jax_env import JaxExtractionEnv  # noqa: E402
+from flexdisassembly.evaluation import evaluate_policy  # noqa: E402
+
+SPECS = [
+    {"type": "local_history", "history": 4},
+    {"type": "local_delta", "history": 6, "clock": False},
+    {"type": "local_estimate", "history": 8},
+]
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=[s["type"] for s in SPECS])
+@pytest.mark.parametrize("k, phi", [(300.0, 20.0), (1200.0, -70.0)])
+def test_jax_features_match_the_sb3_wrapper(spec, k, phi):
+    offset = np.array([0.004, -0.003, 0.002])
+    wrapped = FeatureWrapper(FlexibleExtractionEnv("S"), make_features(spec))
+    x_np, _ = wrapped.reset(seed=0, options={"k": k, "phi_deg": phi, "offset": offset})
+
+    fenv = FeatureEnv(JaxExtractionEnv("S"), make_features(spec))
+    obs, es = fenv.env.reset_to(k, phi, offset)
+    fs = fenv._start(obs)
+    state = FeatureEnvState(es, fs)
+    x_jax = fenv.observe(fs)
+    step = jax.jit(fenv.step_autoreset)
+    rng = np.random.default_rng(1)
+    np.testing.assert_allclose(np.asarray(x_jax), x_np, atol=1e-4)
+    for t in range(12):
+        a = rng.uniform(-1, 1, 3).astype(np.float32)
+        a[0] = abs(a[0])  # mostly outwards, so the readings carry information
+        x_np, *_ = wrapped.step(a)
+        x_jax, state, *_ = step(jax.random.PRNGKey(t), state, jnp.asarray(a))
+        np.testing.assert_allclose(np.asarray(x_jax), x_np, atol=2e-3, err_msg=f"step {t + 1}")
+        np.testing.assert_allclose(float(state.feat.psi), float(wrapped.features.psi[0]), atol=np.radians(1.01))
+
+
+def test_direction_estimate_finds_the_element():
+    """Probing moves make the local_estimate heading the true direction, for any k."""
+    for k, phi in [(10.0, -60.0), (1500.0, 85.0), (600.0, 0.0)]:
+        feats = make_features({"type": "local_estimate"})
+        env = FlexibleExtractionEnv("S")
+        obs, _ = env.reset(seed=0, options={"k": k, "phi_deg": phi, "offset": np.zeros(3)})
+        feats.reset(obs[None])
+        for a in ([1, 0, 0], [0, 1, 0], [0, -1, 0], [0, -1, 0]):
+            obs, *_ = env.step(np.asarray(a, np.float32))
+            feats.push(obs[None])
+        assert abs(np.degrees(feats.psi[0]) - phi) <= 1.0, (k, phi, np.degrees(feats.psi[0]))
+
+
+def test_jax_run_with_features_evaluates_through_numpy_policy(tmp_path):
+    hp = {"features": {"type": "local_delta", "history": 4, "clock": False}, "force_noise_rel": 0.02}
+    rcs = [RunConfig(algo="ppo", scenario="S", steps=4_096, seed=s, backend="jax", hyperparameters=hp) for s in (0, 1)]
+    dirs = [tmp_path / f"seed_{s}" for s in (0, 1)]
+    train_seeds(rcs, dirs, log_every=2_048)
+    with np.load(dirs[0] / "policy.npz") as f:
+        assert '"local_delta"' in str(f["features"])
+        assert f["obs_mean"].shape == (make_features(hp["features"]).dim,)
+    policy = load_policy(dirs[0])
+    metrics, ro = evaluate_policy(policy, "S", 8)
+    assert ro.episodes == 8 and np.isfinite(metrics["mean_reward"])
+
+
+def test_bad_features_are_refused_by_name(tmp_path):
+    rc = RunConfig(algo="ppo", scenario="S", steps=2_048, backend="jax", hyperparameters={"features": {"type": "gru"}})
+    with pytest.raises(ValueError, match="features: unknown type 'gru'"):
+        train_seeds([rc], [tmp_path / "r"])
