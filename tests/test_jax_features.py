@@ -79,3 +79,16 @@ def test_bad_features_are_refused_by_name(tmp_path):
     rc = RunConfig(algo="ppo", scenario="S", steps=2_048, backend="jax", hyperparameters={"features": {"type": "gru"}})
     with pytest.raises(ValueError, match="features: unknown type 'gru'"):
         train_seeds([rc], [tmp_path / "r"])
+
+
+def test_a_shipped_config_name_works_where_a_config_path_does():
+    from flexdisassembly.cli.cmd_train import resolve
+    from flexdisassembly.cli.common import agent_config_arg
+    from flexdisassembly.cli.main import build_parser
+
+    rc = resolve(build_parser().parse_args(["train", "--config", "ppo_memory", "--backend", "jax", "--out", "x"]))
+    assert rc.algo == "ppo" and rc.hyperparameters["features"]["type"] == "local_estimate"
+    algo, hp = agent_config_arg("ppo=ppo_memory")
+    assert algo == "ppo" and hp["features"]["type"] == "local_estimate"
+    with pytest.raises(FileNotFoundError, match="shipped: .*ppo_memory"):
+        resolve(build_parser().parse_args(["train", "--config", "ppo_nothing", "--out", "x"]))

@@ -40,6 +40,38 @@ def agent_config_dir() -> Path:
     return Path(str(resources.files("flexdisassembly") / "data" / "agents"))
 
 
+def shipped_agent_configs() -> list[str]:
+    """Names of the shipped agent configs (``ppo``, ``ppo_memory``, ...)."""
+    return sorted(f.stem for f in agent_config_dir().glob("*.yaml"))
+
+
+def agent_config_path(text: str | Path) -> Path:
+    """An agent config given as a file path or as a shipped config's name (``ppo_memory``).
+
+    A file that exists wins; otherwise a bare name (no ``/``, no ``.yaml``) is looked up
+    among the shipped configs. Raises FileNotFoundError naming both, and the shipped names."""
+    path = Path(text)
+    if path.is_file():
+        return path
+    name = str(text)
+    if "/" not in name and not name.endswith((".yaml", ".yml")):
+        shipped = agent_config_dir() / f"{name}.yaml"
+        if shipped.is_file():
+            return shipped
+    raise FileNotFoundError(
+        f"--config: {name!r} is neither a file nor a shipped agent config; shipped: {', '.join(shipped_agent_configs())}"
+    )
+
+
+def shipped_config_algo(text: str | Path) -> str | None:
+    """The algorithm a shipped config's name starts with (``ppo_memory`` -> ``ppo``), else None."""
+    name = str(text)
+    if Path(name).is_file() or "/" in name:
+        return None
+    head = name.split("_", 1)[0]
+    return head if head in ALGOS else None
+
+
 def default_hyperparameters(algo: str) -> dict[str, Any]:
     """The shipped config of ``algo`` (the paper's Table 1 plus documented choices)."""
     if algo not in ALGOS:

@@ -7,7 +7,7 @@ from typing import Any
 
 import yaml
 
-from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig
+from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, agent_config_path, shipped_config_algo
 from flexdisassembly.cli.common import add_task_options, positive_int, scenario_arg, task_settings
 
 
@@ -19,7 +19,8 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=None, help="seed (0)")
     p.add_argument("--backend", choices=BACKENDS, default=None, help="sb3 or jax (sb3)")
     p.add_argument("--config", default=None,
-                   help="a run.yaml to repeat, or an agent config YAML (hyperparameters, e.g. from `flexdis tune --export`)")
+                   help="a run.yaml to repeat, an agent config YAML (hyperparameters, e.g. from `flexdis tune --export`), "
+                        "or a shipped agent config's name (ppo, ppo_memory, ...; the algorithm then defaults to its prefix)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override one hyperparameter (YAML value), e.g. --set learning_rate=0.001")
     p.add_argument("--checkpoint-every", type=positive_int("--checkpoint-every"), default=50_000, help="steps between checkpoints")
@@ -41,9 +42,7 @@ def _overrides(items: list[str]) -> dict[str, Any]:
 def resolve(args) -> RunConfig:
     base: dict[str, Any] = {}
     if args.config:
-        path = Path(args.config)
-        if not path.is_file():
-            raise FileNotFoundError(f"--config: {args.config!r} does not exist")
+        path = agent_config_path(args.config)
         data = yaml.safe_load(path.read_text()) or {}
         if not isinstance(data, dict):
             raise ValueError(f"--config: {args.config!r} must hold a mapping")
@@ -51,6 +50,9 @@ def resolve(args) -> RunConfig:
             base = RunConfig.load(path).to_dict()
         else:  # an agent config: hyperparameters only
             base = {"hyperparameters": data}
+            algo = shipped_config_algo(args.config)
+            if algo:
+                base["algo"] = algo
     if args.algo:
         base["algo"] = args.algo
     if "algo" not in base:

@@ -49,9 +49,8 @@ def executor_from_args(args: argparse.Namespace, workers: int | None = None):
 
 
 def agent_config_arg(text: str) -> tuple[str, dict[str, Any]]:
-    """argparse type for ``ALGO=FILE``: an agent config (e.g. from ``flexdis tune --export``)."""
-    from pathlib import Path
-
+    """argparse type for ``ALGO=FILE``: an agent config (e.g. from ``flexdis tune --export``)
+    or a shipped config's name (``ppo=ppo_memory``)."""
     import yaml
 
     from flexdisassembly.agents.run_config import ALGOS
@@ -59,9 +58,12 @@ def agent_config_arg(text: str) -> tuple[str, dict[str, Any]]:
     algo, sep, path = text.partition("=")
     if not sep or algo not in ALGOS:
         raise argparse.ArgumentTypeError(f"--config: {text!r} is not ALGO=FILE with ALGO one of {', '.join(ALGOS)}")
-    file = Path(path)
-    if not file.is_file():
-        raise argparse.ArgumentTypeError(f"--config: {path!r} does not exist")
+    from flexdisassembly.agents.run_config import agent_config_path
+
+    try:
+        file = agent_config_path(path)
+    except FileNotFoundError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
     data = yaml.safe_load(file.read_text()) or {}
     if not isinstance(data, dict) or "algo" in data:
         raise argparse.ArgumentTypeError(f"--config: {path!r} must be an agent config (a mapping of hyperparameters)")
