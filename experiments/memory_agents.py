@@ -37,7 +37,8 @@ from flexdisassembly.task import TaskConfig
 HELDOUT = ("k=10,phi=0", "k=50,phi=-60", "k=150,phi=75", "k=300,phi=-90", "k=600,phi=90",
            "k=800,phi=45", "k=1200,phi=-45", "k=1500,phi=-85", "k=1500,phi=10")
 
-MEMORY = {"net_arch": [128, 128], "learning_rate": 0.0003}
+#: Training settings of every memory design (those of configs/agents/ppo_memory.yaml).
+MEMORY = {"net_arch": [128, 128], "learning_rate": 0.001, "log_std_init": -1.0}
 #: Designs by name: PPO hyperparameters over configs/agents/ppo.yaml.
 DESIGNS: dict[str, dict[str, Any]] = {
     "paper": {},
@@ -68,7 +69,7 @@ def evaluate(policy_factory, tests, episodes: int, noise: float) -> dict[str, di
     cfg = TaskConfig()
     for test in tests:
         row = {}
-        for tag, sigma in (("clean", 0.0), ("noise", noise)):
+        for tag, sigma in (("clean", 0.0), ("noise", noise)) if noise else (("clean", 0.0),):
             policy = policy_factory()
             if sigma:
                 policy = RelativeForceNoise(policy, sigma, seed=TEST_SEED)
@@ -113,14 +114,18 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=300_000)
     ap.add_argument("--scenario", default="OO")
     ap.add_argument("--episodes", type=int, default=100)
-    ap.add_argument("--noise", type=float, default=0.02)
+    ap.add_argument("--noise", type=float, default=0.02, help="relative force noise of the second table (0: no second table)")
+    ap.add_argument("--tests", default="table2;heldout", help="test scenarios separated by ;, table2 and heldout expand")
     ap.add_argument("--set", action="append", default=[], metavar="DESIGN.KEY=JSON",
                     help="override a design's hyperparameter for this run, e.g. local_estimate.learning_rate=0.001")
+    ap.add_argument("--run", action="append", default=[], metavar="NAME=RUN_DIR",
+                    help="evaluate a finished run folder as one more row (e.g. the universal policy); repeatable")
     args = ap.parse_args()
     out = Path(args.out)
-    tests = tuple(TABLE2_TEST) + HELDOUT
+    sets = {"table2": tuple(TABLE2_TEST), "heldout": HELDOUT}
+    tests = tuple(t for item in args.tests.split(";") for t in sets.get(item, (item,)))
     designs = {}
-    for item in args.designs.split(","):  # NAME, or NEW=NAME for a variant to --set
+    for item in filter(None, args.designs.split(",")):  # NAME, or NEW=NAME for a variant to --set
         new, _, base = item.partition("=")
         designs[new] = json.loads(json.dumps(DESIGNS[base or new]))
     for item in args.set:
@@ -130,6 +135,9 @@ def main() -> None:
     results: dict[str, Any] = {}
     cfg = TaskConfig()
     results["force_feedback"] = evaluate(lambda: make_controller("force_feedback", cfg), tests, args.episodes, args.noise)
+    for item in args.run:
+        name, _, run_dir = item.partition("=")
+        results[name] = {"run": run_dir, "seeds": [evaluate(lambda: load_policy(run_dir), tests, args.episodes, args.noise)]}
     for name, hp in designs.items():
         dirs, wall = train_design(name, hp, out, args.seeds, args.steps, args.scenario, {})
         per_seed = [evaluate(lambda d=d: load_policy(d), tests, args.episodes, args.noise) for d in dirs]
@@ -139,7 +147,7 @@ def main() -> None:
     md = (f"`{cmd}`\n\nPPO (JAX), trained on {args.scenario}, {args.seeds} seeds x {args.steps:,} steps, "
           f"{args.episodes} test episodes per element (seed {TEST_SEED}); success mean ± std over seeds (min), "
           f"force/ideal mean over seeds.\n\n### Noise-free sensor\n\n{table(results, tests, 'clean')}\n\n"
-          f"### Force noise {args.noise:.0%} of the force\n\n{table(results, tests, 'noise')}\n")
+          + (f"### Force noise {args.noise:.0%} of the force\n\n{table(results, tests, 'noise')}\n" if args.noise else ""))
     atomic_write_json(out / "memory_agents.json", results)
     atomic_write_text(out / "memory_agents.md", md)
     print(md)

@@ -15,6 +15,9 @@ ent_coef: 0.0
 vf_coef: 0.5
 max_grad_norm: 0.5
 net_arch: [128, 128]
+# std 0.37 at the start instead of 1: with a std of 1 most sampled moves are clipped to the
+# box and the learned direction stays imprecise (measured: docs/generalisation.md)
+log_std_init: -1.0
 normalize_observations: true
 features:
   type: local_estimate

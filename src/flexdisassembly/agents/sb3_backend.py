@@ -48,7 +48,8 @@ class LinearSchedule:
 ALGO_KEYS = {
     "sac": {"buffer_size", "batch_size", "tau", "learning_starts", "train_freq", "gradient_steps", "ent_coef"},
     "ddpg": {"buffer_size", "batch_size", "tau", "learning_starts", "train_freq", "gradient_steps", "action_noise_std"},
-    "ppo": {"batch_size", "n_steps", "n_epochs", "gae_lambda", "clip_range", "ent_coef", "vf_coef", "max_grad_norm"},
+    "ppo": {"batch_size", "n_steps", "n_epochs", "gae_lambda", "clip_range", "ent_coef", "vf_coef", "max_grad_norm",
+            "log_std_init"},
 }
 #: Seeds of training envs: far below the evaluation seeds (1,000,000 and up).
 TRAIN_SEED_STRIDE = 1_000
@@ -83,6 +84,8 @@ def _model_kwargs(rc: RunConfig) -> dict[str, Any]:
         kwargs["learning_rate"] = LinearSchedule(hp["learning_rate"])
     kwargs["gamma"] = float(hp.get("gamma", 0.99))
     kwargs["policy_kwargs"] = {"net_arch": list(hp.get("net_arch", [64, 64]))}
+    if "log_std_init" in kwargs:
+        kwargs["policy_kwargs"]["log_std_init"] = float(kwargs.pop("log_std_init"))
     if rc.algo == "ddpg":
         from stable_baselines3.common.noise import NormalActionNoise
 

@@ -2,7 +2,7 @@
 implements it (one seed; vmapped by the trainer).
 
 Separate tanh MLPs for the Gaussian policy mean and the value (``net_arch``), a
-state-independent ``log_std`` starting at 0, orthogonal init; one *iteration* = a
+state-independent ``log_std`` starting at ``log_std_init`` (0, SB3's default), orthogonal init; one *iteration* = a
 rollout of ``n_steps`` x ``n_envs`` steps (actions clipped to the box for the env, the
 unclipped sample stored) then ``n_epochs`` passes over a random permutation in
 minibatches of ``batch_size``: clipped surrogate with per-minibatch advantage
@@ -66,7 +66,7 @@ class PPO:
     keys = (
         "learning_rate", "batch_size", "gamma", "gae_lambda", "n_envs", "n_steps", "n_epochs", "clip_range",
         "ent_coef", "vf_coef", "max_grad_norm", "net_arch", "normalize_observations", "features", "force_noise_rel", "normalize_advantage",
-        "learning_rate_schedule",
+        "learning_rate_schedule", "log_std_init",
     )  # fmt: skip
 
     def __init__(self, hp: dict[str, Any], env: JaxExtractionEnv, steps: int):
@@ -89,6 +89,7 @@ class PPO:
         self.net_arch = [int(x) for x in hp["net_arch"]]
         self.normalize_obs = bool(hp.get("normalize_observations", True))
         self.normalize_adv = bool(hp.get("normalize_advantage", True))
+        self.log_std_init = float(hp.get("log_std_init", 0.0))  # SB3's policy_kwargs log_std_init
         self.rollout_size = self.n_envs * self.n_steps
         self.n_minibatches = math.ceil(self.rollout_size / self.batch_size)
         self.steps_per_iter = self.rollout_size
@@ -124,7 +125,7 @@ class PPO:
         od, ad, h = self.env.obs_dim, self.env.action_dim, self.net_arch
         params = {
             "actor": mlp_init(ka, [od] + h + [ad], "orthogonal", out_gain=0.01),
-            "log_std": jnp.zeros(ad, jnp.float32),
+            "log_std": jnp.full(ad, self.log_std_init, jnp.float32),
             "critic": mlp_init(kc, [od] + h + [1], "orthogonal", out_gain=1.0),
         }
         obs, env_state = jax.vmap(self.env.reset)(jax.random.split(ke, self.n_envs))
