@@ -137,7 +137,7 @@ def main() -> None:
     results["force_feedback"] = evaluate(lambda: make_controller("force_feedback", cfg), tests, args.episodes, args.noise)
     for item in args.run:
         name, _, run_dir = item.partition("=")
-        results[name] = {"run": run_dir, "seeds": [evaluate(lambda: load_policy(run_dir), tests, args.episodes, args.noise)]}
+        results[name] = {"run": run_dir, "seeds": [evaluate(lambda d=run_dir: load_policy(d), tests, args.episodes, args.noise)]}
     for name, hp in designs.items():
         dirs, wall = train_design(name, hp, out, args.seeds, args.steps, args.scenario, {})
         per_seed = [evaluate(lambda d=d: load_policy(d), tests, args.episodes, args.noise) for d in dirs]

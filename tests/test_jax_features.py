@@ -21,7 +21,7 @@ from flexdisassembly.evaluation import evaluate_policy  # noqa: E402
 SPECS = [
     {"type": "local_history", "history": 4},
     {"type": "local_delta", "history": 6, "clock": False},
-    {"type": "local_estimate", "history": 8},
+    {"type": "local_estimate", "history": 8, "round_actions": True},
 ]
 
 
@@ -92,3 +92,12 @@ def test_a_shipped_config_name_works_where_a_config_path_does():
     assert algo == "ppo" and hp["features"]["type"] == "local_estimate"
     with pytest.raises(FileNotFoundError, match="shipped: .*ppo_memory"):
         resolve(build_parser().parse_args(["train", "--config", "ppo_nothing", "--out", "x"]))
+
+
+def test_log_std_init_sets_the_starting_exploration():
+    from flexdisassembly.agents.jax_backend.trainer import make_agent
+
+    rc = RunConfig(algo="ppo", scenario="S", steps=2_048, backend="jax", hyperparameters={"log_std_init": -1.0})
+    agent = make_agent(rc)
+    state = agent.init(jax.random.PRNGKey(0))
+    np.testing.assert_allclose(np.asarray(state.params["log_std"]), -1.0)

@@ -67,7 +67,8 @@ class LocalFrameHistory:
     """
 
     def __init__(self, history: int = 6, heading_radius: float = 0.02, horizon: int = 50,
-                 scale: float = EXTRACTION_DISTANCE, clock: bool = True):
+                 scale: float = EXTRACTION_DISTANCE, clock: bool = True, round_actions: bool = False):
+        self.round_actions = bool(round_actions)
         if isinstance(history, bool) or not isinstance(history, int) or history < 2:
             raise ValueError(f"history: must be an integer >= 2, got {history!r}")
         if not heading_radius > 0:
@@ -114,7 +115,15 @@ class LocalFrameHistory:
         return xp.concatenate([flat, ratios, d[..., None]] + self._clock_of(t, xp), axis=-1).astype(xp.float32)
 
     def world(self, psi: Any, local_action: Any, xp: Any = np) -> Any:
-        """The policy's action turned from the local frame back to the world frame."""
+        """The policy's action turned from the local frame back to the world frame.
+
+        ``round_actions``: the action is first scaled into the unit ball, so a step is at
+        most ``max_step`` long in every direction. The env's box lets a diagonal step be
+        longer than a straight one, which rewards zig-zagging about the extraction line
+        (more progress per step, more force) and is not rotation-invariant."""
+        if self.round_actions:
+            norm = xp.sqrt(xp.sum(local_action * local_action, axis=-1, keepdims=True))
+            local_action = local_action / xp.maximum(norm, 1.0)
         return xp.clip(rotate_z(local_action, psi, xp), -1.0, 1.0).astype(xp.float32)
 
     # -- stateful numpy front end -------------------------------------------------------
@@ -176,16 +185,16 @@ class LocalFrameEstimate(LocalFrameDeltas):
     """
 
     def __init__(self, history: int = 8, heading_radius: float = 0.02, horizon: int = 50,
-                 scale: float = EXTRACTION_DISTANCE, clock: bool = False,
+                 scale: float = EXTRACTION_DISTANCE, clock: bool = False, round_actions: bool = False,
                  phi_range_deg: tuple[float, float] = (-90.0, 90.0), grid_deg: float = 1.0,
                  constraint_force: float = DEFAULT_CONSTRAINT_FORCE):
-        super().__init__(history, heading_radius, horizon, scale, clock)
+        super().__init__(history, heading_radius, horizon, scale, clock, round_actions)
         lo, hi = (float(x) for x in phi_range_deg)
         if not -180.0 <= lo < hi <= 180.0:
             raise ValueError(f"phi_range_deg: need -180 <= lo < hi <= 180 deg, got {phi_range_deg!r}")
         if not 0 < grid_deg <= (hi - lo):
             raise ValueError(f"grid_deg: must be in (0, {hi - lo:g}] deg, got {grid_deg!r}")
-        self.grid = np.radians(np.linspace(lo, hi, int(round((hi - lo) / grid_deg)) + 1))
+        self.grid = np.radians(np.linspace(lo, hi, round((hi - lo) / grid_deg) + 1))
         self.constraint_force = float(constraint_force)
 
     @property
@@ -194,7 +203,17 @@ class LocalFrameEstimate(LocalFrameDeltas):
 
     def _spread(self, pos: Any, force: Any, xp: Any):
         """Log-spread of the ``k`` estimates for every candidate direction ``(..., G)``
-        and the mask of readings used ``(..., H)``."""
+        and the mask of readings used ``(..., H)`` (numpy: the last result is reused
+        for the same buffers, as ``heading`` and ``compute`` both need it)."""
+        last = getattr(self, "_last_spread", None)
+        if xp is np and last is not None and last[0] is pos and last[1] is force:
+            return last[2]
+        out = self._spread_of(pos, force, xp)
+        if xp is np:
+            self._last_spread = (pos, force, out)
+        return out
+
+    def _spread_of(self, pos: Any, force: Any, xp: Any):
         grid = xp.asarray(self.grid, dtype=pos.dtype)
         d = xp.sqrt(xp.sum(pos * pos, axis=-1))  # (..., H)
         valid = d > self.min_distance
