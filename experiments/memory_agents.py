@@ -144,7 +144,9 @@ def main() -> None:
         results[name] = {"hyperparameters": hp, "train_wall_s": wall, "seeds": per_seed}
         print(f"{name}: trained+loaded in {wall:.0f} s", file=sys.stderr, flush=True)
     cmd = "python experiments/memory_agents.py " + " ".join(sys.argv[1:])
-    md = (f"`{cmd}`\n\nPPO (JAX), trained on {args.scenario}, {args.seeds} seeds x {args.steps:,} steps, "
+    what = (f"PPO (JAX), trained on {args.scenario}, {args.seeds} seeds x {args.steps:,} steps" if designs else
+            "Run folders " + ", ".join(item.partition("=")[0] for item in args.run))
+    md = (f"`{cmd}`\n\n{what}, "
           f"{args.episodes} test episodes per element (seed {TEST_SEED}); success mean ± std over seeds (min), "
           f"force/ideal mean over seeds.\n\n### Noise-free sensor\n\n{table(results, tests, 'clean')}\n\n"
           + (f"### Force noise {args.noise:.0%} of the force\n\n{table(results, tests, 'noise')}\n" if args.noise else ""))
