@@ -101,3 +101,16 @@ def test_log_std_init_sets_the_starting_exploration():
     agent = make_agent(rc)
     state = agent.init(jax.random.PRNGKey(0))
     np.testing.assert_allclose(np.asarray(state.params["log_std"]), -1.0)
+
+
+def test_force_shaping_penalises_only_the_excess_over_the_ideal_path():
+    spec = {"type": "local_delta", "history": 4}
+    plain = FeatureEnv(JaxExtractionEnv("S"), make_features(spec))
+    shaped = FeatureEnv(JaxExtractionEnv("S"), make_features(spec), force_shaping=1.0)
+    obs, es = plain.env.reset_to(200.0, 0.0, np.zeros(3))
+    state = FeatureEnvState(es, plain._start(obs))
+    key = jax.random.PRNGKey(0)
+    for action, excess in (([1.0, 0.0, 0.0], False), ([1.0, 1.0, 0.0], True)):  # along p, then 45 deg off
+        r0 = float(plain.step_autoreset(key, state, jnp.asarray(action))[2])
+        r1 = float(shaped.step_autoreset(key, state, jnp.asarray(action))[2])
+        assert (r1 < r0 - 1e-3) if excess else r1 == pytest.approx(r0, abs=1e-6)

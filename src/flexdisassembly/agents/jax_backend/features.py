@@ -12,6 +12,11 @@ Optional training-time sensor noise ``force_noise_rel``: the force reading the a
 sees is multiplied by ``1 + force_noise_rel * N(0, 1)`` (the env's ``force_noise_std``
 is absolute, in N; a relative noise is what a force sensor's spec sheet gives). The
 reward and the true force are untouched.
+
+Optional training-time reward shaping ``force_shaping`` (c): the agent is trained on the
+adaptive reward plus ``-c (F - k d) / (k d_s)`` (clipped to ``[-3c, 0]``), the step's
+share of the excess that the force/ideal metric sums; evaluation (the yardstick) keeps
+the adaptive reward alone.
 """
 
 from __future__ import annotations
@@ -42,9 +47,13 @@ class FeatureEnv:
 
     action_dim = 3
 
-    def __init__(self, env: JaxExtractionEnv, features: LocalFrameHistory, force_noise_rel: float = 0.0):
+    def __init__(self, env: JaxExtractionEnv, features: LocalFrameHistory, force_noise_rel: float = 0.0,
+                 force_shaping: float = 0.0):
         if not force_noise_rel >= 0:
             raise ValueError(f"force_noise_rel: must be >= 0, got {force_noise_rel!r}")
+        if not force_shaping >= 0:
+            raise ValueError(f"force_shaping: must be >= 0, got {force_shaping!r}")
+        self.force_shaping = float(force_shaping)
         self.env = env
         self.features = features
         self.force_noise_rel = float(force_noise_rel)
@@ -76,6 +85,10 @@ class FeatureEnv:
         k_env, k_last, k_new = jax.random.split(key, 3)
         world = self.features.world(state.feat.psi, jnp.asarray(action, jnp.float32), jnp)
         obs, es, reward, terminated, truncated, info, last_obs = self.env.step_autoreset(k_env, state.env, world)
+        if self.force_shaping:
+            k, d_s = state.env.k, self.env.config.extraction_distance
+            excess = (info.force - k * info.distance) / (k * d_s)
+            reward = reward - self.force_shaping * jnp.clip(excess, 0.0, 3.0)
         last = self._push(state.feat, self._sensed(k_last, last_obs))
         fresh = self._start(self._sensed(k_new, obs))
         fs = jax.tree_util.tree_map(lambda a, b: jnp.where(info.done, a, b), fresh, last)
@@ -86,8 +99,10 @@ def wrap_env(env: JaxExtractionEnv, hp: dict[str, Any]) -> Any:
     """``env`` seen through the agent config's ``features`` (itself for the paper observation)."""
     features = make_features(hp.get("features"), env.config.horizon)
     noise = float(hp.get("force_noise_rel", 0.0))
+    shaping = float(hp.get("force_shaping", 0.0))
     if features is None:
-        if noise:
-            raise ValueError("force_noise_rel: needs agent-side features (features: {type: local_delta, ...})")
+        for key, value in (("force_noise_rel", noise), ("force_shaping", shaping)):
+            if value:
+                raise ValueError(f"{key}: needs agent-side features (features: {{type: local_delta, ...}})")
         return env
-    return FeatureEnv(env, features, noise)
+    return FeatureEnv(env, features, noise, shaping)

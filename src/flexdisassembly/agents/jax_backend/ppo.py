@@ -65,7 +65,7 @@ def gaussian_logp(mean: jax.Array, log_std: jax.Array, a: jax.Array) -> jax.Arra
 class PPO:
     keys = (
         "learning_rate", "batch_size", "gamma", "gae_lambda", "n_envs", "n_steps", "n_epochs", "clip_range",
-        "ent_coef", "vf_coef", "max_grad_norm", "net_arch", "normalize_observations", "features", "force_noise_rel", "normalize_advantage",
+        "ent_coef", "vf_coef", "max_grad_norm", "net_arch", "normalize_observations", "features", "force_noise_rel", "force_shaping", "normalize_advantage",
         "learning_rate_schedule", "log_std_init",
     )  # fmt: skip
 

@@ -63,7 +63,7 @@ def q_values(critics: Any, obs: jax.Array, action: jax.Array) -> jax.Array:
 class SAC(OffPolicyAgent):
     keys = (
         "learning_rate", "buffer_size", "batch_size", "tau", "gamma", "learning_starts", "n_envs",
-        "train_freq", "gradient_steps", "ent_coef", "target_entropy", "net_arch", "normalize_observations", "features", "force_noise_rel",
+        "train_freq", "gradient_steps", "ent_coef", "target_entropy", "net_arch", "normalize_observations", "features", "force_noise_rel", "force_shaping",
     )  # fmt: skip
 
     def __init__(self, hp: dict[str, Any], env, steps: int):
