@@ -45,7 +45,7 @@ DESIGNS: dict[str, dict[str, Any]] = {
     "local_delta": {**MEMORY, "features": {"type": "local_delta", "history": 4, "clock": False}},
     "local_estimate": {**MEMORY, "features": {"type": "local_estimate", "history": 8}},
     "local_estimate_noise": {**MEMORY, "features": {"type": "local_estimate", "history": 8}, "force_noise_rel": 0.02},
-    "local_estimate_shaped": {**MEMORY, "features": {"type": "local_estimate", "history": 8}, "force_shaping": 1.0},
+    "local_estimate_shaped": {**MEMORY, "features": {"type": "local_estimate", "history": 8}, "force_shaping": 3.0},
 }
 
 
