@@ -47,14 +47,14 @@ def test_pyproject_ships_the_data_and_pins_only_in_constraints():
 
 
 def test_config_by_shipped_name_or_file(tmp_path):
-    from flexdisassembly.agents.run_config import find_agent_config
+    from flexdisassembly.agents.run_config import agent_config_path
 
-    assert find_agent_config("ppo_tuned").name == "ppo_tuned.yaml"
+    assert agent_config_path("ppo_tuned").name == "ppo_tuned.yaml"
     f = tmp_path / "mine.yaml"
     f.write_text("learning_rate: 0.001\n")
-    assert find_agent_config(str(f)) == f
+    assert agent_config_path(str(f)) == f
     with pytest.raises(FileNotFoundError, match="neither a file nor a shipped agent config .*ppo_tuned"):
-        find_agent_config("nope")
+        agent_config_path("nope")
 
 
 # -- missing optional pieces ------------------------------------------------------------------

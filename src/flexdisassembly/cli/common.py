@@ -76,18 +76,19 @@ def executor_from_args(args: argparse.Namespace, workers: int | None = None):
 
 
 def agent_config_arg(text: str) -> tuple[str, dict[str, Any]]:
-    """argparse type for ``ALGO=FILE``: an agent config (e.g. from ``flexdis tune --export``)."""
+    """argparse type for ``ALGO=FILE``: an agent config (e.g. from ``flexdis tune --export``)
+    or a shipped config's name (``ppo=ppo_memory``)."""
 
     from flexdisassembly.agents.run_config import ALGOS
 
     algo, sep, path = text.partition("=")
     if not sep or algo not in ALGOS:
         raise argparse.ArgumentTypeError(f"--config: {text!r} is not ALGO=FILE with ALGO one of {', '.join(ALGOS)}")
-    from flexdisassembly.agents.run_config import find_agent_config
+    from flexdisassembly.agents.run_config import agent_config_path
     from flexdisassembly.validation import check_hyperparameter_values, load_yaml
 
     try:
-        file = find_agent_config(path)
+        file = agent_config_path(path)
         data = load_yaml(file, "--config") or {}
     except (FileNotFoundError, ValueError) as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
