@@ -71,7 +71,8 @@ def test_features_runtime_matches_the_numpy_policy_composed_by_hand(tmp_path, al
 
     class ByHand:  # JaxPolicy + the feature classes, composed as training composes them
         def __init__(self):
-            self.net, self.feat = JaxPolicy(arrays), make_features(features)
+            bare = {k: v for k, v in arrays.items() if k != "features"}  # JaxPolicy alone would apply them
+            self.net, self.feat = JaxPolicy(bare), make_features(features)
 
         def reset(self, n):
             self.t = 0
@@ -87,7 +88,8 @@ def test_features_runtime_matches_the_numpy_policy_composed_by_hand(tmp_path, al
     got = _replay(onnx_policy, obs)
     assert np.abs(got - expected).max() <= TOL
     assert np.abs(expected).max() > 0.1  # not a degenerate all-zero policy
-    np.testing.assert_array_equal(_replay(NpzPolicy.from_file(npz), obs), expected)
+    # the file's own policy (JaxPolicy applying its features) = the composition by hand, up to float32 rounding
+    np.testing.assert_allclose(_replay(NpzPolicy.from_file(npz), obs), expected, rtol=0, atol=1e-6)
 
 
 def test_export_refuses_bad_input_by_name(tmp_path, capsys):

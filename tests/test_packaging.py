@@ -53,7 +53,7 @@ def test_config_by_shipped_name_or_file(tmp_path):
     f = tmp_path / "mine.yaml"
     f.write_text("learning_rate: 0.001\n")
     assert agent_config_path(str(f)) == f
-    with pytest.raises(FileNotFoundError, match="neither a file nor a shipped agent config .*ppo_tuned"):
+    with pytest.raises(FileNotFoundError, match="neither a file nor a shipped agent config.*ppo_tuned"):
         agent_config_path("nope")
 
 

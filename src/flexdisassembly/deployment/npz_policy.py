@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.agents.features import LocalFrameHistory, make_features
+from flexdisassembly.agents.features import LocalFrameHistory
 from flexdisassembly.agents.jax_backend.policy import JaxPolicy
 
 
@@ -54,11 +54,10 @@ class NpzPolicy:
     """
 
     def __init__(self, arrays: dict[str, np.ndarray], horizon: int = 50, name: str = "policy.npz"):
-        self.net = JaxPolicy(arrays)
-        self.spec = features_spec(arrays)
-        self.features: LocalFrameHistory | None = make_features(self.spec, horizon)
+        self.spec = features_spec(arrays)  # checked here: a malformed spec is one clear line
+        self.net = JaxPolicy(arrays, horizon)  # the MLP behind the features, as the training backend plays it
+        self.features: LocalFrameHistory | None = self.net._features
         self.name = name
-        self._fresh = True
 
     @classmethod
     def from_file(cls, path: str | Path, horizon: int = 50) -> NpzPolicy:
@@ -69,12 +68,7 @@ class NpzPolicy:
         return int(self.net.layers[0]["w"].shape[0])
 
     def reset(self, n: int) -> None:
-        self._fresh = True
+        self.net.reset(n)
 
     def __call__(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
-        obs = np.asarray(obs, dtype=np.float32)
-        if self.features is None:
-            return self.net(obs)
-        x = self.features.reset(obs) if self._fresh else self.features.push(obs)
-        self._fresh = False
-        return self.features.to_world(self.net(x))
+        return self.net(np.asarray(obs, dtype=np.float32), info)
