@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from flexdisassembly.agents.jax_backend.policy import JaxPolicy
 from flexdisassembly.io import atomic_write_bytes
 
 POLICY_FILE = "policy.npz"  # as the JAX backend's (flexdisassembly.agents.jax_backend.policy)
@@ -203,65 +204,21 @@ def export_sb3_policy(run_dir: str | Path) -> Path:
 POLICY_KEYS = ("algo", "activation", "squash", "normalize_observations", "obs_mean", "obs_var", "actor/0/w", "actor/0/b")
 
 
-class NumpyPolicy:
-    """``reset(n)`` / ``__call__(obs (n, d), info) -> actions (n, 3)``, deterministic, numpy only.
+class NumpyPolicy(JaxPolicy):
+    """``reset(n)`` / ``__call__(obs (n, 5), info) -> actions (n, 3)``, deterministic, numpy only.
 
-    The same computation as the JAX backend's :class:`~flexdisassembly.agents.jax_backend.policy.JaxPolicy`
-    (which imports JAX); SB3 runs are evaluated with this one.
+    The JAX backend's policy of the same ``policy.npz`` format (features included), with
+    the network input rounded as SB3 rounds it (float32 observations, float32 after
+    normalising), so the actions match ``model.predict(deterministic=True)`` to 1e-5.
     """
 
-    def __init__(self, arrays: dict[str, np.ndarray], name: str = "policy"):
-        self.algo = str(arrays["algo"])
-        self.activation = str(arrays["activation"])
-        self.squash = str(arrays["squash"])
-        self.normalize = bool(arrays["normalize_observations"])
-        layers: dict[int, dict[str, np.ndarray]] = {}
-        for key, value in arrays.items():
-            if key.startswith("actor/"):
-                _, idx, part = key.split("/")
-                layers.setdefault(int(idx), {})[part] = np.asarray(value, np.float64)
-        self.layers = [layers[i] for i in sorted(layers)]
-        self.obs_mean = np.asarray(arrays["obs_mean"], np.float64)
-        self.obs_var = np.asarray(arrays["obs_var"], np.float64)
+    def __init__(self, arrays: dict[str, np.ndarray], name: str = "policy", horizon: int = 50):
+        super().__init__(arrays, horizon)
         self.name = name
 
-    def reset(self, n: int) -> None:
-        del n
-
-    def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
-        if not self.normalize:
-            return obs
-        return np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + NORM_EPS), -CLIP_OBS, CLIP_OBS)
-
-    def __call__(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
-        # SB3 feeds the network float32 observations: round the same way before normalising
-        x = self.normalize_obs(np.asarray(obs, np.float32).astype(np.float64)).astype(np.float32).astype(np.float64)
-        for layer in self.layers[:-1]:
-            x = x @ layer["w"] + layer["b"]
-            x = np.maximum(x, 0.0) if self.activation == "relu" else np.tanh(x)
-        x = x @ self.layers[-1]["w"] + self.layers[-1]["b"]
-        a = np.tanh(x) if self.squash == "tanh" else np.clip(x, -1.0, 1.0)
-        return a.astype(np.float32)
-
-
-class FeaturePolicy:
-    """A numpy policy that sees agent-side features (:mod:`flexdisassembly.agents.features`):
-    features computed from the raw observations, the action turned back to the world frame."""
-
-    def __init__(self, inner: NumpyPolicy, features: Any):
-        self.inner = inner
-        self.features = features
-        self.name = inner.name
-        self._fresh = True
-
-    def reset(self, n: int) -> None:
-        self._fresh = True
-        self.inner.reset(n)
-
-    def __call__(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
-        x = self.features.reset(obs) if self._fresh else self.features.push(obs)
-        self._fresh = False
-        return self.features.to_world(self.inner(x, info))
+    def network_input(self, x: np.ndarray) -> np.ndarray:
+        x = self.normalize_obs(np.asarray(x, np.float32).astype(np.float64))
+        return x.astype(np.float32).astype(np.float64)
 
 
 def _check_shapes(path: Path, policy: NumpyPolicy) -> None:
@@ -284,26 +241,17 @@ def _check_shapes(path: Path, policy: NumpyPolicy) -> None:
 
 def load_npz_policy(path: str | Path, horizon: int = 50, name: str = "policy") -> Any:
     """The policy of a ``policy.npz`` (either backend), checked and without pickle."""
-    from flexdisassembly.agents.features import make_features
-
     path = Path(path)
     a = read_npz(path, POLICY_KEYS)
     if str(a["activation"]) not in ("relu", "tanh") or str(a["squash"]) not in ("tanh", "clip"):
         raise PolicyFileError(f"{path.name}: activation {str(a['activation'])!r} / squash {str(a['squash'])!r} unknown; "
                               "allowed: relu|tanh / tanh|clip")
     try:
-        policy = NumpyPolicy(a, name)
-    except (KeyError, ValueError) as exc:
-        raise PolicyFileError(f"{path.name}: malformed actor ({exc})") from None
+        policy = NumpyPolicy(a, name, horizon)
+    except (KeyError, ValueError, TypeError) as exc:  # incl. a features spec that is not valid
+        raise PolicyFileError(f"{path.name}: malformed actor or features ({exc})") from None
     _check_shapes(path, policy)
-    spec = str(a["features"]) if "features" in a else ""
-    if not spec:
-        return policy
-    try:
-        features = make_features(json.loads(spec), horizon)
-    except (ValueError, TypeError) as exc:
-        raise PolicyFileError(f"{path.name}: features {spec!r} are not valid: {exc}") from None
-    return FeaturePolicy(policy, features)
+    return policy
 
 
 def load_sb3_policy(run_dir: str | Path) -> Any:

@@ -58,12 +58,16 @@ class JaxPolicy:
             return obs
         return np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + NORM_EPS), -CLIP_OBS, CLIP_OBS)
 
+    def network_input(self, x: np.ndarray) -> np.ndarray:
+        """The normalised network input (float64); SB3's policy rounds it as SB3 does."""
+        return self.normalize_obs(np.asarray(x, np.float64))
+
     def __call__(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
         x = np.asarray(obs, np.float64)
         if self._features is not None:
             x = self._features.reset(x) if self._fresh else self._features.push(x)
             self._fresh = False
-        x = self.normalize_obs(np.asarray(x, np.float64))
+        x = self.network_input(x)
         for layer in self.layers[:-1]:
             x = x @ layer["w"] + layer["b"]
             x = np.maximum(x, 0.0) if self.activation == "relu" else np.tanh(x)
