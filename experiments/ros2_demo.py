@@ -58,7 +58,7 @@ def main() -> int:
                 raw.append(d)
                 print(f"{label} {scen}: demo {d['metrics']['success_rate']:.2f}, evaluate {ref['success_rate']:.2f}, "
                       f"{d['loop']['measured_rate_hz']:.1f} Hz", file=sys.stderr, flush=True)
-    lines = [HEADING, "", "Rebuild: `python experiments/ros2_demo.py " + " ".join(f"--policy {v}" for v in policies.values())
+    lines = [HEADING, "", "Rebuild: `python experiments/ros2_demo.py " + " ".join(f"--policy {p}" for p in args.policy)
              + f" --episodes {args.episodes} --rate {args.rate:g}" + (" --robot" if args.robot else "")
              + " --out docs/deployment.md`" + " (agent runs: section 'Agents in these measurements').", "",
              f"Cell: {'the MuJoCo iiwa 14' if args.robot else 'the analytic element'}; the controller's shield at its "
