@@ -50,11 +50,11 @@ def load_policy(run_dir: str | Path):
         from flexdisassembly.agents.sb3_backend import SB3Policy
 
         return SB3Policy(run_dir)
-    from flexdisassembly.agents import jax_backend
+    from flexdisassembly.agents.jax_backend.policy import POLICY_FILE, JaxPolicy
     from flexdisassembly.agents.sb3_export import POLICY_KEYS, read_npz
 
-    read_npz(run_dir / "policy.npz", POLICY_KEYS)  # a missing, truncated or incomplete file: one clear line
-    return jax_backend.load_jax_policy(run_dir)
+    # read once, checked: a missing, truncated or incomplete file is one clear line
+    return JaxPolicy(read_npz(run_dir / POLICY_FILE, POLICY_KEYS), rc.task_config.horizon)
 
 
 __all__ = [

@@ -118,37 +118,8 @@ def load_policy(spec: Any, *, config: TaskConfig | None = None, phi_deg: float |
     if not text.startswith("pretrained:") and not path.is_dir():
         raise FileNotFoundError(f"policy: {text!r} is neither a run folder, pretrained:NAME, a .npz/.onnx file, "
                                 f"nor a scripted controller ({', '.join(CONTROLLERS)})")
-    npz = _features_npz(text)
-    if npz is not None:
-        from flexdisassembly.agents.run_config import RunConfig
-        from flexdisassembly.deployment.npz_policy import NpzPolicy
-
-        horizon = RunConfig.load(npz.parent).task_config.horizon
-        return Policy(NpzPolicy.from_file(npz, horizon), npz.parent.name, "agent")
     from flexdisassembly.agents import load_policy as load_agent
 
-    batched = load_agent(text)
+    batched = load_agent(text)  # features (if any) applied by the run's own policy, with its horizon
     return Policy(batched, getattr(batched, "name", None) or path.name or text, "agent")
 
-
-def _features_npz(text: str) -> Path | None:
-    """The ``policy.npz`` of a finished JAX-format run whose policy has features (composed
-    here by :class:`NpzPolicy`, whatever ``agents.load_policy`` of this install does with
-    them), else None."""
-    path = Path(text)
-    if text.startswith("pretrained:"):
-        try:
-            from flexdisassembly.agents.pretrained import pretrained_path
-        except ImportError:
-            return None
-        path = Path(pretrained_path(text.split(":", 1)[1]))
-    npz = path / "policy.npz"
-    if not ((path / "run.yaml").is_file() and (path / "result.json").is_file() and npz.is_file()):
-        return None
-    import yaml
-
-    if (yaml.safe_load((path / "run.yaml").read_text()) or {}).get("backend") != "jax":
-        return None
-    from flexdisassembly.deployment.npz_policy import features_spec, read_arrays
-
-    return npz if features_spec(read_arrays(npz)) is not None else None
