@@ -26,30 +26,26 @@ def scenarios_arg(text: str):
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def positive_int(name: str):
+def int_at_least(name: str, lo: int):
+    """argparse type: an integer >= ``lo``, refused with one line naming ``name``."""
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: {text!r} is not an integer; allowed: >= 1") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"{name}: {value} is out of range; allowed: >= 1")
+            raise argparse.ArgumentTypeError(f"{name}: {text!r} is not an integer; allowed: >= {lo}") from None
+        if value < lo:
+            raise argparse.ArgumentTypeError(f"{name}: {value} is out of range; allowed: >= {lo}")
         return value
 
     return parse
+
+
+def positive_int(name: str):
+    return int_at_least(name, 1)
 
 
 def nonnegative_int(name: str):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: {text!r} is not an integer; allowed: >= 0") from None
-        if value < 0:
-            raise argparse.ArgumentTypeError(f"{name}: {value} is out of range; allowed: >= 0")
-        return value
-
-    return parse
+    return int_at_least(name, 0)
 
 
 def add_executor_options(parser: argparse.ArgumentParser, workers_help: str = "parallel processes (all cores)") -> None:
