@@ -36,7 +36,13 @@ _enabled_dir: Path | None = None
 # know (harmless: same machine, see cpu_signature). They go through XLA's C++ logger, read
 # once when jaxlib loads, so this module is imported before jax wherever training starts.
 # Set TF_CPP_MIN_LOG_LEVEL yourself (0 to 2) to see XLA's C++ log again.
-if os.environ.get("FLEXDIS_JAX_CACHE", "1").strip().lower() not in ("0", "false", "no", "off"):
+
+
+def enabled_by_env() -> bool:
+    return os.environ.get("FLEXDIS_JAX_CACHE", "1").strip().lower() not in ("0", "false", "no", "off")
+
+
+if enabled_by_env():
     os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
 
 
@@ -81,8 +87,6 @@ def max_bytes() -> int:
     return value
 
 
-def enabled_by_env() -> bool:
-    return os.environ.get("FLEXDIS_JAX_CACHE", "1").strip().lower() not in ("0", "false", "no", "off")
 
 
 def enable_compilation_cache() -> Path | None:
