@@ -20,6 +20,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from flexdisassembly.ros2 import interface as I
+from flexdisassembly.ros2.netns import stop_processes
 
 WATCHDOG = 0.25
 BASE = [sys.executable, "-m", "flexdisassembly.cli.main", "ros2"]
@@ -109,14 +110,7 @@ def main(mode: str) -> int:
     finally:
         node.destroy_node()
         rclpy.shutdown()
-        for p in procs:
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop_processes(procs)
     print("PROBE " + json.dumps(out))
     return 0
 

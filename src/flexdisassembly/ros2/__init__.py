@@ -21,3 +21,21 @@ def require_rclpy():
     except ImportError as exc:
         raise ImportError(f"the ROS 2 nodes need the ros extra: pip install -c constraints.txt -e '.[ros]' ({exc})") from None
     return rclpy
+
+
+def spin_until_interrupted(node, close=None) -> int:
+    """Spin ``node`` until Ctrl-C (or SIGINT from the demo), then ``close()`` (if given),
+    destroy it and shut rclpy down: the main loop of ``flexdis ros2 controller|sim``."""
+    import rclpy
+
+    try:
+        rclpy.spin(node)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if close is not None:
+            close()
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0

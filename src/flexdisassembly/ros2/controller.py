@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly.ros2 import interface as I
-from flexdisassembly.ros2 import require_rclpy
+from flexdisassembly.ros2 import require_rclpy, spin_until_interrupted
 from flexdisassembly.ros2.watchdog import SensorWatchdog
 
 rclpy = require_rclpy()
@@ -214,13 +214,4 @@ class ControllerNode(Node):
 def spin(policy: str, **params: Any) -> int:
     """Run the controller until interrupted."""
     rclpy.init()
-    node = ControllerNode(policy, **params)
-    try:
-        rclpy.spin(node)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return 0
+    return spin_until_interrupted(ControllerNode(policy, **params))

@@ -11,7 +11,6 @@ computed by the same :func:`~flexdisassembly.evaluation.metrics.summarize` as ``
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import sys
 import time
@@ -51,7 +50,7 @@ def run_demo(policy: str, scenario: str, episodes: int, *, robot: bool = False, 
              startup_timeout: float = 60.0, log_dir: str | Path | None = None) -> dict[str, Any]:
     """Run the demo here (the caller provides the network namespace) and return its metrics."""
     from flexdisassembly.ros2 import interface as I
-    from flexdisassembly.ros2 import require_rclpy
+    from flexdisassembly.ros2 import netns, require_rclpy
 
     rclpy = require_rclpy()
     from std_msgs.msg import String
@@ -131,15 +130,7 @@ def run_demo(policy: str, scenario: str, episodes: int, *, robot: bool = False, 
     finally:
         node.destroy_node()
         rclpy.shutdown()
-        for p in procs:
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        netns.stop_processes(procs)
         for h in handles:
             h.close()
     ro = _rollout(reports, horizon, scen.name)

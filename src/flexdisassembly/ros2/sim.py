@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly.ros2 import interface as I
-from flexdisassembly.ros2 import require_rclpy
+from flexdisassembly.ros2 import require_rclpy, spin_until_interrupted
 
 rclpy = require_rclpy()
 from geometry_msgs.msg import PoseStamped, WrenchStamped
@@ -121,13 +121,4 @@ class SimNode(Node):
 def spin(scenario: str, **kwargs: Any) -> int:
     rclpy.init()
     node = SimNode(scenario, **kwargs)
-    try:
-        rclpy.spin(node)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.env.close()
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return 0
+    return spin_until_interrupted(node, close=node.env.close)
