@@ -96,18 +96,25 @@ def test_truncated_policy_npz(files, capsys, damage):
     assert rc == 2 and line.startswith(f"flexdis evaluate: error: policy.npz: '{run / 'policy.npz'}' is not a readable npz file")
 
 
-def test_truncated_vecnormalize_on_resume(files, capsys):
-    pytest.importorskip("stable_baselines3")
-    from flexdisassembly.signing import sign
-
+def _sb3_checkpoint(files, *, with_run: bool, model: bytes):
+    """A PPO run folder (512 steps) with a hand-made SB3 checkpoint after 256 steps."""
     out = files / "run"
     rc_ = RunConfig(algo="ppo", scenario="SS", steps=512, seed=0)
     out.mkdir()
     rc_.save(out)
     ck = out / "checkpoint"
     ck.mkdir()
-    (ck / "state.json").write_text(json.dumps({"num_timesteps": 256, "run": rc_.to_dict()}))
-    (ck / "model.zip").write_bytes(b"PK")
+    state = {"num_timesteps": 256, **({"run": rc_.to_dict()} if with_run else {})}
+    (ck / "state.json").write_text(json.dumps(state))
+    (ck / "model.zip").write_bytes(model)
+    return out, ck
+
+
+def test_truncated_vecnormalize_on_resume(files, capsys):
+    pytest.importorskip("stable_baselines3")
+    from flexdisassembly.signing import sign
+
+    out, ck = _sb3_checkpoint(files, with_run=True, model=b"PK")
     (ck / "vecnormalize.npz").write_bytes(b"PK\x03\x04trunc")
     sign(ck, ["model.zip", "replay_buffer.pkl"])
     rc, line = run_cli(["train", "--algo", "ppo", "--steps", "512", "--out", str(out)], capsys)
@@ -118,14 +125,7 @@ def test_truncated_vecnormalize_on_resume(files, capsys):
 def test_unsigned_checkpoint_is_not_unpickled(files, capsys):
     """A checkpoint this user did not write (no valid signature) is refused before loading."""
     pytest.importorskip("stable_baselines3")
-    out = files / "run"
-    rc_ = RunConfig(algo="ppo", scenario="SS", steps=512, seed=0)
-    out.mkdir()
-    rc_.save(out)
-    ck = out / "checkpoint"
-    ck.mkdir()
-    (ck / "state.json").write_text(json.dumps({"num_timesteps": 256}))
-    (ck / "model.zip").write_bytes(b"crafted")
+    out, ck = _sb3_checkpoint(files, with_run=False, model=b"crafted")
     rc, line = run_cli(["train", "--algo", "ppo", "--steps", "512", "--out", str(out)], capsys)
     assert rc == 2 and "not signed by this user's flexdisassembly" in line and "--trust-checkpoint" in line
 
