@@ -19,15 +19,13 @@ import numpy as np
 
 from flexdisassembly.agents.features import LocalFrameHistory
 from flexdisassembly.agents.jax_backend.policy import JaxPolicy
+from flexdisassembly.agents.sb3_export import POLICY_KEYS, read_npz
 
 
 def read_arrays(path: str | Path) -> dict[str, np.ndarray]:
-    """Every array of a ``policy.npz`` (no pickle: object arrays are refused)."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"policy: {str(path)!r} does not exist")
-    with np.load(path, allow_pickle=False) as f:
-        return {k: f[k] for k in f.files}
+    """Every array of a ``policy.npz``, checked (no pickle; a missing, truncated or incomplete
+    file is one clear line): the loader that evaluation uses."""
+    return read_npz(path, POLICY_KEYS)
 
 
 def features_spec(arrays: dict[str, np.ndarray]) -> dict[str, Any] | None:

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly.agents.jax_backend.policy import CLIP_OBS, NORM_EPS, POLICY_FILE
+from flexdisassembly.agents.pretrained import resolve_run_dir
 from flexdisassembly.deployment.npz_policy import features_spec, read_arrays
 
 OPSET = 17
@@ -41,14 +42,7 @@ def policy_source(source: str | Path) -> tuple[dict[str, np.ndarray], int, str]:
     ``pretrained:NAME`` or a ``policy.npz`` file."""
     text = str(source)
     horizon = 50
-    if text.startswith("pretrained:"):
-        try:
-            from flexdisassembly.agents.pretrained import pretrained_path
-        except ImportError:
-            raise FileNotFoundError(f"export: {text!r}: this install ships no pretrained policies") from None
-        path = Path(pretrained_path(text.split(":", 1)[1]))
-    else:
-        path = Path(text)
+    path = resolve_run_dir(text)  # pretrained:NAME or a path
     if path.is_dir():
         if not (path / "run.yaml").is_file():
             raise FileNotFoundError(f"export: {str(path)!r} has no run.yaml (not a run folder?)")
