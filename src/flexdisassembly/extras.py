@@ -24,6 +24,9 @@ FEATURES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "mp4": (("imageio_ffmpeg",), "mujoco", "writing .mp4 videos"),
     "tune": (("optuna", "sqlalchemy"), "tune", "flexdis tune (Optuna)"),
     "ray": (("ray",), "tune", "--executor ray"),
+    "onnx": (("onnx",), "onnx", "flexdis export (ONNX graphs)"),
+    "onnxruntime": (("onnxruntime",), "onnx", "running .onnx policies"),
+    "ros": (("rclpy",), "ros", "running the ROS 2 nodes"),
 }
 
 #: top-level module -> extra, for a ModuleNotFoundError that no check caught.

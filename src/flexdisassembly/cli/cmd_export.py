@@ -14,13 +14,7 @@ def register(sub) -> None:
 def run(args) -> int:
     from flexdisassembly.deployment.onnx_export import export_onnx
 
-    try:
-        info = export_onnx(args.run, args.out)
-    except ImportError as exc:
-        import sys
-
-        print(f"flexdis export: error: {exc}", file=sys.stderr)
-        return 2
+    info = export_onnx(args.run, args.out)  # a missing onnx: one line, from flexdis's MissingPiece handler
     if info["features"] is None:
         inputs = "input obs [N, 5] = [ex, ey, ez, F, d]"
     else:

@@ -61,17 +61,9 @@ def _check(args) -> None:
         raise ValueError(f"--rate: {args.rate:g} is out of range; allowed: (0, 1000] Hz")
 
 
-def _missing(exc: ImportError) -> int:
-    print(f"flexdis ros2: error: {exc}", file=sys.stderr)
-    return 2
-
-
 def run_controller(args) -> int:
     _check(args)
-    try:
-        from flexdisassembly.ros2.controller import spin
-    except ImportError as exc:
-        return _missing(exc)
+    from flexdisassembly.ros2.controller import spin  # a missing rclpy: one line (MissingPiece)
 
     return spin(args.policy, force_limit=args.force_limit, control_rate=args.rate, step_size=args.step_size,
                 grasp_point=args.grasp_point, frame_id=args.frame, watchdog_timeout=args.watchdog,
@@ -79,10 +71,7 @@ def run_controller(args) -> int:
 
 
 def run_sim(args) -> int:
-    try:
-        from flexdisassembly.ros2.sim import spin
-    except ImportError as exc:
-        return _missing(exc)
+    from flexdisassembly.ros2.sim import spin  # a missing rclpy: one line (MissingPiece)
 
     if not 0 < args.sensor_rate <= 2000:
         raise ValueError(f"--sensor-rate: {args.sensor_rate} is out of range; allowed: (0, 2000] Hz")
@@ -95,10 +84,7 @@ def run_demo(args) -> int:
     _check(args)
     from flexdisassembly.ros2 import netns, require_rclpy
 
-    try:
-        require_rclpy()
-    except ImportError as exc:
-        return _missing(exc)
+    require_rclpy()
     if not args.host_network and not netns.inside():
         # the same demo again, inside a fresh loopback-only network namespace
         cmd = netns.isolated_command([sys.executable, "-m", "flexdisassembly.cli.main", *_argv(args)])

@@ -28,6 +28,7 @@ import numpy as np
 from flexdisassembly.agents.jax_backend.policy import CLIP_OBS, NORM_EPS, POLICY_FILE
 from flexdisassembly.agents.pretrained import resolve_run_dir
 from flexdisassembly.deployment.npz_policy import features_spec, read_arrays
+from flexdisassembly.extras import require
 
 OPSET = 17
 IR_VERSION = 8  # onnxruntime >= 1.10 reads it
@@ -68,11 +69,9 @@ def policy_source(source: str | Path) -> tuple[dict[str, np.ndarray], int, str]:
 
 def build_model(arrays: dict[str, np.ndarray], horizon: int = 50, name: str = "policy") -> Any:
     """The ONNX ``ModelProto`` of a ``policy.npz``'s arrays (checked with onnx.checker)."""
-    try:
-        import onnx
-        from onnx import TensorProto, helper, numpy_helper
-    except ImportError as exc:
-        raise ImportError(f"export needs the onnx extra: pip install -c constraints.txt -e '.[onnx]' ({exc})") from None
+    require("onnx")
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
 
     layers: dict[int, dict[str, np.ndarray]] = {}
     for key, value in arrays.items():

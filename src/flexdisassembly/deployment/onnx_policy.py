@@ -28,11 +28,11 @@ class OnnxPolicy:
     """
 
     def __init__(self, path: str | Path, threads: int = 1):
-        try:
-            import onnxruntime as ort
-        except ImportError as exc:
-            raise ImportError(f"running .onnx policies needs the onnx extra: pip install -c constraints.txt -e '.[onnx]' "
-                              f"({exc})") from None
+        from flexdisassembly.extras import require
+
+        require("onnxruntime")
+        import onnxruntime as ort
+
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"policy: {str(path)!r} does not exist")

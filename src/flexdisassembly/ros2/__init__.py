@@ -10,16 +10,17 @@ simulated cell behind the same topics, and a demo that runs both over DDS.
   loopback, so no DDS packet leaves the machine.
 
 rclpy is imported by the node modules only; :func:`require_rclpy` turns its absence into
-one line naming the extra.
+one line naming the extra (:mod:`flexdisassembly.extras`).
 """
 
 
 def require_rclpy():
-    """``rclpy``, or an ImportError naming the extra to install."""
-    try:
-        import rclpy
-    except ImportError as exc:
-        raise ImportError(f"the ROS 2 nodes need the ros extra: pip install -c constraints.txt -e '.[ros]' ({exc})") from None
+    """``rclpy``, or :class:`~flexdisassembly.extras.MissingPiece` naming the extra to install."""
+    from flexdisassembly.extras import require
+
+    require("ros")
+    import rclpy
+
     return rclpy
 
 
