@@ -30,12 +30,11 @@ from flexdisassembly.baselines.controllers import make_controller
 from flexdisassembly.evaluation import evaluate_policy
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.io import atomic_write_json, atomic_write_text
-from flexdisassembly.scenarios import TABLE2_TEST
+from flexdisassembly.scenarios import SCENARIO_SETS, TABLE2_TEST
 from flexdisassembly.task import TaskConfig
 
 #: Held-out elements (the "heldout" scenario set shared with the scenario parser).
-HELDOUT = ("k=10,phi=0", "k=50,phi=-60", "k=150,phi=75", "k=300,phi=-90", "k=600,phi=90",
-           "k=800,phi=45", "k=1200,phi=-45", "k=1500,phi=-85", "k=1500,phi=10")
+HELDOUT = SCENARIO_SETS["heldout"]  # the named held-out set (scenarios.py)
 
 #: Training settings of every memory design (those of configs/agents/ppo_memory.yaml).
 MEMORY = {"net_arch": [128, 128], "learning_rate": 0.001, "log_std_init": -1.0}

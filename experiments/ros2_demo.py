@@ -22,9 +22,9 @@ import numpy as np
 from flexdisassembly import load_policy
 from flexdisassembly.evaluation import evaluate_policy
 from flexdisassembly.io import atomic_write_json, write_markdown_section
+from flexdisassembly.scenarios import SCENARIO_SETS
 
-HELDOUT = ("k=10,phi=0", "k=50,phi=-60", "k=150,phi=75", "k=300,phi=-90", "k=600,phi=90", "k=800,phi=45",
-           "k=1200,phi=-45", "k=1500,phi=-85", "k=1500,phi=10")
+HELDOUT = SCENARIO_SETS["heldout"]  # the named held-out set (scenarios.py)
 HEADING = "## Measured: ROS 2 demo"
 
 

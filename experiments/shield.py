@@ -25,12 +25,12 @@ from flexdisassembly import load_policy
 from flexdisassembly.evaluation import evaluate_policy
 from flexdisassembly.io import atomic_write_json, write_markdown_section
 from flexdisassembly.safety import ForceShield
+from flexdisassembly.scenarios import SCENARIO_SETS
 from flexdisassembly.task import TaskConfig
 
-TABLE2 = ("SS", "OO", "UO", "OU", "UU")
+TABLE2 = SCENARIO_SETS["table2"]
 # HELDOUT (the generalisation contract): stiff and steep elements no training scenario holds
-HELDOUT = ("k=10,phi=0", "k=50,phi=-60", "k=150,phi=75", "k=300,phi=-90", "k=600,phi=90", "k=800,phi=45",
-           "k=1200,phi=-45", "k=1500,phi=-85", "k=1500,phi=10")
+HELDOUT = SCENARIO_SETS["heldout"]  # the named held-out set (scenarios.py)
 EXTRA = ("k=1500,phi=60",)
 HEADING = "## Measured: the shield"
 
