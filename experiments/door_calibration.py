@@ -82,7 +82,7 @@ def main() -> None:
     args = ap.parse_args()
 
     from flexdisassembly.planning.door import door_config_dir, grasp_points, load_door
-    from flexdisassembly.planning.seal import calibrate, fit_element, pull_test
+    from flexdisassembly.planning.calibration import calibrate, fit_element, pull_test
 
     t0 = time.time()
     config = load_door(args.door)

@@ -16,7 +16,7 @@ from flexdisassembly.cli.main import main as cli  # noqa: E402
 from flexdisassembly.planning.disassembly import disassemble  # noqa: E402
 from flexdisassembly.planning.door import grasp_points, load_door  # noqa: E402
 from flexdisassembly.planning.global_planner import GlobalPlanner  # noqa: E402
-from flexdisassembly.planning.seal import fit_element, pull_test  # noqa: E402
+from flexdisassembly.planning.calibration import fit_element, pull_test  # noqa: E402
 
 SMALL = load_door("small")
 

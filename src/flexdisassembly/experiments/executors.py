@@ -13,32 +13,13 @@ import concurrent.futures as cf
 import multiprocessing as mp
 import os
 import traceback
-from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
+from flexdisassembly.experiments.executor_common import JobFailure, JobProgress, JobsFailed, default_workers, raise_failures
 from flexdisassembly.experiments.lifeline import die_with_parent, terminate_workers
+from flexdisassembly.experiments.ray_executor import DEFAULT_MAX_RETRIES, RayExecutor
 
-
-@dataclass
-class JobFailure:
-    """A job that raised; kept in the results list where its result would be."""
-
-    name: str
-    error: str
-
-    def __str__(self) -> str:
-        return f"{self.name}: {self.error.strip().splitlines()[-1] if self.error else 'failed'}"
-
-
-class JobsFailed(RuntimeError):
-    def __init__(self, failures: list[JobFailure]):
-        self.failures = failures
-        lines = "\n".join(f"  - {f}" for f in failures)
-        super().__init__(f"{len(failures)} job(s) failed:\n{lines}")
-
-
-def default_workers() -> int:
-    return max(1, os.cpu_count() or 1)
+__all__ = ["EXECUTORS", "JobFailure", "JobsFailed", "LocalExecutor", "default_workers", "make_executor", "raise_failures"]
 
 
 def _call(fn: Callable[[Any], Any], job: Any) -> Any:
@@ -90,7 +71,7 @@ class LocalExecutor:
         results: list[Any] = [None] * len(jobs)
         if not jobs:
             return results
-        progress = _Progress(label, len(jobs))
+        progress = JobProgress(label, len(jobs))
         if self.workers == 1 or (len(jobs) == 1 and self._pool is None):
             for i, job in enumerate(jobs):
                 try:
@@ -136,27 +117,6 @@ class LocalExecutor:
         return results
 
 
-class _Progress:
-    """Finished jobs: a bar on a terminal, else one line per job with the count, the rate
-    and the time left (:mod:`flexdisassembly.progress`; silent with ``--quiet``)."""
-
-    def __init__(self, label: str, total: int):
-        from flexdisassembly.progress import Progress
-
-        self._p = Progress(label, total, unit="jobs", every_s=0.0)
-
-    def done(self, name: str) -> None:
-        self._p.advance(1, last=name or None)
-        if self._p.done >= self._p.total:
-            self._p.close()
-
-
-def raise_failures(results: list[Any]) -> None:
-    failures = [r for r in results if isinstance(r, JobFailure)]
-    if failures:
-        raise JobsFailed(failures)
-
-
 EXECUTORS = ("local", "ray")
 
 
@@ -170,7 +130,5 @@ def make_executor(name: str = "local", workers: int | None = None, *, ray_addres
             raise ValueError("--ray-address: only with --executor ray")
         return LocalExecutor(workers)
     if name == "ray":
-        from flexdisassembly.experiments.ray_executor import DEFAULT_MAX_RETRIES, RayExecutor
-
         return RayExecutor(workers, ray_address, DEFAULT_MAX_RETRIES if max_retries is None else max_retries)
     raise ValueError(f"--executor: unknown executor {name!r}; allowed: {', '.join(EXECUTORS)}")

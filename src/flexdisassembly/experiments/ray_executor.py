@@ -7,7 +7,7 @@
   memory, node lost) is resubmitted up to ``max_retries`` times; jobs persist their own
   results and resume from their checkpoints, so a retry redoes only the lost part. A
   Python exception raised by the job is *not* retried (it would raise again): it comes
-  back as a :class:`~flexdisassembly.experiments.executors.JobFailure`, like ``local``.
+  back as a :class:`~flexdisassembly.experiments.executor_common.JobFailure`, like ``local``.
 * What travels: the pickled job (a run's config and its folder path, well under 1 kB)
   out, the job's small return value (``result.json``'s content) back. The run folders
   themselves are written by the workers where the path points, so on a multi-node
@@ -24,7 +24,7 @@ import os
 import traceback
 from typing import Any, Callable, Sequence
 
-from flexdisassembly.experiments.executors import JobFailure, _Progress, default_workers
+from flexdisassembly.experiments.executor_common import JobFailure, JobProgress, default_workers
 
 #: Resubmissions of a task whose worker process died (Ray's ``max_retries``).
 DEFAULT_MAX_RETRIES = 3
@@ -103,7 +103,7 @@ class RayExecutor:
         cap = self.workers if self.address and self.workers else len(jobs)
         queue = list(range(len(jobs)))
         pending: dict[Any, int] = {}
-        progress = _Progress(label, len(jobs))
+        progress = JobProgress(label, len(jobs))
 
         def submit() -> None:
             while queue and len(pending) < cap:

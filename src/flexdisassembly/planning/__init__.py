@@ -7,10 +7,16 @@ and a *planner manager* switches between the two until every point is done.
 
 Modules, one concept each:
 
-* :mod:`~flexdisassembly.planning.door`: the door configuration (YAML), its grasp points
-  with their local frames and element parameters, and the MJCF scene built from it.
+* :mod:`~flexdisassembly.planning.door`: the door's cell design and frames; gathers the
+  public names of the four modules below (``from flexdisassembly.planning.door import X``).
+* :mod:`~flexdisassembly.planning.door_config`: the door configuration's sections, validated.
+* :mod:`~flexdisassembly.planning.door_files`: shipped door configs and YAML files.
+* :mod:`~flexdisassembly.planning.grasp`: the seal's path, its grasp points with their local
+  frames and element parameters.
+* :mod:`~flexdisassembly.planning.scene`: the MJCF scene of the cell.
 * :mod:`~flexdisassembly.planning.seal`: the deformable seal (a MuJoCo 1D flex rod held by
-  attachments that let go when drawn out), its runtime state, and the calibration pull test.
+  attachments that let go when drawn out) and its runtime state.
+* :mod:`~flexdisassembly.planning.calibration`: the seal's pull test and the element fitted to it.
 * :mod:`~flexdisassembly.planning.cell`: the simulated cell at run time: arm, mobile base,
   gripper, force source (analytic or deformable), sensing in a grasp point's frame.
 * :mod:`~flexdisassembly.planning.global_planner`: point order, robot stations, IK, joint-space

@@ -28,6 +28,7 @@ from flexdisassembly.planning.door import SEAL_MODELS, DoorConfig, load_door
 from flexdisassembly.planning.global_planner import GlobalPlanner, PlanningError
 from flexdisassembly.planning.local_planner import LocalPlanner, make_local_planner
 from flexdisassembly.planning.manager import Outcome, PlannerManager, PointRecord
+from flexdisassembly.task import TaskConfig
 from flexdisassembly.task import success as spec_success
 
 
@@ -164,8 +165,6 @@ def disassemble(config: DoorConfig | str | None, local_planner: str | LocalPlann
     config = load_door(config)
     if seal not in SEAL_MODELS:
         raise ValueError(f"--seal: unknown seal model {seal!r}; allowed: {', '.join(SEAL_MODELS)}")
-    from flexdisassembly.task import TaskConfig
-
     local = local_planner if isinstance(local_planner, LocalPlanner) else make_local_planner(
         local_planner, TaskConfig(horizon=config.process.horizon))
     planner = GlobalPlanner(config)

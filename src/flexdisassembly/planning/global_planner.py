@@ -28,7 +28,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flexdisassembly.planning.door import ROBOT_PREFIX, DoorConfig, GraspPoint, base_pose_quat, grasp_points, seal_height
+from flexdisassembly.planning.door import (
+    ROBOT_PREFIX,
+    DoorConfig,
+    GraspPoint,
+    base_pose_quat,
+    compile_scene,
+    grasp_points,
+    seal_height,
+)
+from flexdisassembly.robot.controller import solve_ik
 from flexdisassembly.robot.kinematics import VELOCITY_LIMITS
 from flexdisassembly.robot.model import JOINT_NAMES
 
@@ -87,9 +96,7 @@ class GlobalPlanner:
     collision-only copy of the cell."""
 
     def __init__(self, config: DoorConfig):
-        import mujoco
-
-        from flexdisassembly.planning.door import compile_scene
+        import mujoco  # lazy: MuJoCo is the optional `mujoco` extra
 
         self._mj = mujoco
         self.config = config
@@ -117,8 +124,6 @@ class GlobalPlanner:
         """Joints putting the TCP at ``target`` with orientation ``quat`` (from the first
         seed that converges), with the base at ``base`` = ``(pos, yaw)`` (default: where
         it was last put); None if none converges inside the joint limits."""
-        from flexdisassembly.robot.controller import solve_ik
-
         if base is not None:
             self._set_base(*base)
         for s in seeds:

@@ -14,7 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.baselines.controllers import CONTROLLERS
+from flexdisassembly.agents import load_policy
+from flexdisassembly.agents.pretrained import resolve_run_dir
+from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
 from flexdisassembly.task import TaskConfig
 
 
@@ -46,17 +48,11 @@ def make_local_planner(spec: str, task: TaskConfig | None = None) -> LocalPlanne
     """``ideal``, ``force_feedback``, ``deg45``, a run folder (RUN_DIR) or ``pretrained:NAME``."""
     task = task or TaskConfig()
     if spec in CONTROLLERS:
-        from flexdisassembly.baselines.controllers import make_controller
-
         return LocalPlanner(make_controller(spec, task), spec, "scripted")
-    from flexdisassembly.agents.pretrained import resolve_run_dir
-
     path = resolve_run_dir(spec)
     if not path.is_dir():
         raise FileNotFoundError(f"--local-planner: {spec!r} is neither a run folder, pretrained:NAME nor a scripted "
                                 f"controller ({', '.join(CONTROLLERS)})")
-    from flexdisassembly.agents import load_policy
-
     policy = load_policy(path)
     return LocalPlanner(policy, getattr(policy, "name", path.name), "agent")
 
