@@ -62,7 +62,7 @@ def run(args) -> int:
         require("mp4")
     if args.env == "mujoco":
         require_gl()  # before loading the policy or the robot
-    from flexdisassembly.robot.video import film_episode
+    from flexdisassembly.envs.film import film_episode
     from flexdisassembly.task import TaskConfig
 
     settings = task_settings(args)
