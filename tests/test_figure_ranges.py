@@ -6,7 +6,7 @@ import numpy as np
 
 
 def test_fig2_error_bars_stay_in_range():
-    from flexdisassembly.experiments.artifacts import _bar_errors
+    from flexdisassembly.experiments.targets.fig2 import bar_errors as _bar_errors
 
     vals = [{"success_rate": {"mean": 0.34, "std": 0.48, "ci95": (0.0, 0.68)},
              "mean_reward": {"mean": 0.9, "std": 0.4, "ci95": (-2.0, 3.0)}},

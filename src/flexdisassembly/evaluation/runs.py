@@ -50,6 +50,16 @@ def cache_path(run_dir: str | Path, test: Any, episodes: int, *, seed: int = TES
     return run_dir / EVAL_DIR / f"{eval_cache.key(_settings(run_dir, scenarios.parse(test).text(), episodes, seed, env, cfg))}.json"
 
 
+def cached_metrics(run_dir: str | Path, test: Any, episodes: int, *, seed: int = TEST_SEED, env: str = "analytic",
+                   reward: str = "adaptive", r_min: str | None = None) -> dict[str, Any] | None:
+    """What :func:`evaluate_run` cached for exactly these settings, or None; never evaluates
+    (the tables of ``reproduce`` read the results its evaluation jobs wrote)."""
+    run_dir = resolve_run_dir(run_dir)
+    cfg = evaluation_config(RunConfig.load(run_dir), reward, r_min)
+    s = _settings(run_dir, scenarios.parse(test).text(), episodes, seed, env, cfg)
+    return eval_cache.read_entry(run_dir / EVAL_DIR / f"{eval_cache.key(s)}.json", s)
+
+
 def evaluate_run(
     run_dir: str | Path,
     test: Any,

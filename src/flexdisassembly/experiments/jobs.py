@@ -12,7 +12,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from flexdisassembly import agents
 from flexdisassembly.agents.run_config import RunConfig, is_finished
+from flexdisassembly.evaluation.runs import cache_path, cached_metrics, evaluate_run
 
 
 @dataclass(frozen=True)
@@ -49,6 +51,16 @@ class EvalJob:
     def name(self) -> str:
         return f"evaluate {self.run_dir}"
 
+    def cache_path(self, test: str) -> Path:
+        """Where this job's metrics on ``test`` are cached (``.json``; kept traces: ``.npz``)."""
+        return cache_path(self.run_dir, test, self.episodes, seed=self.seed, env=self.env, reward=self.reward,
+                          r_min=self.r_min)
+
+    def result(self, test: str) -> dict[str, Any] | None:
+        """This job's metrics on ``test`` as it cached them; None if it has not run (or failed)."""
+        return cached_metrics(self.run_dir, test, self.episodes, seed=self.seed, env=self.env, reward=self.reward,
+                              r_min=self.r_min)
+
 
 def _limit_threads() -> None:
     """One BLAS/torch thread per job: the executor parallelises across jobs.
@@ -65,7 +77,7 @@ def _limit_threads() -> None:
     if multiprocessing.parent_process() is not None and "jax" not in sys.modules:
         os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
     try:
-        import torch
+        import torch  # lazy: torch (extra `rl`) is heavy and optional
 
         torch.set_num_threads(1)
     except ImportError:  # pragma: no cover - torch is a core training dependency
@@ -75,13 +87,11 @@ def _limit_threads() -> None:
 def run_train_job(job: TrainJob) -> list[dict[str, Any]]:
     """Train every run of ``job`` (skipping finished ones); return their results."""
     _limit_threads()
-    from flexdisassembly import agents
-
     configs = [RunConfig(**rc) for rc, _ in job.runs]
     dirs = [Path(d) for _, d in job.runs]
     if configs[0].backend == "jax":
+        # lazy: JAX (extra `jax`) is imported after _limit_threads has set XLA_FLAGS
         from flexdisassembly.agents import jax_backend
-
         from flexdisassembly.agents.jax_backend.trainer import stderr_progress
 
         return jax_backend.train_seeds(configs, dirs, progress=stderr_progress)
@@ -89,21 +99,19 @@ def run_train_job(job: TrainJob) -> list[dict[str, Any]]:
 
 
 def run_eval_job(job: EvalJob) -> dict[str, dict[str, Any]]:
-    """Evaluate ``job.run_dir`` on each test; return ``{test: metrics}``."""
-    _limit_threads()
-    from flexdisassembly.agents import load_policy
-    from flexdisassembly.evaluation.runs import evaluate_run
+    """Evaluate ``job.run_dir`` on each test; return ``{test: metrics}``.
 
-    policy = None
-    out = {}
-    for test in job.tests:
-        if policy is None:
-            policy = load_policy(job.run_dir)
-        out[test] = evaluate_run(
-            job.run_dir, test, job.episodes, seed=job.seed, env=job.env, reward=job.reward, r_min=job.r_min,
-            keep_rollout=test in job.keep_rollout, policy=policy,
-        )
-    return out
+    :func:`~flexdisassembly.evaluation.runs.evaluate_run` loads the run's policy itself
+    (once per test), so the metrics are cached and the kept traces written: what
+    :meth:`EvalJob.result` and the tables read back. (Handing it a loaded policy would
+    skip the cache: it cannot vouch for a policy object's identity.)
+    """
+    _limit_threads()
+    return {
+        test: evaluate_run(job.run_dir, test, job.episodes, seed=job.seed, env=job.env, reward=job.reward,
+                           r_min=job.r_min, keep_rollout=test in job.keep_rollout)
+        for test in job.tests
+    }
 
 
 def run_job(job: TrainJob | EvalJob) -> Any:

@@ -1,8 +1,11 @@
 """The paper's experimental protocol as a plan of jobs, and its execution.
 
 ``Protocol`` knows which runs each target needs (``table2``, ``fig2``, ``forces``,
-``curves``), where their folders are, which tests evaluate them and which test
-traces to keep for the figures. Layout of ``OUT``::
+``curves``; :mod:`~flexdisassembly.experiments.plan`), where their folders are, which
+tests evaluate them and which test traces to keep for the figures. :meth:`Protocol.run`
+trains and evaluates through an executor, then hands each target's module
+(:mod:`flexdisassembly.experiments.targets`) the protocol to read the results back.
+Layout of ``OUT``::
 
     runs/<algo>-<backend>/<group>/seed_000/   run folders (see agents.run_config)
     baselines/<controller>__<test>.json       scripted controllers on the same tests
@@ -20,30 +23,11 @@ from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.experiments import paper
 from flexdisassembly.experiments.executors import JobFailure, LocalExecutor
 from flexdisassembly.experiments.jobs import EvalJob, TrainJob, run_job
+from flexdisassembly.experiments.plan import BASELINES, FIG2_TESTS, FIG2_TRAIN, TARGETS, RunSpec
+from flexdisassembly.experiments.targets import BUILDERS
 from flexdisassembly.scenarios import TABLE2_TEST, TABLE2_TRAIN
 
-TARGETS = ("table2", "fig2", "forces", "curves")
-FIG2_TESTS = ("k=10,phi=0", "k=50,phi=0", "k=100,phi=0", "k=200,phi=0")
-#: Fig. 2: (group, training scenario, reward) - the paper's k = 50 and a spread of k.
-FIG2_TRAIN = (
-    ("fig2-k50-fixed", "k=50,phi=0", "fixed"),
-    ("fig2-k50-adaptive", "k=50,phi=0", "adaptive"),
-    ("fig2-k10to200-fixed", "k=10:200,phi=0", "fixed"),
-    ("fig2-k10to200-adaptive", "k=10:200,phi=0", "adaptive"),
-)
-BASELINES = ("force_feedback", "ideal", "deg45")
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """A family of runs (every seed) and how it is tested."""
-
-    algo: str
-    group: str
-    scenario: str
-    tests: tuple[str, ...]
-    keep: tuple[str, ...] = ()
-    task: tuple[tuple[str, Any], ...] = ()
+__all__ = ["BASELINES", "FIG2_TESTS", "FIG2_TRAIN", "TARGETS", "Protocol", "RunSpec"]
 
 
 @dataclass
@@ -114,15 +98,14 @@ class Protocol:
                 jobs.extend(TrainJob((r,)) for r in runs)
         return [j for j in jobs if not j.finished()]
 
+    def eval_job(self, spec: RunSpec, seed: int) -> EvalJob:
+        """The evaluation of one run: what the jobs compute and where the tables read it
+        (:mod:`flexdisassembly.experiments.results`)."""
+        keep = spec.keep if seed < self.rollout_seeds else ()
+        return EvalJob(str(self.run_dir(spec, seed)), spec.tests, self.episodes, self.test_seed, keep_rollout=keep)
+
     def eval_jobs(self, specs: list[RunSpec]) -> list[EvalJob]:
-        jobs = []
-        for spec in specs:
-            for s in range(self.seeds):
-                d = self.run_dir(spec, s)
-                if is_finished(d):
-                    keep = spec.keep if s < self.rollout_seeds else ()
-                    jobs.append(EvalJob(str(d), spec.tests, self.episodes, self.test_seed, keep_rollout=keep))
-        return jobs
+        return [self.eval_job(spec, s) for spec in specs for s in range(self.seeds) if is_finished(self.run_dir(spec, s))]
 
     # -- execution ----------------------------------------------------------------------
     def run(self, targets: tuple[str, ...], executor: Any = None) -> dict[str, Any]:
@@ -136,17 +119,7 @@ class Protocol:
         train_results = executor.map(run_job, self.train_jobs(specs), label="train")
         eval_results = executor.map(run_job, self.eval_jobs(specs), label="evaluate")
         failures = [r for r in list(train_results) + list(eval_results) if isinstance(r, JobFailure)]
-        from flexdisassembly.experiments import artifacts
-
-        sections = {}
-        if "table2" in targets:
-            sections["table2"] = artifacts.table2(self)
-        if "fig2" in targets:
-            sections["fig2"] = artifacts.fig2(self)
-        if "forces" in targets:
-            sections["forces"] = artifacts.forces(self)
-        if "curves" in targets:
-            sections["curves"] = artifacts.curves(self)
+        sections = {name: build(self) for name, build in BUILDERS.items() if name in targets}
         return {"sections": sections, "failures": failures}
 
     def describe(self) -> str:

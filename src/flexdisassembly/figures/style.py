@@ -1,9 +1,18 @@
-"""One look for every figure, and atomic saving."""
+"""One look for every figure, and atomic saving.
+
+matplotlib is imported inside the functions, on first use: it is the slowest import of
+a plotting command and most commands never plot (the env's ``render`` included).
+"""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
+
+from flexdisassembly.io import user_mode_temp
+
+#: One colour per agent, the same in every figure.
+ALGO_COLORS = {"sac": "tab:blue", "ddpg": "tab:orange", "ppo": "tab:green", "force_feedback": "tab:purple"}
 
 
 def setup_matplotlib():
@@ -35,8 +44,6 @@ def save_figure(fig, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    from flexdisassembly.io import user_mode_temp
-
     fd, tmp = user_mode_temp(path)  # the user's umask, not mkstemp's 0600
     os.close(fd)
     try:

@@ -1,0 +1,44 @@
+"""The scripted controllers on a protocol's test elements: the rows beside the agents.
+
+Evaluated in this process (no training, a fraction of a second each) and cached in
+``OUT/baselines/<controller>__<test>.json`` with their traces beside them (``.npz``);
+a cached entry is used only if it was made with the same episodes, seed and test.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flexdisassembly import scenarios
+from flexdisassembly.baselines.controllers import make_controller
+from flexdisassembly.evaluation.evaluate import evaluate_policy
+from flexdisassembly.evaluation.runs import load_rollout
+from flexdisassembly.io import atomic_write_json, read_json
+from flexdisassembly.task import TaskConfig
+
+
+def baseline_path(proto: Any, name: str, test: str) -> Path:
+    text = scenarios.parse(test).text().replace("=", "").replace(",", "_").replace(":", "to")
+    return proto.out / "baselines" / f"{name}__{text}.json"
+
+
+def baseline_metrics(proto: Any, name: str, test: str) -> dict[str, Any]:
+    """Controller ``name`` on the protocol's test elements of ``test`` (cached)."""
+    path = baseline_path(proto, name, test)
+    key = {"episodes": proto.episodes, "seed": proto.test_seed, "test": scenarios.parse(test).text()}
+    if path.is_file():
+        data = read_json(path)
+        if data.get("key") == key:
+            return data["metrics"]
+    metrics, ro = evaluate_policy(make_controller(name, TaskConfig()), test, proto.episodes, seed=proto.test_seed)
+    atomic_write_json(path, {"key": key, "metrics": metrics})
+    ro.save(str(path.with_suffix(".npz")))
+    return metrics
+
+
+def baseline_rollout(proto: Any, name: str, test: str) -> dict[str, np.ndarray]:
+    """The traces :func:`baseline_metrics` kept (call it first)."""
+    return load_rollout(baseline_path(proto, name, test).with_suffix(".npz"))
