@@ -13,10 +13,10 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from flexdisassembly.agents import RunConfig, load_policy, train
+from flexdisassembly.agents.sb3_backend import export_sb3_policy
 from flexdisassembly.agents.sb3_export import (
     NumpyPolicy,
     PolicyFileError,
-    export_sb3_policy,
     load_normalizer,
     load_npz_policy,
 )

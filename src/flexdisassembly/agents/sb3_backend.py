@@ -26,9 +26,17 @@ import numpy as np
 from flexdisassembly.agents.curve import Curve
 from flexdisassembly.agents.features import FeatureWrapper, make_features
 from flexdisassembly.agents.run_config import RESULT_FILE, RunConfig
-from flexdisassembly.agents.sb3_export import export_model, load_normalizer, save_normalizer
+from flexdisassembly.agents.sb3_export import (
+    NORMALIZER_NPZ,
+    POLICY_FILE,
+    export_model,
+    load_normalizer,
+    load_sb3_policy,
+    policy_bytes,
+    save_normalizer,
+)
 from flexdisassembly.envs import ENV_ID
-from flexdisassembly.io import atomic_write_json, read_json
+from flexdisassembly.io import atomic_write_bytes, atomic_write_json, read_json
 from flexdisassembly.signing import sign
 
 MODEL_FILE = "model.zip"
@@ -275,9 +283,31 @@ def _train_locked(rc, run_dir, checkpoint_every, log_every, progress, torch_thre
     return result
 
 
+def export_sb3_policy(run_dir: str | Path) -> Path:
+    """Write ``policy.npz`` for a finished SB3 run folder written by this toolkit.
+
+    Reads ``model.zip`` and the normaliser, so it UNPICKLES: use it only on run folders
+    you wrote (new runs get ``policy.npz`` at the end of training without this call).
+    """
+    run_dir = Path(run_dir)
+    rc = RunConfig.load(run_dir)
+    venv = make_training_env(rc)
+    try:
+        if (run_dir / NORMALIZER_NPZ).is_file():
+            vn = load_normalizer(run_dir / NORMALIZER_NPZ, venv.venv, training=False)
+        else:
+            from stable_baselines3.common.vec_env import VecNormalize  # lazy: SB3 (extra `rl`)
+
+            vn = VecNormalize.load(str(run_dir / "vecnormalize.pkl"), venv.venv)
+        model = _algo_class(rc.algo).load(run_dir / MODEL_FILE, env=vn, device="cpu")
+        save_normalizer(vn, run_dir / NORMALIZER_NPZ)
+        return atomic_write_bytes(run_dir / POLICY_FILE,
+                                  policy_bytes(model, rc.algo, vn, rc.hyperparameters.get("features")))
+    finally:
+        venv.close()
+
+
 def SB3Policy(run_dir: str | Path):
     """The evaluation policy of a finished SB3 run: ``policy.npz`` played with numpy (no
     torch, no pickle; :func:`flexdisassembly.agents.sb3_export.load_sb3_policy`)."""
-    from flexdisassembly.agents.sb3_export import load_sb3_policy
-
     return load_sb3_policy(run_dir)

@@ -173,33 +173,6 @@ def export_model(model: Any, algo: str, out_dir: str | Path, features: Any = Non
     return atomic_write_bytes(out_dir / POLICY_FILE, policy_bytes(model, algo, vn, features))
 
 
-def export_sb3_policy(run_dir: str | Path) -> Path:
-    """Write ``policy.npz`` for a finished SB3 run folder written by this toolkit.
-
-    Reads ``model.zip`` and the normaliser, so it UNPICKLES: use it only on run folders
-    you wrote (new runs get ``policy.npz`` at the end of training without this call).
-    """
-    from flexdisassembly.agents.run_config import RunConfig
-    from flexdisassembly.agents.sb3_backend import MODEL_FILE, _algo_class, make_training_env
-
-    run_dir = Path(run_dir)
-    rc = RunConfig.load(run_dir)
-    venv = make_training_env(rc)
-    try:
-        if (run_dir / NORMALIZER_NPZ).is_file():
-            vn = load_normalizer(run_dir / NORMALIZER_NPZ, venv.venv, training=False)
-        else:
-            from stable_baselines3.common.vec_env import VecNormalize
-
-            vn = VecNormalize.load(str(run_dir / "vecnormalize.pkl"), venv.venv)
-        model = _algo_class(rc.algo).load(run_dir / MODEL_FILE, env=vn, device="cpu")
-        save_normalizer(vn, run_dir / NORMALIZER_NPZ)
-        return atomic_write_bytes(run_dir / POLICY_FILE,
-                                  policy_bytes(model, rc.algo, vn, rc.hyperparameters.get("features")))
-    finally:
-        venv.close()
-
-
 # -- loading (numpy only) ------------------------------------------------------------------
 POLICY_KEYS = ("algo", "activation", "squash", "normalize_observations", "obs_mean", "obs_var", "actor/0/w", "actor/0/b")
 
@@ -263,6 +236,6 @@ def load_sb3_policy(run_dir: str | Path) -> Any:
     if not (run_dir / POLICY_FILE).is_file():
         raise PolicyFileError(
             f"policy: {str(run_dir / POLICY_FILE)!r} does not exist; a run trained before policy.npz existed can be "
-            f"exported with flexdisassembly.agents.sb3_export.export_sb3_policy (it unpickles model.zip: only for folders you wrote)"
+            f"exported with flexdisassembly.agents.sb3_backend.export_sb3_policy (it unpickles model.zip: only for folders you wrote)"
         )
     return load_npz_policy(run_dir / POLICY_FILE, rc.task_config.horizon, name=f"{rc.algo}:{run_dir.name}")

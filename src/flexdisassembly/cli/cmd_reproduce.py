@@ -4,10 +4,21 @@ from __future__ import annotations
 
 import shlex
 import sys
+from pathlib import Path
 
+from flexdisassembly.agents import fastest_backend
 from flexdisassembly.agents.run_config import ALGOS, BACKENDS
-from flexdisassembly.cli.common import add_executor_options, add_quiet_option, agent_config_arg, positive_int
-from flexdisassembly.experiments.protocol import TARGETS
+from flexdisassembly.cli.common import (
+    add_executor_options,
+    add_quiet_option,
+    agent_config_arg,
+    executor_from_args,
+    positive_int,
+)
+from flexdisassembly.experiments.protocol import TARGETS, Protocol
+from flexdisassembly.experiments.report import write_report
+from flexdisassembly.extras import require, require_any_backend, require_backend
+from flexdisassembly.runlock import folder_lock
 
 
 def register(sub) -> None:
@@ -30,12 +41,6 @@ def register(sub) -> None:
 
 
 def build_protocol(args):
-    from pathlib import Path
-
-    from flexdisassembly.experiments.protocol import Protocol
-
-    from flexdisassembly.agents import fastest_backend
-
     if args.backend is None:
         args.backend = fastest_backend()
     algos = tuple(a.strip() for a in args.algos.split(",")) if args.algos else None
@@ -47,11 +52,6 @@ def build_protocol(args):
 
 
 def run(args) -> int:
-    from flexdisassembly.cli.common import executor_from_args
-    from flexdisassembly.experiments.report import write_report
-
-    from flexdisassembly.extras import require, require_any_backend, require_backend
-
     if args.backend is None:
         require_any_backend("flexdis reproduce")
     proto = build_protocol(args)
@@ -59,8 +59,6 @@ def run(args) -> int:
     if args.executor == "ray":
         require("ray")
     targets = TARGETS if args.target == "all" else (args.target,)
-    from flexdisassembly.runlock import folder_lock
-
     print(f"reproduce {args.target}: {proto.describe()} -> {proto.out}", flush=True)
     with folder_lock(proto.out, "--out"), executor_from_args(args) as executor:
         result = proto.run(targets, executor)

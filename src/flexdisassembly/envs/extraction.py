@@ -11,6 +11,7 @@ from gymnasium import spaces
 
 from flexdisassembly import scenarios
 from flexdisassembly.envs.sampling import EpisodeSampler
+from flexdisassembly.figures.topview import render_top_view
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.scenarios import Scenario
 from flexdisassembly.task import TaskConfig, guarded_move, step_outcome
@@ -161,8 +162,6 @@ class FlexibleExtractionEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        from flexdisassembly.figures.topview import render_top_view
-
         return render_top_view(np.asarray(self._trace), self._p, self.config)
 
 

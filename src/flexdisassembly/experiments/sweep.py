@@ -17,6 +17,7 @@ from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.evaluation.runs import aggregate, evaluate_run
 from flexdisassembly.experiments.executors import JobFailure, LocalExecutor, raise_failures
 from flexdisassembly.experiments.jobs import EvalJob, TrainJob, run_job
+from flexdisassembly.io import atomic_write_json, atomic_write_text
 
 
 @dataclass
@@ -88,8 +89,6 @@ class Sweep:
 def write_results(out: str | Path, name: str, markdown: str, result: dict[str, Any]) -> None:
     """A study's ``OUT/<name>.md`` and ``.json`` (atomic), the table on stdout, and its
     failures raised last (after everything that finished was written)."""
-    from flexdisassembly.io import atomic_write_json, atomic_write_text
-
     atomic_write_text(Path(out) / f"{name}.md", markdown)
     atomic_write_json(Path(out) / f"{name}.json", result["cells"])
     print(markdown)

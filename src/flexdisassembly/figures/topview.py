@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from flexdisassembly.figures.style import setup_matplotlib
 from flexdisassembly.task import TaskConfig
 
 
 def render_top_view(trace: np.ndarray, p: tuple[float, float, float], config: TaskConfig, size: int = 320) -> np.ndarray:
     """RGB image ``(size, size, 3)`` uint8: G, the preferred direction, the success arc
     and the end-effector path (x right, y up, metres scaled to the workspace)."""
-    from flexdisassembly.figures.style import setup_matplotlib
-
     plt = setup_matplotlib()
     fig, ax = plt.subplots(figsize=(size / 100, size / 100), dpi=100)
     r = config.workspace_radius

@@ -1,0 +1,294 @@
+"""The package's import graph: no cycles, no import against the layer order
+(docs/architecture.md), and lazy internal imports only where they say why.
+
+The graph is read from the source with ``ast`` (nothing is imported), in two parts:
+module-level imports (run when the module is imported: these must not form a cycle) and
+imports inside functions (run later: they may not form a cycle either once hoisted, and
+they must respect the layers just the same). ``from pkg import name`` is an edge to the
+submodule ``pkg.name`` if there is one, else to ``pkg`` (its ``__init__``); the implicit
+import of a module's parent packages is not an edge (as in import-linter), and imports
+under ``if TYPE_CHECKING:`` are left out (never run).
+"""
+
+from __future__ import annotations
+
+import ast
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+PACKAGE = "flexdisassembly"
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+#: The layer order, top to bottom. A module may import from its own top-level package
+#: (e.g. ``planning.grasp`` from ``planning.door_config``) and from any layer below its
+#: own; names in one layer are siblings and do not import each other. ``__init__`` is
+#: the package's own facade (``flexdisassembly/__init__.py``: the env registration,
+#: ``load_policy``, ``__version__``).
+LAYERS: tuple[tuple[str, ...], ...] = (
+    ("cli",),
+    ("ros2",),
+    ("tuning", "benchmarking"),
+    ("experiments",),
+    ("__init__",),
+    ("planning", "evaluation", "deployment"),
+    ("safety",),
+    ("agents", "baselines"),
+    ("envs", "extras"),
+    ("robot", "figures"),
+    ("scenarios",),
+    ("task",),
+    ("rewards",),
+    ("physics",),
+    ("signing",),
+    ("io", "validation", "progress", "runlock", "_array"),
+)
+
+#: Modules in which an import inside a function must say why it is lazy (a ``# lazy: ...``
+#: comment on its line or just above its block of imports): a heavy optional dependency
+#: (MuJoCo, JAX, torch, Ray, ...) behind it.
+LAZY_MUST_SAY_WHY = ("planning", "experiments", "figures", "benchmarking", "cli.cmd_bench", "cli.cmd_reproduce",
+                     "envs.film")
+LAZY_EXEMPT = ("planning.cell",)  # the robot runtime's module (issue 13 part 1)
+
+
+@dataclass(frozen=True)
+class Edge:
+    src: str
+    dst: str
+    line: int
+    lazy: bool  # inside a function
+
+    def __str__(self) -> str:
+        return f"{self.src} -> {self.dst} (line {self.line}{', inside a function' if self.lazy else ''})"
+
+
+def modules(src: Path = SRC) -> dict[str, tuple[Path, bool]]:
+    """Every module of the package: dotted name -> (file, is a package)."""
+    out = {}
+    for path in sorted((src / PACKAGE).rglob("*.py")):
+        parts = list(path.relative_to(src).with_suffix("").parts)
+        is_pkg = parts[-1] == "__init__"
+        out[".".join(parts[:-1] if is_pkg else parts)] = (path, is_pkg)
+    return out
+
+
+def _is_type_checking(node: ast.If) -> bool:
+    t = node.test
+    return (isinstance(t, ast.Name) and t.id == "TYPE_CHECKING") or (
+        isinstance(t, ast.Attribute) and t.attr == "TYPE_CHECKING")
+
+
+def import_edges(mods: dict[str, tuple[Path, bool]]) -> list[Edge]:
+    """Every import of one package module by another, from the source."""
+    def owner(name: str) -> str | None:
+        while name and name not in mods:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    edges: list[Edge] = []
+    for name, (path, is_pkg) in mods.items():
+        def visit(node: ast.AST, lazy: bool) -> None:
+            for child in ast.iter_child_nodes(node):
+                if isinstance(child, ast.If) and _is_type_checking(child):
+                    for sub in child.orelse:
+                        visit(sub, lazy)
+                    continue
+                targets: list[str] = []
+                if isinstance(child, ast.Import):
+                    targets = [a.name for a in child.names]
+                elif isinstance(child, ast.ImportFrom):
+                    base = child.module or ""
+                    if child.level:
+                        pkg = name if is_pkg else name.rpartition(".")[0]
+                        for _ in range(child.level - 1):
+                            pkg = pkg.rpartition(".")[0]
+                        base = f"{pkg}.{base}" if base else pkg
+                    targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in mods else base for a in child.names]
+                for t in targets:
+                    if t == PACKAGE or t.startswith(PACKAGE + "."):
+                        dst = owner(t)
+                        if dst and dst != name:
+                            edges.append(Edge(name, dst, child.lineno, lazy))
+                inner = lazy or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
+                visit(child, inner)
+
+        visit(ast.parse(path.read_text(), str(path)), False)
+    return edges
+
+
+def find_cycle(edges: list[Edge]) -> list[str] | None:
+    """One cycle of the graph (``[a, b, ..., a]``), or None (iterative DFS)."""
+    graph: dict[str, list[str]] = {}
+    for e in edges:
+        graph.setdefault(e.src, []).append(e.dst)
+    state: dict[str, int] = {}  # 1: on the stack, 2: done
+    for root in sorted(graph):
+        if state.get(root):
+            continue
+        stack = [(root, iter(sorted(set(graph.get(root, ())))))]
+        path = [root]
+        state[root] = 1
+        while stack:
+            node, it = stack[-1]
+            nxt = next(it, None)
+            if nxt is None:
+                state[node] = 2
+                stack.pop()
+                path.pop()
+            elif state.get(nxt) == 1:
+                return path[path.index(nxt):] + [nxt]
+            elif not state.get(nxt):
+                state[nxt] = 1
+                path.append(nxt)
+                stack.append((nxt, iter(sorted(set(graph.get(nxt, ()))))))
+    return None
+
+
+def top_package(module: str) -> str:
+    """``flexdisassembly.planning.door`` -> ``planning``; the package itself -> ``__init__``."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else "__init__"
+
+
+def layer_of(layers: tuple[tuple[str, ...], ...]) -> dict[str, int]:
+    return {name: i for i, names in enumerate(layers) for name in names}
+
+
+def against_layers(edges: list[Edge], layers: tuple[tuple[str, ...], ...]) -> list[str]:
+    """Every edge that goes up the layer order, or sideways between two siblings; one
+    line each, naming the edge and both layers. A package missing from ``layers`` is
+    reported too (a new package needs its place)."""
+    rank = layer_of(layers)
+    out = []
+    for e in edges:
+        a, b = top_package(e.src), top_package(e.dst)
+        if a == b:
+            continue
+        for pkg in (a, b):
+            if pkg not in rank:
+                out.append(f"{pkg}: not in the layer order (tests/test_architecture.py LAYERS), imported by {e}")
+        if a in rank and b in rank and rank[b] <= rank[a]:
+            how = "up" if rank[b] < rank[a] else "sideways"
+            out.append(f"{e} goes {how}: {a} is layer {rank[a]} {layers[rank[a]]}, {b} is layer {rank[b]} {layers[rank[b]]}")
+    return sorted(set(out))
+
+
+@pytest.fixture(scope="module")
+def graph() -> tuple[dict[str, tuple[Path, bool]], list[Edge]]:
+    mods = modules()
+    return mods, import_edges(mods)
+
+
+def test_the_graph_is_read(graph):
+    mods, edges = graph
+    assert len(mods) > 100 and "flexdisassembly.planning.door" in mods
+    names = {(e.src, e.dst) for e in edges if not e.lazy}
+    assert ("flexdisassembly.planning.scene", "flexdisassembly.planning.seal") in names
+    assert any(e.lazy for e in edges)  # imports inside functions are seen, and kept apart
+
+
+def test_no_cycle_among_module_level_imports(graph):
+    _, edges = graph
+    cycle = find_cycle([e for e in edges if not e.lazy])
+    assert cycle is None, "import cycle (module level): " + " -> ".join(cycle)
+
+
+def test_no_cycle_once_every_import_is_hoisted(graph):
+    """Imports inside functions hide no cycle either: each could move to the top."""
+    _, edges = graph
+    cycle = find_cycle(edges)
+    assert cycle is None, "import cycle (counting imports inside functions): " + " -> ".join(cycle)
+
+
+def test_no_import_against_the_layer_order(graph):
+    _, edges = graph
+    bad = against_layers(edges, LAYERS)
+    assert not bad, "imports against the layer order (docs/architecture.md):\n" + "\n".join(bad)
+
+
+def test_every_package_has_a_layer(graph):
+    mods, _ = graph
+    rank = layer_of(LAYERS)
+    missing = sorted({top_package(m) for m in mods} - set(rank))
+    assert not missing, f"packages with no place in LAYERS: {missing}"
+
+
+def silent_lazy_imports(mods: dict[str, tuple[Path, bool]], edges: list[Edge]) -> list[str]:
+    """Imports inside functions of :data:`LAZY_MUST_SAY_WHY` modules with no ``# lazy`` comment."""
+    silent = []
+    for e in edges:
+        short = e.src[len(PACKAGE) + 1:]
+        if not e.lazy or short.startswith(LAZY_EXEMPT) or not any(
+                short == m or short.startswith(m + ".") for m in LAZY_MUST_SAY_WHY):
+            continue
+        lines = mods[e.src][0].read_text().splitlines()
+        i = e.line - 1  # the import's line, then the imports and comments just above it
+        near = [lines[i]]
+        while i > 0 and lines[i - 1].strip().startswith(("#", "from ", "import ")):
+            i -= 1
+            near.append(lines[i])
+        if not any("# lazy" in line for line in near):
+            silent.append(str(e))
+    return silent
+
+
+def test_lazy_internal_imports_say_why(graph):
+    silent = silent_lazy_imports(*graph)
+    assert not silent, "imports inside functions without a '# lazy: why' comment:\n" + "\n".join(silent)
+
+
+# -- the checks can fail: a synthetic graph -------------------------------------------------
+def _edges(*pairs: tuple[str, str], lazy: bool = False) -> list[Edge]:
+    return [Edge(f"{PACKAGE}.{a}", f"{PACKAGE}.{b}", 1, lazy) for a, b in pairs]
+
+
+def test_self_check_finds_a_cycle():
+    edges = _edges(("planning.door", "planning.seal"), ("planning.seal", "planning.grasp"),
+                   ("planning.grasp", "planning.door"), ("planning.scene", "planning.seal"))
+    cycle = find_cycle(edges)
+    assert cycle is not None and cycle[0] == cycle[-1] and len(cycle) == 4
+    assert set(cycle) == {f"{PACKAGE}.planning.{m}" for m in ("door", "seal", "grasp")}
+    assert find_cycle(edges[1:]) is None
+    assert find_cycle(_edges(("a", "b"), ("b", "a"), lazy=True)) is not None
+
+
+def test_self_check_finds_upward_and_sideways_imports():
+    layers = (("cli",), ("experiments",), ("planning", "evaluation"), ("envs",), ("robot",))
+    edges = _edges(("cli.main", "experiments.jobs"), ("robot.video", "envs.extraction"),
+                   ("planning.local_planner", "evaluation.runs"), ("envs.mujoco_env", "robot.model"),
+                   ("experiments.jobs", "experiments.plan"), ("envs.x", "nowhere.y"))
+    bad = against_layers(edges, layers)
+    assert any("robot.video -> flexdisassembly.envs.extraction (line 1) goes up" in b for b in bad), bad
+    assert any("planning.local_planner" in b and "sideways" in b for b in bad), bad
+    assert any(b.startswith("nowhere: not in the layer order") for b in bad), bad
+    assert len(bad) == 3, bad
+
+
+def test_self_check_reads_imports_from_source(tmp_path):
+    pkg = tmp_path / PACKAGE
+    (pkg / "envs").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "envs" / "__init__.py").write_text("from flexdisassembly.envs import a\n")
+    (pkg / "envs" / "a.py").write_text("from . import b\n\ndef f():\n    from flexdisassembly import robot\n")
+    (pkg / "envs" / "b.py").write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from flexdisassembly.envs import a\n")
+    (pkg / "robot.py").write_text("import flexdisassembly.envs.a\n")
+    edges = import_edges(modules(tmp_path))
+    got = {(e.src[len(PACKAGE) + 1:], e.dst[len(PACKAGE) + 1:] if e.dst != PACKAGE else "", e.lazy) for e in edges}
+    assert got == {("envs", "envs.a", False), ("envs.a", "envs.b", False), ("envs.a", "robot", True),
+                   ("robot", "envs.a", False)}
+    assert find_cycle([e for e in edges if not e.lazy]) is None
+    assert find_cycle(edges) == [f"{PACKAGE}.envs.a", f"{PACKAGE}.robot", f"{PACKAGE}.envs.a"]
+
+
+def test_self_check_finds_a_silent_lazy_import(tmp_path):
+    pkg = tmp_path / PACKAGE / "planning"
+    pkg.mkdir(parents=True)
+    (tmp_path / PACKAGE / "__init__.py").write_text("")
+    (tmp_path / PACKAGE / "robot.py").write_text("")
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("def f():\n    from flexdisassembly import robot\n\n\n"
+                              "def g():\n    # lazy: MuJoCo\n    from flexdisassembly import robot\n")
+    mods = modules(tmp_path)
+    assert silent_lazy_imports(mods, import_edges(mods)) == [f"{PACKAGE}.planning.a -> {PACKAGE}.robot (line 2, inside a function)"]
