@@ -24,7 +24,8 @@ from typing import Any, Callable
 import numpy as np
 
 from flexdisassembly.planning.cell import CONTROL_DT, DoorCell
-from flexdisassembly.planning.door import SEAL_MODELS, DoorConfig, load_door
+from flexdisassembly.planning.door_config import SEAL_MODELS, DoorConfig
+from flexdisassembly.planning.door_files import load_door
 from flexdisassembly.planning.global_planner import GlobalPlanner, PlanningError
 from flexdisassembly.planning.local_planner import LocalPlanner, make_local_planner
 from flexdisassembly.planning.manager import Outcome, PlannerManager, PointRecord

@@ -28,15 +28,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flexdisassembly.planning.door import (
-    ROBOT_PREFIX,
-    DoorConfig,
-    GraspPoint,
-    base_pose_quat,
-    compile_scene,
-    grasp_points,
-    seal_height,
-)
+from flexdisassembly.planning.door_config import DoorConfig
+from flexdisassembly.planning.grasp import GraspPoint, grasp_points, seal_height
+from flexdisassembly.planning.scene import ROBOT_PREFIX, base_pose_quat, compile_scene
 from flexdisassembly.robot.controller import solve_ik
 from flexdisassembly.robot.kinematics import VELOCITY_LIMITS
 from flexdisassembly.robot.model import JOINT_NAMES
