@@ -3,13 +3,19 @@ episode draws (paper section 4.2.1).
 
 Presets: ``S`` structured (k 200, phi 0), ``O`` operation range (k U[200, 700], phi
 U[-30, 30]), ``U`` unexplored (k 1000, phi 60). Two letters mix them, k-letter first:
-``UO`` takes k from U and the direction from O. One text form is used everywhere::
+``UO`` takes k from U and the direction from O. These forms are accepted everywhere::
 
     S        SS   OO   UO   OU   UU         presets (S = SS, O = OO, U = UU)
     k=450,phi=-20                           fixed values
     k=200:700,phi=-30:30                    uniform ranges lo:hi
     k=U,phi=O                               a preset letter per field
     path/to/scenario.yaml | .toml           a file {k: 450 | [lo, hi] | "U", phi: ..., name: ...}
+
+Every form is resolved once, by :func:`parse`, into a :class:`Scenario` (a frozen
+value: two scenarios are equal when they draw the same elements; ``name`` is a label).
+Its one canonical text, :meth:`Scenario.canonical` (the preset letters when the values
+are a preset's, else ``k=...,phi=...``), is what a run folder's ``run.yaml`` stores and
+what a command hands to another; ``parse(s.canonical()) == s`` for every scenario.
 
 The task admits ``phi`` in [-90, 90] deg: the half-space in front of the door (beyond,
 ``p`` would point into the door; docs/task.md). Invalid input raises
@@ -22,7 +28,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -60,16 +66,22 @@ class Range:
 
 
 def _fmt(x: float) -> str:
-    return f"{x:g}"
+    """Shortest text that reads back as the same float (``200``, ``12.5``, ``1e+05``)."""
+    x = float(x) + 0.0  # -0.0 -> 0.0: one text for equal values
+    short = f"{x:g}"
+    return short if float(short) == x else repr(x)
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """Distribution of elements: ``k`` (N/m) and ``phi`` (deg), each fixed or a range."""
+    """Distribution of elements: ``k`` (N/m) and ``phi`` (deg), each fixed or a range.
+
+    ``name`` labels it in tables and logs (the text it was given as, a file's ``name`` key
+    or stem); it takes no part in equality: ``parse("S") == parse("k=200,phi=0")``."""
 
     k: Range
     phi_deg: Range
-    name: str = ""
+    name: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
         _check_range("k", self.k, low=0.0, low_open=True, high=K_MAX, allowed=f"k in (0, {K_MAX:g}] (N/m)")
@@ -93,8 +105,19 @@ class Scenario:
         return self.k.sample(u_k), self.phi_deg.sample(u_phi)
 
     def text(self) -> str:
-        """Canonical text form (parses back to an equal scenario, name aside)."""
+        """The values spelled out, ``k=...,phi=...`` (preset letters expanded): the form
+        evaluation cache keys and file names are made of."""
         return f"k={self.k.text()},phi={self.phi_deg.text()}"
+
+    def canonical(self) -> str:
+        """The scenario's one text: a preset's letters (``SS``, ``UO``) when its values are
+        a preset's, else :meth:`text`. Equal scenarios give the same text, and
+        ``parse(s.canonical()) == s``; ``run.yaml`` stores it."""
+        for a, k in PRESET_K.items():
+            for b, phi in PRESET_PHI.items():
+                if (self.k, self.phi_deg) == (k, phi):
+                    return a + b
+        return self.text()
 
     def describe(self) -> str:
         return f"{self.name}: k {self.k.text()} N/m, phi {self.phi_deg.text()} deg"
@@ -246,6 +269,11 @@ def parse(spec: str | Scenario | Mapping[str, Any]) -> Scenario:
             raise ScenarioError(f"scenario: key {key!r} given twice")
         fields[key] = value
     return from_mapping(fields, name=text.replace(" ", ""))
+
+
+def canonical(spec: str | Scenario | Mapping[str, Any]) -> str:
+    """The canonical text (:meth:`Scenario.canonical`) of any accepted scenario form."""
+    return parse(spec).canonical()
 
 
 def expand(spec: str | Scenario | Mapping[str, Any]) -> list[Scenario]:

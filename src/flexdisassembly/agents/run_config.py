@@ -85,10 +85,14 @@ class RunConfig:
 
     Args:
         algo: ``sac``, ``ddpg`` or ``ppo``.
-        scenario: training scenario, in the text form (``SS``, ``k=200:700,phi=-30:30``).
+        scenario: training scenario: any form :func:`flexdisassembly.scenarios.parse` takes
+            (a :class:`~flexdisassembly.scenarios.Scenario`, ``SS``, ``k=200:700,phi=-30:30``,
+            a scenario file). Resolved once here: the field then holds the canonical text
+            (what ``run.yaml`` stores), :attr:`scenario_obj` the parsed scenario.
         steps: environment steps to train (all parallel envs together).
         seed: training seed.
-        backend: ``sb3`` or ``jax``.
+        backend: the agent backend, ``sb3`` or ``jax`` (not the simulator: training runs on
+            the analytic task; evaluations pick a simulator with ``--sim``).
         hyperparameters: the agent config (see ``src/flexdisassembly/data/agents/<algo>.yaml``).
         task: :class:`~flexdisassembly.task.TaskConfig` settings that differ from the defaults
             (the reward mode and ``R_min`` strategy live here).
@@ -111,8 +115,8 @@ class RunConfig:
             raise ValueError(f"steps: must be an integer >= 1, got {self.steps!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed: must be an integer >= 0, got {self.seed!r}")
-        scen = scenarios.parse(self.scenario)
-        self.scenario = scen.name if _is_preset(self.scenario) else scen.text()
+        self._scenario = scenarios.parse(self.scenario)
+        self.scenario = self._scenario.canonical()
         TaskConfig.from_kwargs(**self.task)  # validates
         merged = default_hyperparameters(self.algo)
         merged.update(copy.deepcopy(self.hyperparameters))
@@ -125,7 +129,11 @@ class RunConfig:
 
     @property
     def scenario_obj(self) -> scenarios.Scenario:
-        return scenarios.parse(self.scenario)
+        """The parsed scenario (parsed once, in ``__post_init__``; again only if ``scenario``
+        was reassigned since)."""
+        if self._scenario.canonical() != self.scenario:
+            self._scenario = scenarios.parse(self.scenario)
+        return self._scenario
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -153,10 +161,6 @@ class RunConfig:
     def same_run(self, other: "RunConfig") -> bool:
         """Whether two configs describe the same training (for resuming safely)."""
         return self.to_dict() == other.to_dict()
-
-
-def _is_preset(text: str) -> bool:
-    return isinstance(text, str) and "=" not in text and not text.lower().endswith((".yaml", ".yml", ".toml"))
 
 
 def is_finished(run_dir: str | Path) -> bool:

@@ -108,7 +108,7 @@ def make_training_env(rc: RunConfig, run_dir: Path | None = None, resuming: bool
     from stable_baselines3.common.vec_env import VecNormalize
 
     n_envs = int(rc.hyperparameters.get("n_envs", 1))
-    env_kwargs = {"scenario": rc.scenario, **rc.task}
+    env_kwargs = {"scenario": rc.scenario_obj, **rc.task}
     monitor_dir = str(run_dir / "monitor") if run_dir is not None else None
     spec = rc.hyperparameters.get("features")
     horizon = rc.task_config.horizon

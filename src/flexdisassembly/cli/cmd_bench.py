@@ -189,7 +189,7 @@ def run(args) -> int:
     for b in backends:
         if b not in ("jax", "sb3"):
             raise ValueError(f"--backends: unknown backend {b!r}; allowed: jax, sb3")
-    scen = args.scenario.name if args.scenario.name.isalpha() else args.scenario.text()
+    scen = args.scenario.canonical()
     report = bench_training(args.algo, args.seeds, args.steps, scen, sb3_seeds=args.sb3_seeds, backends=backends,
                             workers=args.workers, episodes=args.episodes, out=args.out)
     rows = []

@@ -75,7 +75,7 @@ def run_sim(args) -> int:
 
     if not 0 < args.sensor_rate <= 2000:
         raise ValueError(f"--sensor-rate: {args.sensor_rate} is out of range; allowed: (0, 2000] Hz")
-    return spin(args.scenario.text(), robot=args.robot, seed=args.seed, sensor_rate=args.sensor_rate)
+    return spin(args.scenario.canonical(), robot=args.robot, seed=args.seed, sensor_rate=args.sensor_rate)
 
 
 def run_demo(args) -> int:
@@ -92,7 +92,7 @@ def run_demo(args) -> int:
     from flexdisassembly.io import atomic_write_json
     from flexdisassembly.ros2.demo import run_demo as demo
 
-    result = demo(args.policy, args.scenario.text(), args.episodes, robot=args.robot, force_limit=args.force_limit,
+    result = demo(args.policy, args.scenario.canonical(), args.episodes, robot=args.robot, force_limit=args.force_limit,
                   rate=args.rate, seed=args.seed, phi_deg=args.phi_deg, log_dir=args.logs)
     m, loop = result["metrics"], result["loop"]
     print(f"ros2 demo: {args.policy} on {result['scenario']} ({result['env']}), {args.episodes} extractions over DDS: "
@@ -107,7 +107,7 @@ def run_demo(args) -> int:
 
 
 def _argv(args) -> list[str]:
-    out = ["ros2", "demo", "--policy", args.policy, "--scenario", args.scenario.text(), "--episodes", str(args.episodes),
+    out = ["ros2", "demo", "--policy", args.policy, "--scenario", args.scenario.canonical(), "--episodes", str(args.episodes),
            "--force-limit", str(args.force_limit), "--rate", str(args.rate), "--seed", str(args.seed)]
     for flag, value in (("--json", args.json), ("--phi-deg", args.phi_deg), ("--logs", args.logs)):
         if value is not None:

@@ -60,7 +60,7 @@ def resolve(args) -> RunConfig:
     if "algo" not in base:
         raise ValueError("--algo: required (sac, ddpg or ppo) unless --config is a run.yaml")
     if args.scenario is not None:
-        base["scenario"] = args.scenario.name if args.scenario.name.isalpha() else args.scenario.text()
+        base["scenario"] = args.scenario  # parsed once, by argparse; RunConfig keeps it and its canonical text
     for key in ("steps", "seed", "backend"):
         if getattr(args, key) is not None:
             base[key] = getattr(args, key)

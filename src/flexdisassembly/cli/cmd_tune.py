@@ -64,8 +64,7 @@ def build_job(args):
     from flexdisassembly.tuning.space import load_space
     from flexdisassembly.tuning.study import TuneJob
 
-    scen = args.scenario
-    scenario = scen.name if scen.name.isalpha() else scen.text()
+    scenario = args.scenario.canonical()
     study = args.study or f"{args.algo}-{_slug(scenario)}"
     if args.out:
         out = Path(args.out)

@@ -68,7 +68,7 @@ def run_demo(policy: str, scenario: str, episodes: int, *, robot: bool = False, 
                              f"({scen.text()}) it cannot be told the element's direction over ROS")
         phi_deg = scen.phi_deg.lo  # the door model's direction, as a real cell would be told
     base = [sys.executable, "-m", "flexdisassembly.cli.main", "ros2"]
-    sim_cmd = base + ["sim", "--scenario", scen.text(), "--seed", str(seed)] + (["--robot"] if robot else [])
+    sim_cmd = base + ["sim", "--scenario", scen.canonical(), "--seed", str(seed)] + (["--robot"] if robot else [])
     ctl_cmd = base + ["controller", "--policy", str(policy), "--force-limit", str(force_limit), "--rate", str(rate),
                       "--watchdog", str(watchdog)] + ([] if phi_deg is None else ["--phi-deg", str(phi_deg)])
     logs = Path(log_dir) if log_dir else None

@@ -103,7 +103,7 @@ def pruning_callback(trial: Any, rc: Any, every: int, episodes: int, seed: int =
             while self.model.num_timesteps >= self.next_k * every and self.next_k * every < rc.steps:
                 step = self.next_k * every
                 self.next_k += 1
-                metrics, _ = evaluate_policy(LivePolicy(self.model, rc), rc.scenario, episodes, seed=seed, config=cfg)
+                metrics, _ = evaluate_policy(LivePolicy(self.model, rc), rc.scenario_obj, episodes, seed=seed, config=cfg)
                 value = objective_value(metrics)
                 trial.report(value, step)
                 if trial.should_prune():
@@ -135,7 +135,7 @@ def run_trial(trial: Any, job: Any, space: Any) -> float:
         atomic_write_json(run_dir / PRUNED_FILE, {"step": p.step, "score": p.value, "trial": trial.number})
         shutil.rmtree(run_dir / "checkpoint", ignore_errors=True)  # never resumed
         raise optuna.TrialPruned(str(p)) from None
-    metrics = evaluate_run(run_dir, rc.scenario, job.episodes, seed=VALIDATION_SEED)
+    metrics = evaluate_run(run_dir, rc.scenario_obj, job.episodes, seed=VALIDATION_SEED)
     trial.set_user_attr("mean_reward", float(metrics["mean_reward"]))
     trial.set_user_attr("success_rate", float(metrics["success_rate"]))
     return objective_value(metrics)
