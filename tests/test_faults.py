@@ -640,6 +640,6 @@ def test_kill_9_of_sb3_train_resumes_from_its_checkpoint(tmp_path):
 def test_kill_9_of_jax_train_resumes_from_its_checkpoint(tmp_path):
     pytest.importorskip("jax")
     result = _train_kill_resume(tmp_path, "jax", 60_000, 4_096, "jax_checkpoint.npz")
-    assert result["resumed_from_step"] >= 4_096 and result["steps"] >= 60_000
+    assert result["resumed_from"] >= 4_096 and result["steps"] >= 60_000  # the key SB3 writes too
     assert not (tmp_path / "jax" / "jax_checkpoint.npz").exists()
     assert yaml.safe_load((tmp_path / "jax" / "run.yaml").read_text())["backend"] == "jax"

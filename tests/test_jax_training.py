@@ -9,6 +9,7 @@ from flexdisassembly.agents import RunConfig, load_policy  # noqa: E402
 from flexdisassembly.agents.curve import Curve  # noqa: E402
 from flexdisassembly.agents.jax_backend import train_seeds  # noqa: E402
 from flexdisassembly.agents.jax_backend.trainer import CHECKPOINT_FILE  # noqa: E402
+from flexdisassembly.agents.run_folder import RESULT_FIELDS  # noqa: E402
 from flexdisassembly.evaluation import evaluate_policy  # noqa: E402
 
 
@@ -37,6 +38,7 @@ def test_vmapped_training_beats_random_and_seeds_differ(tmp_path, algo, steps, r
     results = train_seeds(rcs, dirs, log_every=1_000)
     assert [r["seed"] for r in results] == [0, 1]
     assert all(r["steps"] >= steps and r["seeds_in_program"] == 2 for r in results)
+    assert all(list(r) == list(RESULT_FIELDS) and r["resumed_from"] is None for r in results)  # the one schema
     random, _ = evaluate_policy(random_policy, "S", 30)
     policies = []
     for d, rc in zip(dirs, rcs):
@@ -86,7 +88,7 @@ def test_interrupted_group_resumes_from_its_checkpoint(tmp_path):
         train_seeds(rcs, dirs, log_every=2_048, checkpoint_every_s=0.0, progress=interrupt_after_two_chunks)
     assert all((d / CHECKPOINT_FILE).is_file() and not (d / "result.json").exists() for d in dirs)
     results = train_seeds(rcs, dirs, log_every=2_048)
-    assert all(r["resumed_from_step"] == 4_096 for r in results)
+    assert all(r["resumed_from"] == 4_096 for r in results)  # one result.json schema for both backends
     # identical to an uninterrupted run: the checkpoint holds the whole state, RNG keys included
     rcs2, dirs2 = _group("ppo", 6_144, [0, 1], tmp_path / "straight")
     train_seeds(rcs2, dirs2, log_every=2_048)

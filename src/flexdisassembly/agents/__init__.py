@@ -1,4 +1,5 @@
-"""Agents: training runs (SAC, DDPG, PPO) on either backend, and trained policies.
+"""Agents: training runs (SAC, DDPG, PPO) on either agent backend (``sb3``, ``jax``), and
+trained policies.
 
 * :func:`train` trains one :class:`RunConfig` into a run folder (resuming if it was
   interrupted, returning at once if it finished).
@@ -12,7 +13,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, default_hyperparameters, is_finished
+from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, default_hyperparameters
+from flexdisassembly.agents.run_folder import POLICY_FILE, RUN_FILE, is_finished
 
 
 def fastest_backend() -> str:
@@ -24,7 +26,8 @@ def fastest_backend() -> str:
 
 
 def train(rc: RunConfig, run_dir: str | Path, **kwargs: Any) -> dict[str, Any]:
-    """Train ``rc`` into ``run_dir`` with its backend; returns ``result.json``'s content."""
+    """Train ``rc`` into ``run_dir`` with its agent backend; returns ``result.json``'s content
+    (the same keys on both backends: :data:`flexdisassembly.agents.run_folder.RESULT_FIELDS`)."""
     if rc.backend == "sb3":
         from flexdisassembly.agents import sb3_backend
 
@@ -33,7 +36,7 @@ def train(rc: RunConfig, run_dir: str | Path, **kwargs: Any) -> dict[str, Any]:
         from flexdisassembly.agents import jax_backend
 
         return jax_backend.train_seeds([rc], [Path(run_dir)], **kwargs)[0]
-    raise ValueError(f"backend: unknown backend {rc.backend!r}; allowed: {', '.join(BACKENDS)}")
+    raise ValueError(f"backend: unknown agent backend {rc.backend!r}; allowed: {', '.join(BACKENDS)}")
 
 
 def load_policy(run_dir: str | Path):
@@ -41,8 +44,8 @@ def load_policy(run_dir: str | Path):
     from flexdisassembly.agents.pretrained import resolve_run_dir
 
     run_dir = resolve_run_dir(run_dir)
-    if not (run_dir / "run.yaml").is_file():
-        raise FileNotFoundError(f"run folder: {str(run_dir)!r} has no run.yaml (not a run folder?)")
+    if not (run_dir / RUN_FILE).is_file():
+        raise FileNotFoundError(f"run folder: {str(run_dir)!r} has no {RUN_FILE} (not a run folder?)")
     rc = RunConfig.load(run_dir)
     if not is_finished(run_dir):
         raise FileNotFoundError(f"run folder: {str(run_dir)!r} is not finished (no result.json); rerun its train command")
@@ -50,7 +53,7 @@ def load_policy(run_dir: str | Path):
         from flexdisassembly.agents.sb3_backend import SB3Policy
 
         return SB3Policy(run_dir)
-    from flexdisassembly.agents.jax_backend.policy import POLICY_FILE, JaxPolicy
+    from flexdisassembly.agents.jax_backend.policy import JaxPolicy
     from flexdisassembly.agents.sb3_export import POLICY_KEYS, read_npz
 
     # read once, checked: a missing, truncated or incomplete file is one clear line

@@ -12,7 +12,7 @@ import csv
 import io
 from pathlib import Path
 
-from flexdisassembly.agents.run_config import CURVE_COLUMNS, CURVE_FILE
+from flexdisassembly.agents.run_folder import CURVE_COLUMNS, CURVE_FILE
 from flexdisassembly.io import atomic_write_text
 
 

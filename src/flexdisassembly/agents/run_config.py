@@ -1,13 +1,8 @@
 """What a training run is: the resolved configuration written into its run folder.
 
-A run folder (``RUN_DIR``) holds, whatever the backend:
-
-* ``run.yaml``: this :class:`RunConfig`, fully resolved (what ``--config`` can load back);
-* the policy, ``policy.npz`` (both backends; read without pickle). SB3 also keeps
-  ``model.zip`` + ``vecnormalize.npz`` for continuing training;
-* ``curve.csv``: the learning curve, columns ``step, episodes, mean_reward, success_rate``
-  (training episodes finished in each logging interval);
-* ``result.json``: written last and atomically; its presence means the run finished.
+``run.yaml`` holds this :class:`RunConfig`, fully resolved (what ``--config`` can load
+back). The rest of the folder (its file names, the same-run guard, ``result.json``) is
+:mod:`flexdisassembly.agents.run_folder`'s.
 """
 
 from __future__ import annotations
@@ -21,16 +16,18 @@ from typing import Any
 import yaml
 
 from flexdisassembly import scenarios
+from flexdisassembly.agents.run_folder import CURVE_COLUMNS, CURVE_FILE, RESULT_FILE, RUN_FILE, is_finished
 from flexdisassembly.io import atomic_write_text
 from flexdisassembly.task import TaskConfig
 from flexdisassembly.validation import check_hyperparameter_values, load_yaml
 
 ALGOS = ("sac", "ddpg", "ppo")
+#: Agent backends (who trains): Stable-Baselines3 or the JAX one. Not the simulator an
+#: evaluation runs on (``analytic`` / ``mujoco``: :mod:`flexdisassembly.envs.simulators`).
 BACKENDS = ("sb3", "jax")
-RUN_FILE = "run.yaml"
-RESULT_FILE = "result.json"
-CURVE_FILE = "curve.csv"
-CURVE_COLUMNS = ("step", "episodes", "mean_reward", "success_rate")
+__all__ = ["ALGOS", "BACKENDS", "CURVE_COLUMNS", "CURVE_FILE", "RESULT_FILE", "RUN_FILE", "RunConfig",
+           "agent_config_dir", "agent_config_path", "default_hyperparameters", "is_finished", "shipped_agent_configs",
+           "shipped_config_algo"]
 
 
 def agent_config_dir() -> Path:
@@ -110,7 +107,7 @@ class RunConfig:
         if self.algo not in ALGOS:
             raise ValueError(f"algo: unknown algorithm {self.algo!r}; allowed: {', '.join(ALGOS)}")
         if self.backend not in BACKENDS:
-            raise ValueError(f"backend: unknown backend {self.backend!r}; allowed: {', '.join(BACKENDS)}")
+            raise ValueError(f"backend: unknown agent backend {self.backend!r}; allowed: {', '.join(BACKENDS)}")
         if isinstance(self.steps, bool) or not isinstance(self.steps, int) or self.steps < 1:
             raise ValueError(f"steps: must be an integer >= 1, got {self.steps!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
@@ -162,6 +159,3 @@ class RunConfig:
         """Whether two configs describe the same training (for resuming safely)."""
         return self.to_dict() == other.to_dict()
 
-
-def is_finished(run_dir: str | Path) -> bool:
-    return (Path(run_dir) / RESULT_FILE).is_file()

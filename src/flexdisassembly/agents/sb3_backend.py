@@ -25,17 +25,28 @@ import numpy as np
 
 from flexdisassembly.agents.curve import Curve
 from flexdisassembly.agents.features import FeatureWrapper, make_features
-from flexdisassembly.agents.run_config import RESULT_FILE, RunConfig
+from flexdisassembly.agents.run_config import RunConfig
+from flexdisassembly.agents.run_folder import (
+    CHECKPOINT_DIR,
+    CHECKPOINT_STATE_FILE,
+    MODEL_FILE,
+    MONITOR_DIR,
+    NORMALIZER_FILE,
+    REPLAY_FILE,
+    TB_DIR,
+    check_same_run,
+    is_finished,
+    make_result,
+    read_result,
+    write_result,
+)
 from flexdisassembly.agents.sb3_export import export_model, load_normalizer, save_normalizer
 from flexdisassembly.envs import ENV_ID
 from flexdisassembly.io import atomic_write_json, read_json
 from flexdisassembly.signing import sign
 
-MODEL_FILE = "model.zip"
-NORMALIZER_FILE = "vecnormalize.npz"
-CHECKPOINT_DIR = "checkpoint"
 #: The files of a checkpoint that hold pickles (loaded only when signed or trusted).
-PICKLED = [MODEL_FILE, "replay_buffer.pkl"]
+PICKLED = [MODEL_FILE, REPLAY_FILE]
 
 #: Hyperparameter keys each algorithm accepts (``src/flexdisassembly/data/agents/<algo>.yaml``).
 COMMON_KEYS = {"learning_rate", "learning_rate_schedule", "gamma", "net_arch", "n_envs", "normalize_observations", "features"}
@@ -109,7 +120,7 @@ def make_training_env(rc: RunConfig, run_dir: Path | None = None, resuming: bool
 
     n_envs = int(rc.hyperparameters.get("n_envs", 1))
     env_kwargs = {"scenario": rc.scenario_obj, **rc.task}
-    monitor_dir = str(run_dir / "monitor") if run_dir is not None else None
+    monitor_dir = str(run_dir / MONITOR_DIR) if run_dir is not None else None
     spec = rc.hyperparameters.get("features")
     horizon = rc.task_config.horizon
     make_features(spec, horizon)  # validate before starting processes
@@ -161,10 +172,10 @@ def save_checkpoint(model, run_dir: Path, rc: RunConfig, curve: Curve) -> Path:
     model.save(tmp / MODEL_FILE)
     save_normalizer(model.get_vec_normalize_env(), tmp / NORMALIZER_FILE)
     if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
-        model.save_replay_buffer(tmp / "replay_buffer.pkl")
+        model.save_replay_buffer(tmp / REPLAY_FILE)
     sign(tmp, PICKLED)
     curve.until(model.num_timesteps).save(tmp)
-    atomic_write_json(tmp / "state.json", {"num_timesteps": int(model.num_timesteps), "run": rc.to_dict()})
+    atomic_write_json(tmp / CHECKPOINT_STATE_FILE, {"num_timesteps": int(model.num_timesteps), "run": rc.to_dict()})
     old = run_dir / (CHECKPOINT_DIR + ".old")
     if final.exists():
         if old.exists():
@@ -207,34 +218,28 @@ def _train_locked(rc, run_dir, checkpoint_every, log_every, progress, torch_thre
 
     from flexdisassembly.signing import require_trusted
 
-    result_path = run_dir / RESULT_FILE
-    existing = run_dir / "run.yaml"
-    if existing.is_file() and not RunConfig.load(existing).same_run(rc):
-        raise ValueError(
-            f"run folder: {str(run_dir)!r} holds a different run (see its run.yaml); "
-            "use another --out or delete it"
-        )
-    if result_path.is_file():
-        return read_json(result_path)
+    check_same_run(run_dir, rc)
+    if is_finished(run_dir):
+        return read_result(run_dir)
     rc.save(run_dir)
     torch.set_num_threads(torch_threads)
     cls = _algo_class(rc.algo)
     ckpt = run_dir / CHECKPOINT_DIR
-    venv = make_training_env(rc, run_dir, resuming=(ckpt / "state.json").is_file())
+    venv = make_training_env(rc, run_dir, resuming=(ckpt / CHECKPOINT_STATE_FILE).is_file())
     log_every = log_every or max(1_000, min(10_000, rc.steps // 50))
     started = time.perf_counter()
-    if (ckpt / "state.json").is_file():
+    if (ckpt / CHECKPOINT_STATE_FILE).is_file():
         require_trusted(ckpt, PICKLED, trust_checkpoint)
-        state_file = read_json(ckpt / "state.json")
+        state_file = read_json(ckpt / CHECKPOINT_STATE_FILE)
         venv = load_normalizer(ckpt / NORMALIZER_FILE, venv.venv)
-        model = cls.load(ckpt / MODEL_FILE, env=venv, device="cpu", tensorboard_log=str(run_dir / "tb"))
-        if (ckpt / "replay_buffer.pkl").is_file():
-            model.load_replay_buffer(ckpt / "replay_buffer.pkl")
+        model = cls.load(ckpt / MODEL_FILE, env=venv, device="cpu", tensorboard_log=str(run_dir / TB_DIR))
+        if (ckpt / REPLAY_FILE).is_file():
+            model.load_replay_buffer(ckpt / REPLAY_FILE)
         curve = Curve(log_every, Curve.load_rows(ckpt))
         done_steps = int(state_file["num_timesteps"])
         resumed_from = done_steps
     else:
-        model = cls("MlpPolicy", venv, seed=rc.seed, device="cpu", tensorboard_log=str(run_dir / "tb"), **_model_kwargs(rc))
+        model = cls("MlpPolicy", venv, seed=rc.seed, device="cpu", tensorboard_log=str(run_dir / TB_DIR), **_model_kwargs(rc))
         curve = Curve(log_every)
         done_steps = 0
         resumed_from = None
@@ -261,14 +266,22 @@ def _train_locked(rc, run_dir, checkpoint_every, log_every, progress, torch_thre
     sign(run_dir, [MODEL_FILE])
     export_model(model, rc.algo, run_dir, rc.hyperparameters.get("features"))
     curve.save(run_dir)
-    result = {
-        "steps": int(model.num_timesteps),
-        "wall_s": wall,
-        "steps_per_s": (model.num_timesteps - done_steps) / wall if wall > 0 else float("nan"),
-        "resumed_from": resumed_from,
-        "backend": "sb3",
-    }
-    atomic_write_json(result_path, result)
+    rate = (model.num_timesteps - done_steps) / wall if wall > 0 else float("nan")
+    last = curve.rows[-1] if curve.rows else {}
+    result = make_result(
+        rc,
+        steps=int(model.num_timesteps),
+        wall_s=wall,
+        steps_per_s=rate,
+        train_s=wall,  # nothing is compiled: all of it is training
+        compile_s=None,
+        seeds_in_program=1,
+        aggregate_steps_per_s=rate,
+        resumed_from=resumed_from,
+        final_training_success_rate=last.get("success_rate"),
+        final_training_mean_reward=last.get("mean_reward"),
+    )
+    write_result(run_dir, result)
     if ckpt.exists():
         shutil.rmtree(ckpt)
     venv.close()

@@ -27,11 +27,10 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly.agents.jax_backend.policy import JaxPolicy
+from flexdisassembly.agents.run_folder import NORMALIZER_FILE as NORMALIZER_NPZ
+from flexdisassembly.agents.run_folder import POLICY_FILE
 from flexdisassembly.io import atomic_write_bytes
 
-POLICY_FILE = "policy.npz"  # as the JAX backend's (flexdisassembly.agents.jax_backend.policy)
-
-NORMALIZER_NPZ = "vecnormalize.npz"
 #: The normalisation the numpy policy applies (SB3's VecNormalize defaults).
 NORM_EPS = 1e-8
 CLIP_OBS = 10.0

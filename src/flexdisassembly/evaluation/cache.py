@@ -18,8 +18,9 @@ import json
 from pathlib import Path
 from typing import Any
 
+from flexdisassembly.agents.run_folder import POLICY_FILE
+
 CACHE_VERSION = 2
-POLICY_FILE = "policy.npz"
 
 
 def policy_digest(run_dir: str | Path) -> str:

@@ -21,12 +21,11 @@ import numpy as np
 from flexdisassembly import scenarios
 from flexdisassembly.agents.pretrained import is_packaged, resolve_run_dir
 from flexdisassembly.agents.run_config import RunConfig
+from flexdisassembly.agents.run_folder import EVAL_DIR
 from flexdisassembly.evaluation import cache as eval_cache
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
 from flexdisassembly.io import atomic_write_json
 from flexdisassembly.task import TaskConfig
-
-EVAL_DIR = "eval"
 
 
 def evaluation_config(rc: RunConfig, reward: str = "adaptive", r_min: str | None = None) -> TaskConfig:

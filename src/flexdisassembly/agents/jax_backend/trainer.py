@@ -9,8 +9,9 @@ trainer logs the learning curve and, every ``checkpoint_every_s`` seconds, saves
 seed's full training state into its run folder so an interrupted run resumes from the
 last checkpoint (``jax_checkpoint.npz``, removed when the run finishes).
 
-Each seed's run folder follows the contract of :mod:`flexdisassembly.agents.run_config`:
-``run.yaml``, ``policy.npz``, ``curve.csv`` and, last and atomically, ``result.json``.
+Each seed's run folder follows the contract of :mod:`flexdisassembly.agents.run_folder`:
+``run.yaml``, ``policy.npz``, ``curve.csv`` and, last and atomically, ``result.json``
+(the schema both backends write).
 """
 
 from __future__ import annotations
@@ -34,14 +35,25 @@ from flexdisassembly.agents.jax_backend.features import wrap_env
 from flexdisassembly.agents.jax_backend.ppo import PPO
 from flexdisassembly.agents.jax_backend.sac import SAC
 from flexdisassembly.agents.jax_backend.tb_log import ScalarLogs
-from flexdisassembly.agents.run_config import CURVE_COLUMNS, CURVE_FILE, RESULT_FILE, RunConfig, is_finished
+from flexdisassembly.agents.run_config import RunConfig
+from flexdisassembly.agents.run_folder import (
+    CURVE_COLUMNS,
+    CURVE_FILE,
+    JAX_CHECKPOINT_FILE,
+    POLICY_FILE,
+    RUN_FILE,
+    check_same_run,
+    is_finished,
+    make_result,
+    read_result,
+    write_result,
+)
 from flexdisassembly.envs.jax_env import JaxExtractionEnv
-from flexdisassembly.io import atomic_write_bytes, atomic_write_json, atomic_write_text, read_json
+from flexdisassembly.io import atomic_write_bytes, atomic_write_text
 from flexdisassembly.progress import Progress, say
 
 AGENTS = {"sac": SAC, "ddpg": DDPG, "ppo": PPO}
-POLICY_FILE = "policy.npz"
-CHECKPOINT_FILE = "jax_checkpoint.npz"
+CHECKPOINT_FILE = JAX_CHECKPOINT_FILE
 DEFAULT_CHECKPOINT_EVERY_S = 600.0
 #: How the saved actor turns an observation into an action (read by the policy adapter).
 POLICY_KIND = {
@@ -102,7 +114,7 @@ def _load_checkpoint(run_dirs, state, cfgs):
     if not all(p.is_file() for p in paths):
         return None
     for d, rc in zip(run_dirs, cfgs):
-        if not (Path(d) / "run.yaml").is_file() or not RunConfig.load(d).same_run(rc):
+        if not (Path(d) / RUN_FILE).is_file() or not RunConfig.load(d).same_run(rc):
             return None
     files = [np.load(p) for p in paths]
     chunks = {int(f["chunk_done"]) for f in files}
@@ -185,10 +197,9 @@ def train_seeds(
 
 def _train_seeds_locked(run_configs, run_dirs, log_every, checkpoint_every_s, progress, checkpoint_every):
     for rc, d in zip(run_configs, run_dirs):
-        if (d / "run.yaml").is_file() and not RunConfig.load(d).same_run(rc):
-            raise ValueError(f"run folder: {str(d)!r} holds a different run (see its run.yaml); use another --out or delete it")
+        check_same_run(d, rc)
     todo = [i for i, d in enumerate(run_dirs) if not is_finished(d)]
-    results: list[Any] = [None if i in todo else read_json(d / RESULT_FILE) for i, d in enumerate(run_dirs)]
+    results: list[Any] = [None if i in todo else read_result(d) for i, d in enumerate(run_dirs)]
     if todo:
         trained = _train_group([run_configs[i] for i in todo], [run_dirs[i] for i in todo], log_every,
                                checkpoint_every_s, progress, checkpoint_every)
@@ -291,23 +302,20 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
                     rc.hyperparameters.get("features"))
         _write_curve(d / CURVE_FILE, curves[i])
         last = curves[i][-1] if curves[i] else (0, 0, float("nan"), float("nan"))
-        result = {
-            "algo": rc.algo,
-            "scenario": rc.scenario,
-            "seed": rc.seed,
-            "backend": "jax",
-            "steps": agent.total_steps,
-            "wall_s": wall_s,
-            "steps_per_s": agent.total_steps / wall_s,
-            "seeds_in_program": n,
-            "aggregate_steps_per_s": n * steps_this_session / max(train_s, 1e-9),
-            "compile_s": compile_s,
-            "train_s": train_s,
-            "resumed_from_step": chunk_done * iters_per_chunk * agent.steps_per_iter,
-            "final_training_success_rate": last[3],
-            "final_training_mean_reward": last[2],
-        }
-        atomic_write_json(d / RESULT_FILE, result)
+        result = make_result(
+            rc,
+            steps=agent.total_steps,
+            wall_s=wall_s,
+            steps_per_s=steps_this_session / wall_s,  # = total_steps / wall_s unless resumed
+            train_s=train_s,
+            compile_s=compile_s,
+            seeds_in_program=n,
+            aggregate_steps_per_s=n * steps_this_session / max(train_s, 1e-9),
+            resumed_from=chunk_done * iters_per_chunk * agent.steps_per_iter,  # 0: started afresh (null)
+            final_training_success_rate=last[3],
+            final_training_mean_reward=last[2],
+        )
+        write_result(d, result)
         ck = d / CHECKPOINT_FILE
         if ck.exists():
             ck.unlink()
