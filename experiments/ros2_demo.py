@@ -52,7 +52,7 @@ def main() -> int:
                 d = json.loads(out.read_text())
                 env = None
                 if args.robot:
-                    from flexdisassembly.envs.backends import make_mujoco_env as env
+                    from flexdisassembly.envs.simulators import make_mujoco_env as env
                 ref, _ = evaluate_policy(load_policy(spec), scen, args.episodes, make_env=env)
                 d["label"], d["evaluate_success"] = label, ref["success_rate"]
                 raw.append(d)

@@ -34,7 +34,7 @@ def load(name: str, config):
 
 
 def evaluate(names, scenarios, episodes, seed):
-    from flexdisassembly.envs.backends import env_factory
+    from flexdisassembly.envs.simulators import simulator_factory
     from flexdisassembly.evaluation.evaluate import evaluate_policy
     from flexdisassembly.task import TaskConfig
 
@@ -46,7 +46,7 @@ def evaluate(names, scenarios, episodes, seed):
             for env in ("analytic", "mujoco"):
                 label, policy = load(name, cfg)
                 t0 = time.perf_counter()
-                m, _ = evaluate_policy(policy, scen, episodes, seed=seed, config=cfg, make_env=env_factory(env))
+                m, _ = evaluate_policy(policy, scen, episodes, seed=seed, config=cfg, make_env=simulator_factory(env))
                 row["policy"] = label
                 row[env] = m
                 print(f"  {label} {scen} {env}: success {m['success_rate']:.2f}, mean force {m['mean_force']:.1f} N "

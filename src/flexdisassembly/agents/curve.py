@@ -1,4 +1,4 @@
-"""The learning curve of a run (``curve.csv``), shared by every backend.
+"""The learning curve of a run (``curve.csv``), shared by both agent backends.
 
 Each row summarises the *training* episodes that finished in one logging interval:
 ``step`` (env steps so far, all parallel envs), ``episodes``, ``mean_reward`` (mean

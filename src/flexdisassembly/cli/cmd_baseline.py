@@ -12,7 +12,7 @@ from flexdisassembly.cli.common import (
     task_settings,
 )
 from flexdisassembly.cli.shield import add_shield_option, apply_shield
-from flexdisassembly.envs.backends import ENV_BACKENDS, env_factory
+from flexdisassembly.envs.simulators import add_simulator_option, simulator_factory
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
 from flexdisassembly.io import atomic_write_json
 from flexdisassembly.task import TaskConfig
@@ -26,8 +26,7 @@ def register(sub) -> None:
     p.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="test episodes (100)")
     p.add_argument("--seed", type=nonnegative_int("--seed"), default=TEST_SEED, help=f"seed of the first episode ({TEST_SEED})")
     p.add_argument("--json", default=None, help="also write the metrics to this JSON file")
-    p.add_argument("--env", choices=ENV_BACKENDS, default="analytic",
-                   help="simulator: analytic (the paper's task) or mujoco (the simulated iiwa 14)")
+    add_simulator_option(p, help="simulator: analytic (the paper's task) or mujoco (the simulated iiwa 14)")
     add_shield_option(p)
     add_task_options(p)
     p.set_defaults(func=run)
@@ -38,11 +37,11 @@ def run(args) -> int:
 
     cfg = TaskConfig(**task_settings(args))
     tests = args.scenario or [scenarios.preset(n) for n in ("S", "O", "U")]
-    if args.env == "mujoco":
+    if args.sim == "mujoco":
         from flexdisassembly.extras import require
 
-        require("mujoco", "--env mujoco")
-    make_env = env_factory(args.env)
+        require("mujoco", "--sim mujoco")
+    make_env = simulator_factory(args.sim)
     results = {}
     for scen in tests:
         policy = apply_shield(make_controller(args.name, cfg), args, cfg)
@@ -54,9 +53,9 @@ def run(args) -> int:
     rows = [[name, m["success_rate"], m["mean_reward"], m["mean_force"], m["peak_force"], m["max_force"], m["force_ratio_ideal"],
              m["force_ratio_deg45"], m["steps_to_extraction"]] for name, m in results.items()]
     shield = "" if args.shield is None else f", shield {args.shield:g} N"
-    print_table(f"baseline {args.name}{shield} on {args.env}, {args.episodes} episodes, seed {args.seed}", cols, rows)
+    print_table(f"baseline {args.name}{shield} on {args.sim}, {args.episodes} episodes, seed {args.seed}", cols, rows)
     if args.json:
-        atomic_write_json(args.json, {"controller": args.name, "shield": args.shield, "env": args.env, "episodes": args.episodes, "seed": args.seed,
+        atomic_write_json(args.json, {"controller": args.name, "shield": args.shield, "env": args.sim, "episodes": args.episodes, "seed": args.seed,
                                       "task": cfg.to_dict(), "scenarios": results})
         print(f"wrote {args.json}")
     return 0

@@ -15,7 +15,7 @@ def register(sub) -> None:
     p.add_argument("--door", default=None,
                    help="door config YAML or a shipped door name (default: the shipped refrigerator door; shipped: refrigerator, small)")
     p.add_argument("--local-planner", required=True, dest="local_planner", metavar="RUN_DIR|pretrained:NAME|CONTROLLER",
-                   help=f"a trained run folder (either backend), pretrained:NAME or a scripted controller ({', '.join(CONTROLLERS)})")
+                   help=f"a trained run folder (either agent backend), pretrained:NAME or a scripted controller ({', '.join(CONTROLLERS)})")
     p.add_argument("--seal", choices=("analytic", "deformable"), default="analytic",
                    help="force source: the paper's analytic model, or the simulated peeling seal (analytic)")
     p.add_argument("--video", default=None, help="film the run: .mp4 or .gif")

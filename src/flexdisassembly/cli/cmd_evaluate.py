@@ -14,7 +14,7 @@ from flexdisassembly.io import atomic_write_json
 
 
 def register(sub) -> None:
-    from flexdisassembly.envs.backends import ENV_BACKENDS
+    from flexdisassembly.envs.simulators import add_simulator_option
 
     p = sub.add_parser("evaluate", help="evaluate trained run folders on test scenarios")
     p.add_argument("runs", nargs="+", help="run folders (or folders holding run folders, or pretrained:NAME)")
@@ -22,7 +22,7 @@ def register(sub) -> None:
                    help="test scenario or set name (table2, heldout; repeatable; default SS)")
     p.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="test episodes per run (100)")
     p.add_argument("--seed", type=nonnegative_int("--seed"), default=TEST_SEED, help=f"seed of the first test episode ({TEST_SEED})")
-    p.add_argument("--env", choices=ENV_BACKENDS, default="analytic", help="simulator (analytic)")
+    add_simulator_option(p)
     p.add_argument("--reward", choices=("adaptive", "fixed"), default="adaptive", help="reward used to score (adaptive)")
     p.add_argument("--json", default=None, help="write per-run and aggregated metrics here")
     add_shield_option(p)
@@ -79,8 +79,8 @@ def run(args) -> int:
     runs = find_runs(args.runs)
     from flexdisassembly.extras import require
 
-    if args.env == "mujoco":
-        require("mujoco", "--env mujoco")
+    if args.sim == "mujoco":
+        require("mujoco", "--sim mujoco")
     for backend in sorted({RunConfig.load(d).backend for d in runs} - {"jax"}):
         require(backend, f"evaluating {backend} run folders")
     tests = args.test or [scenario_arg("SS")]
@@ -90,9 +90,9 @@ def run(args) -> int:
         rc = RunConfig.load(run_dir)
         for test in tests:
             if args.shield is None:
-                m = evaluate_run(run_dir, test, args.episodes, seed=args.seed, env=args.env, reward=args.reward)
+                m = evaluate_run(run_dir, test, args.episodes, seed=args.seed, env=args.sim, reward=args.reward)
             else:
-                m = evaluate_shielded(run_dir, test, args.episodes, limit=args.shield, seed=args.seed, env=args.env,
+                m = evaluate_shielded(run_dir, test, args.episodes, limit=args.shield, seed=args.seed, env=args.sim,
                                       reward=args.reward)
             per_run[str(run_dir)][test.name] = m
             groups[(group_name(rc), test.name)][rc.seed].append(m)
@@ -109,12 +109,12 @@ def run(args) -> int:
                      f"{r['mean']:.3f} ± {r['std']:.3f}", agg["force_ratio_ideal"]["mean"], agg["force_ratio_deg45"]["mean"],
                      agg["steps_to_extraction"]["mean"]])
     shield = "" if args.shield is None else f", shield {args.shield:g} N"
-    print_table(f"evaluation, {args.episodes} episodes per run, env {args.env}{shield}", cols, rows)
+    print_table(f"evaluation, {args.episodes} episodes per run, simulator {args.sim}{shield}", cols, rows)
     curve_cols = ["runs | test"] + [f"≤{t}°" for t in THRESHOLDS_DEG]
     print_table("success against the direction threshold (mean over seeds)", curve_cols,
                 [[name] + [agg["success_vs_threshold"][str(t)] for t in THRESHOLDS_DEG] for name, agg in summary.items()])
     if args.json:
-        atomic_write_json(args.json, {"shield": args.shield, "episodes": args.episodes, "seed": args.seed, "env": args.env, "reward": args.reward,
+        atomic_write_json(args.json, {"shield": args.shield, "episodes": args.episodes, "seed": args.seed, "env": args.sim, "reward": args.reward,
                                       "runs": per_run, "summary": summary})
         print(f"wrote {args.json}")
     return 0

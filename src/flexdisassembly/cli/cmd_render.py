@@ -7,7 +7,7 @@ from pathlib import Path
 from flexdisassembly.baselines.controllers import CONTROLLERS
 from flexdisassembly.cli.common import add_quiet_option, add_task_options, nonnegative_int, scenario_arg, task_settings
 from flexdisassembly.cli.shield import add_shield_option, apply_shield
-from flexdisassembly.envs.backends import ENV_BACKENDS
+from flexdisassembly.envs.simulators import add_simulator_option
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 
@@ -16,7 +16,7 @@ def register(sub) -> None:
     p = sub.add_parser("render", help="film one episode of a trained agent or a scripted controller")
     p.add_argument("policy", help=f"a run folder (RUN_DIR), pretrained:NAME or a scripted controller ({', '.join(CONTROLLERS)})")
     p.add_argument("--scenario", type=scenario_arg, default=scenario_arg("S"), help="scenario text (S)")
-    p.add_argument("--env", choices=ENV_BACKENDS, default="mujoco", help="simulator (mujoco: the robot; analytic: a top view)")
+    add_simulator_option(p, default="mujoco", help="simulator (mujoco: the robot; analytic: a top view)")
     p.add_argument("--out", required=True, help="video file, .mp4 or .gif")
     p.add_argument("--seed", type=nonnegative_int("--seed"), default=0, help="episode seed (0)")
     p.add_argument("--camera", choices=("overview", "top"), default="overview", help="MuJoCo camera (overview)")
@@ -60,14 +60,14 @@ def run(args) -> int:
     require("video")
     if out.suffix.lower() == ".mp4":
         require("mp4")
-    if args.env == "mujoco":
+    if args.sim == "mujoco":
         require_gl()  # before loading the policy or the robot
     from flexdisassembly.robot.video import film_episode
     from flexdisassembly.task import TaskConfig
 
     settings = task_settings(args)
     policy = apply_shield(load_policy(args.policy, TaskConfig(**settings)), args, TaskConfig(**settings))
-    summary = film_episode(policy, args.scenario, out, env=args.env, seed=args.seed, camera=args.camera,
+    summary = film_episode(policy, args.scenario, out, env=args.sim, seed=args.seed, camera=args.camera,
                            width=args.width, height=args.height, substeps=args.substeps, **settings)
     print(f"wrote {out} ({summary['frames']} frames, {summary['steps']} steps, success {summary['success']}, "
           f"final d {summary['final_distance']:.3f} m, theta {summary['final_theta_deg']:.1f} deg, "

@@ -19,7 +19,7 @@ def register(sub) -> None:
     p.add_argument("--episodes", type=positive_int("--episodes"), default=None, help="test episodes per run and test (100; quick 20)")
     p.add_argument("--algos", default=None, help=f"comma-separated subset of {','.join(ALGOS)} (all)")
     p.add_argument("--backend", choices=BACKENDS, default=None,
-                   help="training backend (default: the fastest installed: jax if JAX is installed, else sb3)")
+                   help="agent backend (default: the fastest installed: jax if JAX is installed, else sb3)")
     p.add_argument("--config", type=agent_config_arg, action="append", default=[], metavar="ALGO=FILE",
                    help="agent config of one algorithm (repeatable), e.g. ppo=ppo_tuned (a shipped config) or ppo=FILE")
     add_executor_options(p, "parallel processes, or Ray CPUs (all cores)")

@@ -15,7 +15,7 @@ def register(sub) -> None:
     p.add_argument("--scenario", type=scenario_arg, default=None, help="training scenario (SS)")
     p.add_argument("--steps", type=positive_int("--steps"), default=None, help="env steps (300000)")
     p.add_argument("--seed", type=nonnegative_int("--seed"), default=None, help="seed (0)")
-    p.add_argument("--backend", choices=BACKENDS, default=None, help="sb3 or jax (sb3)")
+    p.add_argument("--backend", choices=BACKENDS, default=None, help="agent backend: sb3 or jax (sb3); the simulator is always the analytic task")
     p.add_argument("--config", default=None,
                    help="a run.yaml to repeat, an agent config YAML (hyperparameters, e.g. from `flexdis tune --export`), "
                         "or a shipped agent config's name (ppo, ppo_memory, ...; the algorithm then defaults to its prefix)")

@@ -37,14 +37,14 @@ def evaluate_shielded(run_dir: Any, test: Any, episodes: int, *, limit: float, s
     plain runs), plus the largest force of any step (``max_force``)."""
     from flexdisassembly.agents import load_policy
     from flexdisassembly.agents.run_config import RunConfig
-    from flexdisassembly.envs.backends import env_factory
+    from flexdisassembly.envs.simulators import simulator_factory
     from flexdisassembly.evaluation.evaluate import evaluate_policy
     from flexdisassembly.evaluation.runs import evaluation_config
     from flexdisassembly.safety import ForceShield
 
     cfg = evaluation_config(RunConfig.load(run_dir), reward)
     policy = ForceShield(load_policy(run_dir), limit, cfg)
-    metrics, ro = evaluate_policy(policy, test, episodes, seed=seed, config=cfg, make_env=env_factory(env))
+    metrics, ro = evaluate_policy(policy, test, episodes, seed=seed, config=cfg, make_env=simulator_factory(env))
     metrics["max_force"] = float(ro.force.max())
     metrics["shield_limit"] = float(limit)
     return metrics

@@ -1,34 +1,10 @@
-"""Which simulator runs an evaluation: ``--env {analytic, mujoco}`` on the CLI.
+"""Old name of :mod:`flexdisassembly.envs.simulators` (analytic / mujoco are simulators,
+not backends: "backend" means the agent backend, sb3 / jax). Kept so that code importing
+it keeps working."""
 
-``env_factory(name)`` returns what :func:`flexdisassembly.evaluation.rollout` takes as
-``make_env``: ``None`` for the analytic task (all episodes at once in the native vector
-env) or a factory ``make_env(scenario, **task_settings) -> gymnasium.Env`` of a single
-env with the same observation, action and info keys (``mujoco``: the simulated KUKA
-LBR iiwa 14, :class:`~flexdisassembly.envs.mujoco_env.FlexibleExtractionMujocoEnv`).
-"""
+from flexdisassembly.envs.simulators import SIMULATORS, make_mujoco_env, simulator_factory
 
-from __future__ import annotations
+ENV_BACKENDS = SIMULATORS
+env_factory = simulator_factory
 
-from typing import Any, Callable
-
-ENV_BACKENDS = ("analytic", "mujoco")
-
-
-def make_mujoco_env(scenario: Any, **settings: Any):
-    """A :class:`~flexdisassembly.envs.mujoco_env.FlexibleExtractionMujocoEnv` (task and
-    robot settings as keywords); MuJoCo is imported here, not before."""
-    try:
-        from flexdisassembly.envs.mujoco_env import FlexibleExtractionMujocoEnv
-    except ImportError as exc:  # mujoco missing
-        raise ImportError(
-            f"--env mujoco needs the MuJoCo extra: pip install -c constraints.txt -e '.[mujoco]' ({exc})"
-        ) from exc
-    return FlexibleExtractionMujocoEnv(scenario, **settings)
-
-
-def env_factory(name: str) -> Callable[..., Any] | None:
-    if name == "analytic":
-        return None
-    if name == "mujoco":
-        return make_mujoco_env
-    raise ValueError(f"--env: unknown simulator {name!r}; allowed: {', '.join(ENV_BACKENDS)}")
+__all__ = ["ENV_BACKENDS", "env_factory", "make_mujoco_env"]

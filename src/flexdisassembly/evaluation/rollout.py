@@ -3,7 +3,7 @@
 A policy is anything with ``reset(n)`` and ``__call__(obs, info) -> actions`` (the
 scripted controllers, and the agent adapters of :mod:`flexdisassembly.agents`).
 Episode ``i`` of ``rollout(..., seed=s)`` is the element a single env draws after
-``reset(seed=s + i)``, on every backend, so two policies evaluated with the same seed
+``reset(seed=s + i)``, on every simulator (analytic, JAX, MuJoCo), so two policies evaluated with the same seed
 meet the same elements (this is how force ratios to the reference paths are taken).
 """
 

@@ -62,9 +62,10 @@ def evaluate_run(
     policy: Any = None,
 ) -> dict[str, Any]:
     """Metrics of one finished run (or ``pretrained:NAME``) on one test scenario (cached,
-    except for shipped policies)."""
+    except for shipped policies). ``env``: the simulator, ``analytic`` or ``mujoco``
+    (:mod:`flexdisassembly.envs.simulators`), whatever agent backend trained the run."""
     from flexdisassembly.agents import load_policy
-    from flexdisassembly.envs.backends import env_factory
+    from flexdisassembly.envs.simulators import simulator_factory
 
     run_dir = resolve_run_dir(run_dir)
     rc = RunConfig.load(run_dir)
@@ -75,8 +76,8 @@ def evaluate_run(
     if is_packaged(run_dir):
         if keep_rollout:
             raise ValueError(f"keep_rollout: {str(run_dir)!r} is a shipped policy (read-only); copy it to a run folder first")
-        return evaluate_policy(policy, scen, episodes, seed=seed, config=cfg, make_env=env_factory(env))[0]
-    make_env = env_factory(env)
+        return evaluate_policy(policy, scen, episodes, seed=seed, config=cfg, make_env=simulator_factory(env))[0]
+    make_env = simulator_factory(env)
     if not own:  # a policy object from the caller: its identity is unknown, nothing is cached
         return evaluate_policy(policy, scen, episodes, seed=seed, config=cfg, make_env=make_env)[0]
     s = _settings(run_dir, scen.text(), episodes, seed, env, cfg)

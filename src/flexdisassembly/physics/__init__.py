@@ -1,4 +1,5 @@
-"""Physics of the flexible element: the force model shared by every backend."""
+"""Physics of the flexible element: the force model shared by every simulator (the
+analytic env, its JAX twin, the MuJoCo robot) and so by both agent backends."""
 
 from flexdisassembly.physics.force import (
     DEFAULT_CONSTRAINT_FORCE,
