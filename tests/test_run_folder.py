@@ -21,9 +21,9 @@ from flexdisassembly.agents.run_folder import (
 )
 from flexdisassembly.cli.main import main
 
-MEASURED = dict(steps=128, wall_s=2.0, steps_per_s=64.0, train_s=2.0, compile_s=None, seeds_in_program=1,
-                aggregate_steps_per_s=64.0, resumed_from=None, final_training_success_rate=0.5,
-                final_training_mean_reward=0.25)
+MEASURED = {"steps": 128, "wall_s": 2.0, "steps_per_s": 64.0, "train_s": 2.0, "compile_s": None, "seeds_in_program": 1,
+            "aggregate_steps_per_s": 64.0, "resumed_from": None, "final_training_success_rate": 0.5,
+            "final_training_mean_reward": 0.25}
 
 
 def test_make_result_has_every_field_in_order_and_no_nan():

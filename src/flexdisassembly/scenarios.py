@@ -26,9 +26,10 @@ test scenarios (:data:`SCENARIO_SETS`: ``table2``, ``heldout``) expand with
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -66,7 +67,8 @@ class Range:
 
 
 def _fmt(x: float) -> str:
-    """Shortest text that reads back as the same float (``200``, ``12.5``, ``1e+05``)."""
+    """Shortest text that reads back as the same float (``200``, ``12.5``; ``123.4567``,
+    which ``%g`` alone would round to ``123.457``)."""
     x = float(x) + 0.0  # -0.0 -> 0.0: one text for equal values
     short = f"{x:g}"
     return short if float(short) == x else repr(x)
@@ -81,7 +83,7 @@ class Scenario:
 
     k: Range
     phi_deg: Range
-    name: str = field(default="", compare=False)
+    name: str = dataclasses.field(default="", compare=False)
 
     def __post_init__(self) -> None:
         _check_range("k", self.k, low=0.0, low_open=True, high=K_MAX, allowed=f"k in (0, {K_MAX:g}] (N/m)")

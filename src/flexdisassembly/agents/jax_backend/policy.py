@@ -21,6 +21,7 @@ import numpy as np
 
 from flexdisassembly.agents.features import make_features
 from flexdisassembly.agents.run_folder import POLICY_FILE
+
 #: Observation normalisation as SB3's ``VecNormalize``: ``clip((obs - mean) / sqrt(var + eps), -10, 10)``.
 #: Defined here, on the numpy side, so that loading a policy needs no JAX (common.py imports them).
 CLIP_OBS = 10.0
