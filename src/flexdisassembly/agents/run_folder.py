@@ -10,6 +10,7 @@ Both agent backends (``sb3``, ``jax``) write the same folder::
     tb/                 TensorBoard logs
     model.zip, vecnormalize.npz, monitor/, checkpoint/    SB3 only (continuing training)
     jax_checkpoint.npz  JAX only, while the run is unfinished
+    .flexdis.lock       held by the one process writing it (flexdisassembly.runlock)
 
 One schema for ``result.json`` whatever the backend (:data:`RESULT_FIELDS`), so a reader
 never asks which backend wrote it; :func:`read_result` also reads the folders of earlier
