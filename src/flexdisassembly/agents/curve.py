@@ -1,4 +1,4 @@
-"""The learning curve of a run (``curve.csv``), shared by every backend.
+"""The learning curve of a run (``curve.csv``), shared by both agent backends.
 
 Each row summarises the *training* episodes that finished in one logging interval:
 ``step`` (env steps so far, all parallel envs), ``episodes``, ``mean_reward`` (mean
@@ -12,7 +12,7 @@ import csv
 import io
 from pathlib import Path
 
-from flexdisassembly.agents.run_config import CURVE_COLUMNS, CURVE_FILE
+from flexdisassembly.agents.run_folder import CURVE_COLUMNS, CURVE_FILE
 from flexdisassembly.io import atomic_write_text
 
 

@@ -1,13 +1,8 @@
 """What a training run is: the resolved configuration written into its run folder.
 
-A run folder (``RUN_DIR``) holds, whatever the backend:
-
-* ``run.yaml``: this :class:`RunConfig`, fully resolved (what ``--config`` can load back);
-* the policy, ``policy.npz`` (both backends; read without pickle). SB3 also keeps
-  ``model.zip`` + ``vecnormalize.npz`` for continuing training;
-* ``curve.csv``: the learning curve, columns ``step, episodes, mean_reward, success_rate``
-  (training episodes finished in each logging interval);
-* ``result.json``: written last and atomically; its presence means the run finished.
+``run.yaml`` holds this :class:`RunConfig`, fully resolved (what ``--config`` can load
+back). The rest of the folder (its file names, the same-run guard, ``result.json``) is
+:mod:`flexdisassembly.agents.run_folder`'s.
 """
 
 from __future__ import annotations
@@ -21,16 +16,18 @@ from typing import Any
 import yaml
 
 from flexdisassembly import scenarios
+from flexdisassembly.agents.run_folder import CURVE_COLUMNS, CURVE_FILE, RESULT_FILE, RUN_FILE, is_finished
 from flexdisassembly.io import atomic_write_text
 from flexdisassembly.task import TaskConfig
 from flexdisassembly.validation import check_hyperparameter_values, load_yaml
 
 ALGOS = ("sac", "ddpg", "ppo")
+#: Agent backends (who trains): Stable-Baselines3 or the JAX one. Not the simulator an
+#: evaluation runs on (``analytic`` / ``mujoco``: :mod:`flexdisassembly.envs.simulators`).
 BACKENDS = ("sb3", "jax")
-RUN_FILE = "run.yaml"
-RESULT_FILE = "result.json"
-CURVE_FILE = "curve.csv"
-CURVE_COLUMNS = ("step", "episodes", "mean_reward", "success_rate")
+__all__ = ["ALGOS", "BACKENDS", "CURVE_COLUMNS", "CURVE_FILE", "RESULT_FILE", "RUN_FILE", "RunConfig",
+           "agent_config_dir", "agent_config_path", "default_hyperparameters", "is_finished", "shipped_agent_configs",
+           "shipped_config_algo"]
 
 
 def agent_config_dir() -> Path:
@@ -85,10 +82,14 @@ class RunConfig:
 
     Args:
         algo: ``sac``, ``ddpg`` or ``ppo``.
-        scenario: training scenario, in the text form (``SS``, ``k=200:700,phi=-30:30``).
+        scenario: training scenario: any form :func:`flexdisassembly.scenarios.parse` takes
+            (a :class:`~flexdisassembly.scenarios.Scenario`, ``SS``, ``k=200:700,phi=-30:30``,
+            a scenario file). Resolved once here: the field then holds the canonical text
+            (what ``run.yaml`` stores), :attr:`scenario_obj` the parsed scenario.
         steps: environment steps to train (all parallel envs together).
         seed: training seed.
-        backend: ``sb3`` or ``jax``.
+        backend: the agent backend, ``sb3`` or ``jax`` (not the simulator: training runs on
+            the analytic task; evaluations pick a simulator with ``--sim``).
         hyperparameters: the agent config (see ``src/flexdisassembly/data/agents/<algo>.yaml``).
         task: :class:`~flexdisassembly.task.TaskConfig` settings that differ from the defaults
             (the reward mode and ``R_min`` strategy live here).
@@ -106,13 +107,13 @@ class RunConfig:
         if self.algo not in ALGOS:
             raise ValueError(f"algo: unknown algorithm {self.algo!r}; allowed: {', '.join(ALGOS)}")
         if self.backend not in BACKENDS:
-            raise ValueError(f"backend: unknown backend {self.backend!r}; allowed: {', '.join(BACKENDS)}")
+            raise ValueError(f"backend: unknown agent backend {self.backend!r}; allowed: {', '.join(BACKENDS)}")
         if isinstance(self.steps, bool) or not isinstance(self.steps, int) or self.steps < 1:
             raise ValueError(f"steps: must be an integer >= 1, got {self.steps!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed: must be an integer >= 0, got {self.seed!r}")
-        scen = scenarios.parse(self.scenario)
-        self.scenario = scen.name if _is_preset(self.scenario) else scen.text()
+        self._scenario = scenarios.parse(self.scenario)
+        self.scenario = self._scenario.canonical()
         TaskConfig.from_kwargs(**self.task)  # validates
         merged = default_hyperparameters(self.algo)
         merged.update(copy.deepcopy(self.hyperparameters))
@@ -125,7 +126,11 @@ class RunConfig:
 
     @property
     def scenario_obj(self) -> scenarios.Scenario:
-        return scenarios.parse(self.scenario)
+        """The parsed scenario (parsed once, in ``__post_init__``; again only if ``scenario``
+        was reassigned since)."""
+        if self._scenario.canonical() != self.scenario:
+            self._scenario = scenarios.parse(self.scenario)
+        return self._scenario
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -154,10 +159,3 @@ class RunConfig:
         """Whether two configs describe the same training (for resuming safely)."""
         return self.to_dict() == other.to_dict()
 
-
-def _is_preset(text: str) -> bool:
-    return isinstance(text, str) and "=" not in text and not text.lower().endswith((".yaml", ".yml", ".toml"))
-
-
-def is_finished(run_dir: str | Path) -> bool:
-    return (Path(run_dir) / RESULT_FILE).is_file()

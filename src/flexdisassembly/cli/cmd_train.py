@@ -15,7 +15,7 @@ def register(sub) -> None:
     p.add_argument("--scenario", type=scenario_arg, default=None, help="training scenario (SS)")
     p.add_argument("--steps", type=positive_int("--steps"), default=None, help="env steps (300000)")
     p.add_argument("--seed", type=nonnegative_int("--seed"), default=None, help="seed (0)")
-    p.add_argument("--backend", choices=BACKENDS, default=None, help="sb3 or jax (sb3)")
+    p.add_argument("--backend", choices=BACKENDS, default=None, help="agent backend: sb3 or jax (sb3); the simulator is always the analytic task")
     p.add_argument("--config", default=None,
                    help="a run.yaml to repeat, an agent config YAML (hyperparameters, e.g. from `flexdis tune --export`), "
                         "or a shipped agent config's name (ppo, ppo_memory, ...; the algorithm then defaults to its prefix)")
@@ -60,7 +60,7 @@ def resolve(args) -> RunConfig:
     if "algo" not in base:
         raise ValueError("--algo: required (sac, ddpg or ppo) unless --config is a run.yaml")
     if args.scenario is not None:
-        base["scenario"] = args.scenario.name if args.scenario.name.isalpha() else args.scenario.text()
+        base["scenario"] = args.scenario  # parsed once, by argparse; RunConfig keeps it and its canonical text
     for key in ("steps", "seed", "backend"):
         if getattr(args, key) is not None:
             base[key] = getattr(args, key)
