@@ -14,6 +14,8 @@ from flexdisassembly.envs.extraction import _apply_overrides, action_space, obse
 from flexdisassembly.envs.sampling import EpisodeSampler
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.robot.model import DEFAULT_TIMESTEP, JOINT_NAMES, ROBOT_PREFIX, RobotLayout
+from flexdisassembly.robot.runtime import ElementPull, SimulatedArm
+from flexdisassembly.robot.timing import RobotTiming
 from flexdisassembly.task import TaskConfig, move, step_outcome
 
 #: Desired TCP orientation (w, x, y, z): tool axis (site z) along world +x, the door
@@ -24,6 +26,9 @@ TOOL_QUAT = (0.5 ** 0.5, 0.0, 0.5 ** 0.5, 0.0)
 @dataclass(frozen=True)
 class RobotConfig:
     """Settings of the simulated robot (the task settings stay in :class:`TaskConfig`).
+
+    The five clock fields are checked, and shared with the door cell, as one
+    :class:`~flexdisassembly.robot.timing.RobotTiming` (:attr:`timing`).
 
     Args:
         control_dt: time of one RL step (s): the arm moves to the new target and settles.
@@ -53,20 +58,9 @@ class RobotConfig:
     frames_per_step: int = 1
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.physics_dt, (int, float)) and 0 < self.physics_dt <= 0.005):
-            raise ValueError(f"physics_dt: must be in (0, 0.005] s, got {self.physics_dt!r}")
-        if isinstance(self.ik_every, bool) or not isinstance(self.ik_every, int) or self.ik_every < 1:
-            raise ValueError(f"ik_every: must be an integer >= 1 (physics steps), got {self.ik_every!r}")
-        tick = self.physics_dt * self.ik_every
-        if not (isinstance(self.control_dt, (int, float)) and self.control_dt >= tick):
-            raise ValueError(f"control_dt: must be >= physics_dt * ik_every = {tick:g} s, got {self.control_dt!r}")
-        ticks = self.control_dt / tick
-        if abs(ticks - round(ticks)) > 1e-6:
-            raise ValueError(f"control_dt: must be a multiple of physics_dt * ik_every = {tick:g} s, got {self.control_dt!r}")
-        if not (isinstance(self.move_time, (int, float)) and 0 < self.move_time <= self.control_dt):
-            raise ValueError(f"move_time: must be in (0, control_dt={self.control_dt:g}] s, got {self.move_time!r}")
-        if not (isinstance(self.settle_time, (int, float)) and 0 <= self.settle_time <= 5):
-            raise ValueError(f"settle_time: must be in [0, 5] s, got {self.settle_time!r}")
+        timing = RobotTiming(control_dt=self.control_dt, move_time=self.move_time, physics_dt=self.physics_dt,
+                             ik_every=self.ik_every, settle_time=self.settle_time)
+        object.__setattr__(self, "_timing", timing)
         if not isinstance(self.layout, RobotLayout):
             object.__setattr__(self, "layout", RobotLayout(**dict(self.layout)))
         for name in ("width", "height"):
@@ -80,12 +74,17 @@ class RobotConfig:
             raise ValueError(f"camera: unknown camera {self.camera!r}; allowed: overview, top")
 
     @property
+    def timing(self) -> RobotTiming:
+        """The clock fields as the simulated arm's :class:`RobotTiming`."""
+        return self._timing
+
+    @property
     def tick(self) -> float:
-        return self.physics_dt * self.ik_every
+        return self._timing.tick
 
     @property
     def ticks_per_step(self) -> int:
-        return int(round(self.control_dt / self.tick))
+        return self._timing.ticks_per_step
 
     @classmethod
     def names(cls) -> set[str]:
@@ -172,27 +171,16 @@ class FlexibleExtractionMujocoEnv(gym.Env):
         self.model, self.home = _cell(self.robot.layout, self.robot.physics_dt)
         # Nothing in the cell collides (the element acts through an external force).
         self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-        self._no_sensor = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
-        self.data = mujoco.MjData(self.model)
-        from flexdisassembly.robot.controller import CartesianController
-
-        self._joints = tuple(ROBOT_PREFIX + j for j in JOINT_NAMES)
-        self.controller = CartesianController(
-            self.model, self.data, ROBOT_PREFIX + "tcp", self._joints, np.array(TOOL_QUAT), tick=self.robot.tick
-        )
-        m = self.model
-        self._tcp = m.site(ROBOT_PREFIX + "tcp").id
-        self._tool = m.body(ROBOT_PREFIX + "tool").id
-        sid = m.sensor(ROBOT_PREFIX + "ft_force").id
-        self._fadr = int(m.sensor_adr[sid])
-        self._ft_site = m.site(ROBOT_PREFIX + "ft_sensor").id
+        self.arm = SimulatedArm(self.model, TOOL_QUAT, self.robot.timing)
+        self.data = self.arm.data
+        self.controller = self.arm.controller
+        self._joints = self.arm.joints
+        self._tcp = self.arm._tcp
+        self._tool = self.arm._tool
         self._G = np.asarray(self.robot.layout.grasp_point, dtype=np.float64)
         self._Gx, self._Gy, self._Gz = (float(v) for v in self._G)
-        self._joint_range = m.jnt_range[[m.joint(j).id for j in self._joints]]
-        self._inv_torque_limit = 1.0 / m.jnt_actfrcrange[[m.joint(j).id for j in self._joints], 1]
-        self._bias = np.zeros(3)
+        self._joint_range = self.arm.joint_range
         self._sampler: EpisodeSampler | None = None
-        self._renderer = None
         self.step_frames: list[np.ndarray] = []
         self._t = 0
         self._target = self._G.copy()
@@ -213,6 +201,7 @@ class FlexibleExtractionMujocoEnv(gym.Env):
         p = preferred_direction(np.radians(np.array([phi_deg])))[0]
         self._p = (float(p[0]), float(p[1]), float(p[2]))
         self._k, self._phi_deg = k, phi_deg
+        self.arm.element = ElementPull(origin=(self._Gx, self._Gy, self._Gz), p=self._p, k=k, a=self._a)
         self._coeffs = self.reward_spec.coefficients(k)
         self._noise = None if draws.noise is None else [float(x) for x in draws.noise[0]]
         self._t = 0
@@ -225,10 +214,8 @@ class FlexibleExtractionMujocoEnv(gym.Env):
         q, ok = solve_ik(m, d, ROBOT_PREFIX + "tcp", self._joints, start, np.array(TOOL_QUAT), self.home, home=self.home)
         if not ok:
             raise RuntimeError(f"reset: no IK solution for the start pose G + {np.round(offset, 4).tolist()} m")
-        self.controller.reset(q, home=self.home)
-        # Tare the F/T sensor at rest before the element pulls (a real sensor's bias).
-        mj.mj_forward(m, d)
-        self._bias[:] = d.sensordata[self._fadr:self._fadr + 3]
+        self.arm.reset(q, home=self.home)
+        self.arm.tare()  # at rest, before the element pulls (a real sensor's bias)
         self._target = start.copy()
         self._run(start, start, self.robot.settle_time)
         obs, info, _ = self._observe()
@@ -244,7 +231,7 @@ class FlexibleExtractionMujocoEnv(gym.Env):
                  cfg.max_step, cfg.workspace_radius)
         start = self._target
         self._target = np.array((self._Gx + e[0], self._Gy + e[1], self._Gz + e[2]))
-        self.controller.plan_posture(self._sensor_force_world())
+        self.arm.plan_posture()
         self.step_frames = []
         self._run(start, self._target, self.robot.control_dt, record=self.render_mode == "rgb_array")
         self._t += 1
@@ -256,94 +243,39 @@ class FlexibleExtractionMujocoEnv(gym.Env):
 
     # -- simulation ------------------------------------------------------------------
     def _run(self, x0: np.ndarray, x1: np.ndarray, duration: float, record: bool = False) -> None:
-        """Move the TCP target from ``x0`` to ``x1`` along a minimum-jerk path of
-        ``move_time`` and simulate ``duration`` seconds (element force and IK every tick);
-        ``record``: append ``frames_per_step`` frames to ``step_frames`` on the way.
-        With ``force_limit`` set, the element force is checked every tick and the target
-        stops where the TCP is at the first tick over the limit (as the analytic envs'
-        :func:`~flexdisassembly.task.guarded_move`)."""
-        mj, m, d = self._mj, self.model, self.data
-        ctl = self.controller
-        tick = self.robot.tick
-        nsub = self.robot.ik_every
-        T = self.robot.move_time
-        dx, dy, dz = float(x1[0] - x0[0]), float(x1[1] - x0[1]), float(x1[2] - x0[2])
-        x0x, x0y, x0z = float(x0[0]), float(x0[1]), float(x0[2])
-        ref = [x0x, x0y, x0z]
-        vel = [0.0, 0.0, 0.0]
-        moving = dx != 0.0 or dy != 0.0 or dz != 0.0
-        limit = self.config.force_limit
-        n_ticks = int(round(duration / tick))
-        every = max(1, n_ticks // self.robot.frames_per_step)
-        opt = m.opt
-        # The F/T sensor is read once per step: skip its computation (an extra
-        # dynamics pass) on every physics step but the last.
-        opt.disableflags |= self._no_sensor
-        for i in range(n_ticks):
-            if i == n_ticks - 1:
-                opt.disableflags &= ~self._no_sensor
-            if moving:
-                tau = i * tick / T
-                if tau < 1.0:
-                    s = tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau))
-                    sd = 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) / T
-                else:
-                    s, sd = 1.0, 0.0
-                    moving = False
-                ref[0], ref[1], ref[2] = x0x + dx * s, x0y + dy * s, x0z + dz * s
-                vel[0], vel[1], vel[2] = dx * sd, dy * sd, dz * sd
-            force = self._apply_element_force()
-            if limit is not None and force > limit:  # stop here: no further pull
-                x = d.site_xpos[self._tcp]
-                ref[0], ref[1], ref[2] = float(x[0]), float(x[1]), float(x[2])
-                vel[0] = vel[1] = vel[2] = 0.0
-                moving, limit = False, None
-            ctl.update(ref, vel)
-            mj.mj_step(m, d, nsub)
-            if record and (i + 1) % every == 0 and len(self.step_frames) < self.robot.frames_per_step:
-                self.step_frames.append(self.render())
+        """The arm's control-step move (:meth:`SimulatedArm.move`: minimum-jerk path of
+        ``move_time``, the element force and the IK every tick, the F/T sensor computed
+        in the last tick) from ``x0`` to ``x1``, simulated for ``duration`` s. With
+        ``force_limit`` set, the target stops where the TCP is at the first tick over
+        the limit (as the analytic envs' :func:`~flexdisassembly.task.guarded_move`).
+        ``record``: append ``frames_per_step`` frames to ``step_frames`` on the way."""
+        on_tick = None
+        if record:
+            fps = self.robot.frames_per_step
+            every = max(1, self.robot.timing.ticks(duration) // fps)
+            frames = self.step_frames
+
+            def on_tick(i: int) -> None:
+                if (i + 1) % every == 0 and len(frames) < fps:
+                    frames.append(self.render())
+
+        self.arm.move(x0, x1, duration, force_limit=self.config.force_limit, sense_every_tick=False, on_tick=on_tick)
 
     def _apply_element_force(self) -> float:
-        """The SPEC.md force, ``F_ee`` pulling the TCP back toward G, as an external
-        wrench on the tool body (force at the TCP = force + moment about the body's CoM);
+        """The element's pull on the tool now (:meth:`SimulatedArm.apply_element_force`);
         returns ``F_ee`` (N)."""
-        d = self.data
-        x = d.site_xpos[self._tcp]
-        ex, ey, ez = x[0] - self._Gx, x[1] - self._Gy, x[2] - self._Gz
-        px, py, pz = self._p
-        st = force_components(float(ex), float(ey), float(ez), px, py, pz, self._k, self._a)
-        wrench = d.xfrc_applied[self._tool]
-        if st.distance > 0.0:
-            s = -st.total / st.distance
-            fx, fy, fz = s * ex, s * ey, s * ez
-            c = d.xipos[self._tool]
-            rx, ry, rz = x[0] - c[0], x[1] - c[1], x[2] - c[2]
-            wrench[:] = (fx, fy, fz, ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx)
-        else:
-            wrench[:] = 0.0
-        return st.total
-
-    def _sensor_force_world(self) -> np.ndarray:
-        """Tared F/T force (what link 7 exerts on the tool), in world axes (N)."""
-        d = self.data
-        f = d.sensordata[self._fadr:self._fadr + 3] - self._bias
-        return d.site_xmat[self._ft_site].reshape(3, 3) @ f
+        return self.arm.apply_element_force()
 
     def _observe(self):
         d = self.data
         x = d.site_xpos[self._tcp]
         ex, ey, ez = float(x[0]) - self._Gx, float(x[1]) - self._Gy, float(x[2]) - self._Gz
         state = force_components(ex, ey, ez, *self._p, self._k, self._a)
-        f = d.sensordata[self._fadr:self._fadr + 3]
-        bx, by, bz = self._bias
-        fx, fy, fz = float(f[0]) - bx, float(f[1]) - by, float(f[2]) - bz
-        sensed = math.sqrt(fx * fx + fy * fy + fz * fz)
+        sensed = self.arm.sensed_force()
         if self._noise is not None:
             sensed = float(sensed_force(sensed, self.config.force_noise_std, self._noise[self._t]))
         raw = np.array((ex, ey, ez, sensed, state.distance))
         obs = np.minimum(np.maximum(raw, self._obs_low), self._obs_high).astype(np.float32)
-        q = self.controller.joint_positions
-        lo, hi = self._joint_range[:, 0], self._joint_range[:, 1]
         tx, ty, tz = self._target
         info = {
             "force": state.total,
@@ -355,9 +287,9 @@ class FlexibleExtractionMujocoEnv(gym.Env):
             "step": self._t,
             "orientation_error_deg": self.controller.orientation_error_deg(),
             "tracking_error": math.sqrt((x[0] - tx) ** 2 + (x[1] - ty) ** 2 + (x[2] - tz) ** 2),
-            "min_joint_margin_deg": math.degrees(float(np.min(np.minimum(q - lo, hi - q)))),
-            "max_torque_ratio": float(np.max(np.abs(d.qfrc_actuator[self.controller._dof]) * self._inv_torque_limit)),
-            "joint_pos": q.copy(),
+            "min_joint_margin_deg": self.arm.min_joint_margin_deg(),
+            "max_torque_ratio": self.arm.max_torque_ratio(),
+            "joint_pos": self.controller.joint_positions.copy(),
             "joint_vel": self.controller.joint_velocities.copy(),
         }
         return obs, info, state
@@ -366,17 +298,16 @@ class FlexibleExtractionMujocoEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        from flexdisassembly.robot.render import render_frame
+        from flexdisassembly.robot.render import draw_task
 
-        if self._renderer is None:
-            self._renderer = self._mj.Renderer(self.model, height=self.robot.height, width=self.robot.width)
-        return render_frame(self._renderer, self.data, self._G, self._p, self.config.extraction_distance,
-                            self.data.site_xpos[self._tcp], camera=self.robot.camera)
+        def overlay(scene) -> None:
+            draw_task(scene, self._G, self._p, self.config.extraction_distance, self.data.site_xpos[self._tcp])
+
+        return self.arm.render(width=self.robot.width, height=self.robot.height, camera=self.robot.camera,
+                               overlay=overlay)
 
     def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self.arm.close()
 
 
 _CELLS: dict[tuple, tuple[Any, np.ndarray]] = {}

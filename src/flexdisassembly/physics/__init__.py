@@ -10,6 +10,7 @@ from flexdisassembly.physics.force import (
     interaction_force,
     off_axis_force,
     preferred_direction,
+    pull_components,
     sensed_force,
 )
 
@@ -23,5 +24,6 @@ __all__ = [
     "interaction_force",
     "off_axis_force",
     "preferred_direction",
+    "pull_components",
     "sensed_force",
 ]

@@ -103,17 +103,29 @@ def interaction_force(e: Any, p: Any, k: Any, a: Any = DEFAULT_CONSTRAINT_FORCE)
     return force_state(e, p, k, a).total
 
 
+def pull_components(ex: Any, ey: Any, ez: Any, px: Any, py: Any, pz: Any, k: Any, a: Any) -> tuple[Any, Any, Any, Any]:
+    """``(F_ee, fx, fy, fz)``: the force the element exerts on the gripper, ``F_ee``
+    pulling back toward G, on separate components (zero at ``d = 0``).
+
+    The component front end of :func:`force_on_gripper`; on Python floats it takes
+    the scalar path, which is what the simulated arm calls every controller tick.
+    """
+    st = force_components(ex, ey, ez, px, py, pz, k, a)
+    xp = namespace(st.distance)
+    moved = st.distance > 0.0
+    scale = -st.total / xp.where(moved, st.distance, 1.0)
+    return st.total, xp.where(moved, scale * ex, 0.0), xp.where(moved, scale * ey, 0.0), xp.where(moved, scale * ez, 0.0)
+
+
 def force_on_gripper(e: Any, p: Any, k: Any, a: Any = DEFAULT_CONSTRAINT_FORCE) -> Any:
     """Force vector (N) the element exerts on the gripper: ``F_ee`` pulling back to G.
 
     Shape ``(..., 3)``; zero at ``d = 0``. Used by simulators that apply the model as
-    an external force (the MuJoCo robot).
+    an external force (the MuJoCo robot, through :func:`pull_components`).
     """
     xp = namespace(e, p, k, a)
-    state = force_state(e, p, k, a)
-    safe_d = xp.where(state.distance > 0.0, state.distance, 1.0)
-    scale = -state.total / safe_d
-    return e * scale[..., None]
+    _, fx, fy, fz = pull_components(e[..., 0], e[..., 1], e[..., 2], p[..., 0], p[..., 1], p[..., 2], k, a)
+    return xp.stack(xp.broadcast_arrays(fx, fy, fz), axis=-1)
 
 
 def sensed_force(true_force: Any, noise_std: float, standard_normal: Any) -> Any:

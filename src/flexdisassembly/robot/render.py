@@ -40,12 +40,11 @@ def _add_sphere(scene, radius: float, pos: np.ndarray, rgba: np.ndarray) -> None
     scene.ngeom += 1
 
 
-def render_frame(renderer, data, grasp_point, p, extraction_distance: float, tcp, camera: str = "overview") -> np.ndarray:
-    """One RGB frame ``(height, width, 3)`` uint8 of ``data`` seen from ``camera``."""
+def draw_task(scene, grasp_point, p, extraction_distance: float, tcp) -> None:
+    """Add the task to a scene about to be drawn: the preferred direction from G to the
+    extraction point at ``extraction_distance``, and the element from G to the TCP."""
     import mujoco
 
-    renderer.update_scene(data, camera=camera)
-    scene = renderer.scene
     g = np.asarray(grasp_point, dtype=np.float64)
     end = g + extraction_distance * np.asarray(p, dtype=np.float64)
     _add_connector(scene, mujoco.mjtGeom.mjGEOM_ARROW, 0.008, g, end, DIRECTION_RGBA)
@@ -53,6 +52,13 @@ def render_frame(renderer, data, grasp_point, p, extraction_distance: float, tcp
     tcp = np.asarray(tcp, dtype=np.float64)
     if np.linalg.norm(tcp - g) > 1e-4:
         _add_connector(scene, mujoco.mjtGeom.mjGEOM_CAPSULE, 0.006, g, tcp, ELEMENT_RGBA)
+
+
+def render_frame(renderer, data, grasp_point, p, extraction_distance: float, tcp, camera: str = "overview") -> np.ndarray:
+    """One RGB frame ``(height, width, 3)`` uint8 of ``data`` seen from ``camera``, the
+    task drawn in (:func:`draw_task`)."""
+    renderer.update_scene(data, camera=camera)
+    draw_task(renderer.scene, grasp_point, p, extraction_distance, tcp)
     return renderer.render()
 
 
