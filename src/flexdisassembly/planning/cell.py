@@ -1,11 +1,14 @@
 """The door cell at run time: the arm on its mobile base, the gripper, the seal's force,
 and sensing in a grasp point's local frame.
 
-One :class:`DoorCell` owns the compiled scene and its ``MjData``. The planners call its
-motion primitives (base moves, joint-space moves, straight Cartesian moves, one local
-control step), all simulated through the same loop: every controller tick (20 ms) the
-force source acts, the seal's attachments are checked, the IK (or the joint-space
-reference) updates the servos, MuJoCo steps.
+One :class:`DoorCell` owns the compiled scene; the arm in it is a
+:class:`~flexdisassembly.robot.runtime.SimulatedArm` (the runtime the extraction env
+drives too: its ``MjData``, controller, F/T tare, element pull, minimum-jerk moves,
+renderer and clock). The planners call the cell's motion primitives (base moves,
+joint-space moves, straight Cartesian moves, one local control step), all simulated
+through the arm's tick: every controller tick (20 ms) the force source acts, the IK (or
+the joint-space reference) updates the servos, MuJoCo steps, then the seal's attachments
+are checked.
 
 Force sources (``seal``):
 
@@ -31,22 +34,17 @@ import numpy as np
 
 from flexdisassembly.physics.force import force_components
 from flexdisassembly.planning.door import ROBOT_PREFIX, DoorConfig, GraspPoint, base_pose_quat, compile_scene, grasp_points
-from flexdisassembly.robot.model import JOINT_NAMES
+from flexdisassembly.robot.runtime import ElementPull, SimulatedArm
+from flexdisassembly.robot.timing import RobotTiming
+from flexdisassembly.robot.trajectory import min_jerk
 from flexdisassembly.task import TaskConfig, move
 
-#: Controller tick (s) and physics steps per tick.
-TICK = 0.02
-CONTROL_DT = 0.2
-MOVE_TIME = 0.15
-
-
-def min_jerk(tau: float) -> tuple[float, float]:
-    """Position and rate (per unit time fraction) of a minimum-jerk move at ``tau`` in [0, 1]."""
-    if tau >= 1.0:
-        return 1.0, 0.0
-    if tau <= 0.0:
-        return 0.0, 0.0
-    return tau ** 3 * (10.0 + tau * (-15.0 + 6.0 * tau)), 30.0 * tau * tau * (1.0 - tau) ** 2
+#: The cell's clock, the extraction env's default one: controller tick, control step
+#: (one local-planner step) and the step's minimum-jerk move time (s).
+TIMING = RobotTiming()
+TICK = TIMING.tick
+CONTROL_DT = TIMING.control_dt
+MOVE_TIME = TIMING.move_time
 
 
 @dataclass
@@ -80,26 +78,18 @@ class DoorCell:
     def __init__(self, config: DoorConfig, seal: str = "analytic", *, render: dict | None = None):
         import mujoco
 
-        from flexdisassembly.robot.controller import CartesianController
-
         self._mj = mujoco
         self.config = config
         self.seal_model = seal
         self.points = grasp_points(config)
         self.model = compile_scene(config, seal)
-        self.data = mujoco.MjData(self.model)
+        self.arm = SimulatedArm(self.model, self.points[0].tool_quat(), TIMING, prefix=ROBOT_PREFIX)
+        self.data = self.arm.data
         m, d = self.model, self.data
-        self.nsub = int(round(TICK / m.opt.timestep))
-        self.joints = tuple(ROBOT_PREFIX + j for j in JOINT_NAMES)
-        self.controller = CartesianController(m, d, ROBOT_PREFIX + "tcp", self.joints, self.points[0].tool_quat(),
-                                              tick=TICK)
-        self._tcp = m.site(ROBOT_PREFIX + "tcp").id
-        self._tool = m.body(ROBOT_PREFIX + "tool").id
-        sid = m.sensor(ROBOT_PREFIX + "ft_force").id
-        self._fadr = int(m.sensor_adr[sid])
-        self._ft_site = m.site(ROBOT_PREFIX + "ft_sensor").id
+        self.nsub = self.arm.nsub
+        self.joints = self.arm.joints
+        self.controller = self.arm.controller
         self._base = int(m.body("base").mocapid[0])
-        self._bias = np.zeros(3)
         self.grip: Grip | None = None
         self.task = TaskConfig(horizon=config.process.horizon)
         self._a = float(self.task.constraint_force)
@@ -116,10 +106,10 @@ class DoorCell:
         self.removed = np.zeros(len(self.points), dtype=bool)
         self.render_opts = render
         self.frames: list[np.ndarray] = []
-        self._renderer = None
         self._ticks = 0
         self.tick_log = TickLog()
         self.on_tick: list[Callable[[], None]] = []
+        self.arm.after_tick.append(self._after_tick)
 
     # -- state ------------------------------------------------------------------------
     @property
@@ -127,7 +117,7 @@ class DoorCell:
         return float(self.data.time)
 
     def tcp(self) -> np.ndarray:
-        return self.data.site_xpos[self._tcp].copy()
+        return self.arm.tcp().copy()
 
     def joint_positions(self) -> np.ndarray:
         return self.controller.joint_positions.copy()
@@ -142,9 +132,10 @@ class DoorCell:
         mj.mj_resetData(m, d)
         self._set_base(base_pos, base_yaw)
         self.controller.quat_des[:] = quat
-        self.controller.reset(q, home=q)
+        self.arm.reset(q, home=q)
         mj.mj_forward(m, d)
         self.grip = None
+        self.arm.element = None
 
     def _set_base(self, pos, yaw) -> None:
         quat = base_pose_quat(yaw)
@@ -155,21 +146,17 @@ class DoorCell:
     # -- sensing ---------------------------------------------------------------------
     def tare(self) -> None:
         """Zero the F/T sensor at rest (its bias and the tool's weight)."""
-        mj, m, d = self._mj, self.model, self.data
-        mj.mj_forward(m, d)
-        self._bias[:] = d.sensordata[self._fadr:self._fadr + 3]
+        self.arm.tare()
 
     def sensor_force_world(self) -> np.ndarray:
         """Tared F/T force (what link 7 exerts on the tool) in world axes (N)."""
-        d = self.data
-        f = d.sensordata[self._fadr:self._fadr + 3] - self._bias
-        return d.site_xmat[self._ft_site].reshape(3, 3) @ f
+        return self.arm.sensor_force_world()
 
     def observe(self) -> tuple[np.ndarray, dict[str, Any]]:
         """The local planner's observation in the held point's frame, and an info dict."""
         g = self.grip
         e = g.point.to_local(self.tcp() - g.origin)
-        f = float(np.linalg.norm(self.sensor_force_world()))
+        f = self.arm.sensed_force()
         dist = float(np.linalg.norm(e))
         obs = np.array([e[0], e[1], e[2], f, dist], dtype=np.float32)
         info = {"phi_deg": g.point.element.phi_deg, "k": g.point.element.k, "sensed_force": f, "distance": dist}
@@ -182,19 +169,16 @@ class DoorCell:
 
     # -- the loop ---------------------------------------------------------------------
     def _tick(self, ref=None, vel=(0.0, 0.0, 0.0), q=None, dq=None) -> None:
-        """One controller tick: force source, attachments, controller, physics, frame."""
-        mj, m, d = self._mj, self.model, self.data
-        if self.seal_model == "analytic":
-            self._apply_analytic_force()
-        if q is not None:
-            self.controller.set_joint_reference(q, dq)
-        elif ref is not None:
-            self.controller.update(ref, vel)
-        mj.mj_step(m, d, self.nsub)
+        """One controller tick of the arm (force source, controller, physics), then
+        :meth:`_after_tick`."""
+        self.arm.tick(ref, vel, q, dq)
+
+    def _after_tick(self) -> None:
+        """After each tick's physics: the seal's attachments, the peak force, a frame."""
         if self.seal is not None:
             self.seal.update()
         if self.grip is not None:
-            f = float(np.linalg.norm(self.sensor_force_world()))
+            f = self.arm.sensed_force()
             if f > self.tick_log.peak_force:
                 self.tick_log.peak_force = f
         self._ticks += 1
@@ -203,54 +187,18 @@ class DoorCell:
         for cb in self.on_tick:
             cb()
 
-    def _apply_analytic_force(self) -> None:
-        d = self.data
-        wrench = d.xfrc_applied[self._tool]
-        g = self.grip
-        if g is None:
-            wrench[:] = 0.0
-            return
-        x = d.site_xpos[self._tcp]
-        e = x - g.origin
-        st = force_components(float(e[0]), float(e[1]), float(e[2]), *g.p, g.k, self._a)
-        if st.distance > 0.0:
-            f = -st.total / st.distance * e
-            r = x - d.xipos[self._tool]
-            wrench[:3] = f
-            wrench[3:] = np.cross(r, f)
-        else:
-            wrench[:] = 0.0
-
     # -- motion primitives -------------------------------------------------------------
     def hold(self, duration: float) -> None:
         """Hold the current Cartesian target (the measured TCP) for ``duration`` s."""
-        x = self.tcp()
-        for _ in range(max(1, int(round(duration / TICK)))):
-            self._tick(ref=x)
+        self.arm.hold(duration)
 
     def move_joints(self, q_target: np.ndarray, duration: float) -> None:
         """Minimum-jerk joint-space move from the current reference to ``q_target``."""
-        q0 = self.controller.q_ref.copy()
-        dq = np.asarray(q_target, dtype=np.float64) - q0
-        n = max(1, int(math.ceil(duration / TICK)))
-        T = n * TICK
-        for i in range(n):
-            s, sd = min_jerk((i + 1) / n)
-            self._tick(q=q0 + s * dq, dq=dq * sd / T)
-        for _ in range(5):
-            self._tick(q=q0 + dq)
+        self.arm.move_joints(q_target, duration)
 
     def move_linear(self, x_target: np.ndarray, duration: float) -> None:
         """Straight minimum-jerk Cartesian move of the TCP at the held orientation."""
-        x0 = self.tcp()
-        dx = np.asarray(x_target, dtype=np.float64) - x0
-        n = max(1, int(math.ceil(duration / TICK)))
-        T = n * TICK
-        for i in range(n):
-            s, sd = min_jerk(i / n)
-            self._tick(ref=x0 + s * dx, vel=dx * sd / T)
-        for _ in range(5):
-            self._tick(ref=x0 + dx)
+        self.arm.move_linear(x_target, duration)
 
     def move_base(self, waypoints: list[tuple[np.ndarray, float]], speed: float) -> float:
         """Drive the mobile base through ``(position, yaw)`` waypoints at about ``speed``
@@ -295,6 +243,8 @@ class DoorCell:
         if self.seal is not None:
             self.data.eq_active[self._grasp_eq[point.index]] = 1
         self.grip = Grip(point, self.tcp(), point.element.k, (float(p[0]), float(p[1]), float(p[2])))
+        if self.seal_model == "analytic":
+            self.arm.element = ElementPull(tuple(self.grip.origin), self.grip.p, self.grip.k, self._a)
         self.controller.home[:] = self.controller.q_ref
         self.hold(0.1)
         return True, ""
@@ -304,8 +254,7 @@ class DoorCell:
         if self.grip is not None and self.seal is not None:
             self.data.eq_active[self._grasp_eq[self.grip.point.index]] = 0
         self.grip = None
-        if self.seal_model == "analytic":
-            self.data.xfrc_applied[self._tool] = 0.0
+        self.arm.element = None  # the next tick takes the pull off the tool
         self.hold(0.1)
 
     def mark_removed(self, index: int) -> None:
@@ -337,31 +286,20 @@ class DoorCell:
                            cfg.max_step, cfg.workspace_radius))
         x0 = self.tcp()
         x1 = g.origin + g.point.to_world(e1)
-        self.controller.plan_posture(self.sensor_force_world())
-        n = int(round(CONTROL_DT / TICK))
-        dx = x1 - x0
-        for i in range(n):
-            s, sd = min_jerk(i * TICK / MOVE_TIME)
-            self._tick(ref=x0 + s * dx, vel=dx * sd / MOVE_TIME)
-            if force_limit is not None and self.tick_log.peak_force > force_limit:
-                return True
-        return False
+        self.arm.plan_posture()
+
+        def over_limit(_: int) -> bool:
+            return force_limit is not None and self.tick_log.peak_force > force_limit
+
+        return self.arm.move(x0, x1, CONTROL_DT, on_tick=over_limit)
 
     # -- rendering ---------------------------------------------------------------------
     def render(self) -> np.ndarray:
-        import mujoco
-
         o = self.render_opts or {}
-        if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, height=o.get("height", 480), width=o.get("width", 640))
-        opt = mujoco.MjvOption()
-        self._renderer.update_scene(self.data, camera=o.get("camera", "overview"), scene_option=opt)
-        return self._renderer.render()
+        return self.arm.render(width=o.get("width", 640), height=o.get("height", 480), camera=o.get("camera", "overview"))
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self.arm.close()
 
 
 __all__ = ["CONTROL_DT", "DoorCell", "Grip", "TICK", "min_jerk"]
