@@ -165,10 +165,7 @@ class SimulatedArm:
 
     def sensed_force(self) -> float:
         """Norm of the tared F/T force (N): the ``F_ee`` a robot observes."""
-        f = self.data.sensordata[self._fadr:self._fadr + 3]
-        bx, by, bz = self.bias
-        fx, fy, fz = float(f[0]) - bx, float(f[1]) - by, float(f[2]) - bz
-        return math.sqrt(fx * fx + fy * fy + fz * fz)
+        return float(np.linalg.norm(self.sensor_force_world()))
 
     def plan_posture(self) -> float:
         """Let the null space move the elbow for the pull the sensor feels now (once per
@@ -235,7 +232,7 @@ class SimulatedArm:
 
         Returns ``True`` if ``on_tick`` ended the move early.
         """
-        mj, m, d = self._mj, self.model, self.data
+        m, d = self.model, self.data
         tick = self.timing.tick
         T = self.timing.move_time
         dx, dy, dz = float(x1[0] - x0[0]), float(x1[1] - x0[1]), float(x1[2] - x0[2])
@@ -255,11 +252,10 @@ class SimulatedArm:
                 if moving:
                     tau = i * tick / T
                     s, rate = min_jerk(tau)
-                    sd = rate / T
                     if tau >= 1.0:
                         moving = False
                     ref[0], ref[1], ref[2] = x0x + dx * s, x0y + dy * s, x0z + dz * s
-                    vel[0], vel[1], vel[2] = dx * sd, dy * sd, dz * sd
+                    vel[0], vel[1], vel[2] = dx * rate / T, dy * rate / T, dz * rate / T
                 force = self.apply_element_force()
                 if limit is not None and force > limit:  # stop here: no further pull
                     x = d.site_xpos[self._tcp]

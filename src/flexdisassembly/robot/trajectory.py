@@ -18,13 +18,15 @@ def min_jerk(tau: Any) -> tuple[Any, Any]:
 
     ``tau`` is clipped to ``[0, 1]``: before the start the move has not begun (0, 0),
     after the end it is done (1, 0). A move of ``dx`` over ``T`` seconds is at
-    ``x0 + s dx`` with velocity ``dx * rate / T``.
+    ``x0 + s dx`` with velocity ``dx * rate / T``. (The powers are written as the door
+    cell's planner always computed them, so its runs reproduce bit for bit; numpy may
+    evaluate ``t ** 3`` of an array with a vectorised ``pow`` that differs from the
+    scalar one in the last bit.)
     """
     xp = namespace(tau)
     t = xp.clip(tau, 0.0, 1.0)
-    u = 1.0 - t
-    s = t * t * t * (10.0 + t * (-15.0 + 6.0 * t))
-    rate = 30.0 * t * t * u * u
+    s = t ** 3 * (10.0 + t * (-15.0 + 6.0 * t))
+    rate = 30.0 * t * t * (1.0 - t) ** 2
     return s, rate
 
 

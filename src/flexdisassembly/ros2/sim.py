@@ -2,7 +2,8 @@
 
 It holds one single env, the analytic element (:class:`~flexdisassembly.envs.extraction.FlexibleExtractionEnv`)
 or, with ``robot=True``, the MuJoCo iiwa 14 with it
-(:class:`~flexdisassembly.envs.mujoco_env.FlexibleExtractionMujocoEnv`), and
+(:class:`~flexdisassembly.envs.mujoco_env.FlexibleExtractionMujocoEnv`, whose arm is the
+one simulated-arm runtime, :class:`~flexdisassembly.robot.runtime.SimulatedArm`), and
 
 * publishes the F/T wrench and the tool pose at ``sensor_rate`` Hz and right after each
   move, stamped with the stamp of the last target it applied (the controller's ack);
