@@ -11,6 +11,7 @@ from flexdisassembly.physics.force import (
     interaction_force,
     off_axis_force,
     preferred_direction,
+    pull_components,
     sensed_force,
 )
 
@@ -24,5 +25,6 @@ __all__ = [
     "interaction_force",
     "off_axis_force",
     "preferred_direction",
+    "pull_components",
     "sensed_force",
 ]
