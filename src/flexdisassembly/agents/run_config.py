@@ -21,11 +21,12 @@ from typing import Any
 import yaml
 
 from flexdisassembly import scenarios
+from flexdisassembly.agents import hyperparams
+from flexdisassembly.agents.hyperparams import ALGOS
 from flexdisassembly.io import atomic_write_text
 from flexdisassembly.task import TaskConfig
-from flexdisassembly.validation import check_hyperparameter_values, load_yaml
+from flexdisassembly.validation import load_yaml
 
-ALGOS = ("sac", "ddpg", "ppo")
 BACKENDS = ("sb3", "jax")
 RUN_FILE = "run.yaml"
 RESULT_FILE = "result.json"
@@ -116,7 +117,7 @@ class RunConfig:
         TaskConfig.from_kwargs(**self.task)  # validates
         merged = default_hyperparameters(self.algo)
         merged.update(copy.deepcopy(self.hyperparameters))
-        check_hyperparameter_values(self.algo, merged)
+        hyperparams.check(self.algo, merged, self.backend)  # keys this backend reads, value ranges
         self.hyperparameters = merged
 
     @property

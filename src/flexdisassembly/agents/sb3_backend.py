@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from flexdisassembly.agents import hyperparams
 from flexdisassembly.agents.curve import Curve
 from flexdisassembly.agents.features import FeatureWrapper, make_features
 from flexdisassembly.agents.run_config import RESULT_FILE, RunConfig
@@ -37,9 +38,11 @@ CHECKPOINT_DIR = "checkpoint"
 #: The files of a checkpoint that hold pickles (loaded only when signed or trusted).
 PICKLED = [MODEL_FILE, "replay_buffer.pkl"]
 
-#: Hyperparameter keys each algorithm accepts (``src/flexdisassembly/data/agents/<algo>.yaml``).
-COMMON_KEYS = {"learning_rate", "learning_rate_schedule", "gamma", "net_arch", "n_envs", "normalize_observations", "features"}
-SCHEDULES = ("constant", "linear")
+#: Agent-config keys this module turns into SB3 arguments itself; every other accepted key
+#: (:func:`flexdisassembly.agents.hyperparams.accepted_keys` for ``sb3``) is an SB3
+#: constructor argument of the same name.
+HANDLED_KEYS = {"learning_rate", "learning_rate_schedule", "gamma", "net_arch", "n_envs", "normalize_observations",
+                "features", "action_noise_std"}
 
 
 class LinearSchedule:
@@ -51,27 +54,15 @@ class LinearSchedule:
 
     def __call__(self, progress_remaining: float) -> float:
         return self.initial * max(progress_remaining, 0.0)
-ALGO_KEYS = {
-    "sac": {"buffer_size", "batch_size", "tau", "learning_starts", "train_freq", "gradient_steps", "ent_coef"},
-    "ddpg": {"buffer_size", "batch_size", "tau", "learning_starts", "train_freq", "gradient_steps", "action_noise_std"},
-    "ppo": {"batch_size", "n_steps", "n_epochs", "gae_lambda", "clip_range", "ent_coef", "vf_coef", "max_grad_norm",
-            "log_std_init"},
-}
+
+
 #: Seeds of training envs: far below the evaluation seeds (1,000,000 and up).
 TRAIN_SEED_STRIDE = 1_000
 
 
 def check_hyperparameters(algo: str, hp: dict[str, Any]) -> None:
-    allowed = COMMON_KEYS | ALGO_KEYS[algo]
-    for key in hp:
-        if key not in allowed:
-            raise ValueError(f"hyperparameters: {key!r} is not a {algo} setting; allowed: {', '.join(sorted(allowed))}")
-    schedule = hp.get("learning_rate_schedule", "constant")
-    if schedule not in SCHEDULES:
-        raise ValueError(f"hyperparameters: learning_rate_schedule {schedule!r} is unknown; allowed: {', '.join(SCHEDULES)}")
-    n_envs = hp.get("n_envs", 1)
-    if not isinstance(n_envs, int) or n_envs < 1:
-        raise ValueError(f"hyperparameters: n_envs must be an integer >= 1, got {n_envs!r}")
+    """Keys and values of an SB3 agent config (the table of :mod:`flexdisassembly.agents.hyperparams`)."""
+    hyperparams.check(algo, hp, "sb3")
 
 
 def _algo_class(algo: str):
@@ -82,10 +73,8 @@ def _algo_class(algo: str):
 
 def _model_kwargs(rc: RunConfig) -> dict[str, Any]:
     hp = dict(rc.hyperparameters)
-    kwargs: dict[str, Any] = {k: v for k, v in hp.items() if k not in COMMON_KEYS | {"action_noise_std"}}
-    kwargs.pop("features", None)
+    kwargs: dict[str, Any] = {k: v for k, v in hp.items() if k not in HANDLED_KEYS}
     kwargs["learning_rate"] = float(hp["learning_rate"])
-    kwargs.pop("learning_rate_schedule", None)
     if hp.get("learning_rate_schedule", "constant") == "linear":
         kwargs["learning_rate"] = LinearSchedule(hp["learning_rate"])
     kwargs["gamma"] = float(hp.get("gamma", 0.99))

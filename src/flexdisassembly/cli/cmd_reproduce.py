@@ -5,6 +5,7 @@ from __future__ import annotations
 import shlex
 import sys
 
+from flexdisassembly.agents import hyperparams
 from flexdisassembly.agents.run_config import ALGOS, BACKENDS
 from flexdisassembly.cli.common import add_executor_options, add_quiet_option, agent_config_arg, positive_int
 from flexdisassembly.experiments.protocol import TARGETS
@@ -41,6 +42,11 @@ def build_protocol(args):
     algos = tuple(a.strip() for a in args.algos.split(",")) if args.algos else None
     sizes = {"seeds": args.seeds, "steps": args.steps, "episodes": args.episodes, "algos": algos, "backend": args.backend,
              "hyperparameters": dict(args.config) or None}
+    for algo, hp in args.config:  # each --config against the chosen agent backend's keys
+        try:
+            hyperparams.check(algo, hp, args.backend)
+        except ValueError as exc:
+            raise ValueError(f"--config {algo}=...: {exc}") from None
     if args.quick:
         return Protocol.quick_preset(Path(args.out), **sizes)
     return Protocol(out=Path(args.out), **{k: v for k, v in sizes.items() if v is not None})

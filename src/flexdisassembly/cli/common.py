@@ -81,7 +81,7 @@ def agent_config_arg(text: str) -> tuple[str, dict[str, Any]]:
     if not sep or algo not in ALGOS:
         raise argparse.ArgumentTypeError(f"--config: {text!r} is not ALGO=FILE with ALGO one of {', '.join(ALGOS)}")
     from flexdisassembly.agents.run_config import agent_config_path
-    from flexdisassembly.validation import check_hyperparameter_values, load_yaml
+    from flexdisassembly.validation import load_yaml
 
     try:
         file = agent_config_path(path)
@@ -90,11 +90,10 @@ def agent_config_arg(text: str) -> tuple[str, dict[str, Any]]:
         raise argparse.ArgumentTypeError(str(exc)) from None
     if not isinstance(data, dict) or "algo" in data:
         raise argparse.ArgumentTypeError(f"--config: {path!r} must be an agent config (a mapping of hyperparameters)")
-    from flexdisassembly.agents.sb3_backend import check_hyperparameters
+    from flexdisassembly.agents import hyperparams
 
-    try:
-        check_hyperparameters(algo, data)
-        check_hyperparameter_values(algo, data)
+    try:  # keys either agent backend reads: --backend may come later (checked then, cmd_reproduce)
+        hyperparams.check(algo, data)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(f"--config {path}: {exc}") from None
     return algo, data

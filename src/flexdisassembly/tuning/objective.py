@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly.io import atomic_write_json
+from flexdisassembly.tuning.space import TUNING_BACKEND
 
 VALIDATION_SEED = 2_000_000
 TRIALS_DIR = "trials"
@@ -123,7 +124,7 @@ def run_trial(trial: Any, job: Any, space: Any) -> float:
 
     root = root_number(trial)
     hp = space.suggest(trial)
-    rc = RunConfig(algo=job.algo, scenario=job.scenario, steps=job.steps, seed=job.seed + root, backend="sb3",
+    rc = RunConfig(algo=job.algo, scenario=job.scenario, steps=job.steps, seed=job.seed + root, backend=TUNING_BACKEND,
                    hyperparameters=hp, task=dict(job.task))
     run_dir = trial_dir(job.out, root)
     trial.set_user_attr("run_dir", str(run_dir))

@@ -3,7 +3,7 @@
 A search space is a YAML file (shipped: ``src/flexdisassembly/data/tuning/<algo>.yaml``; any other with
 ``flexdis tune --space FILE``)::
 
-    params:                      # sampled; only keys the SB3 backend accepts for the algo
+    params:                      # sampled; only keys the SB3 backend accepts for the algo (agents/hyperparams.py)
       learning_rate: {type: float, low: 1.0e-4, high: 1.0e-2, log: true}
       n_epochs:      {type: int, low: 3, high: 20}
       batch_size:    {type: categorical, choices: [32, 64, 128, 256]}
@@ -26,8 +26,12 @@ from typing import Any
 
 import yaml
 
+from flexdisassembly.agents.hyperparams import accepted_keys
+from flexdisassembly.agents.hyperparams import check as check_hyperparameters
 from flexdisassembly.agents.run_config import ALGOS, default_hyperparameters
 
+#: The agent backend that trains a study's trials (:mod:`flexdisassembly.tuning.objective`).
+TUNING_BACKEND = "sb3"
 PARAM_TYPES = ("float", "int", "categorical")
 SECTIONS = ("params", "fixed", "sampler", "pruner")
 SAMPLER_KEYS = {"n_startup_trials": 5}
@@ -139,8 +143,6 @@ def _number(value: Any, where: str, integer: bool) -> float | int:
 
 
 def _parse(algo: str, data: Any, source: str) -> SearchSpace:
-    from flexdisassembly.agents.sb3_backend import ALGO_KEYS, COMMON_KEYS, check_hyperparameters
-
     if not isinstance(data, dict):
         raise ValueError(f"search space {source}: must be a mapping with keys {', '.join(SECTIONS)}")
     for key in data:
@@ -149,7 +151,7 @@ def _parse(algo: str, data: Any, source: str) -> SearchSpace:
     raw = data.get("params") or {}
     if not isinstance(raw, dict) or not raw:
         raise ValueError(f"search space {source}: 'params' must map at least one hyperparameter to its range")
-    allowed = sorted(COMMON_KEYS | ALGO_KEYS[algo])
+    allowed = accepted_keys(algo, TUNING_BACKEND)
     params = []
     for name, spec in raw.items():
         where = f"search space {source}: params.{name}"
@@ -191,7 +193,7 @@ def _parse(algo: str, data: Any, source: str) -> SearchSpace:
     if both:
         raise ValueError(f"search space {source}: {', '.join(sorted(both))} both fixed and sampled")
     try:
-        check_hyperparameters(algo, fixed)
+        check_hyperparameters(algo, fixed, TUNING_BACKEND)
     except ValueError as exc:
         raise ValueError(f"search space {source}: fixed: {exc}") from None
     sections = {}
