@@ -26,15 +26,6 @@ from flexdisassembly.agents.jax_backend.policy import CLIP_OBS, NORM_EPS  # defi
 RMS_EPS = 1e-4
 
 
-def check_features(hp: dict[str, Any]) -> None:
-    """Refuse a bad ``features`` spec by name before anything compiles (any type of
-    :data:`flexdisassembly.agents.features.FEATURES`; computed in the rollout by
-    :mod:`flexdisassembly.agents.jax_backend.features`)."""
-    from flexdisassembly.agents.features import make_features
-
-    make_features(hp.get("features"))
-
-
 # -- networks ------------------------------------------------------------------------
 def torch_linear_init(key: jax.Array, fan_in: int, fan_out: int) -> dict[str, jax.Array]:
     """PyTorch's ``nn.Linear`` default: weight and bias ~ U(-1/sqrt(fan_in), 1/sqrt(fan_in))."""

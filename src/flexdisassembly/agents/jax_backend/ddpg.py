@@ -14,6 +14,7 @@ import jax.numpy as jnp
 import optax
 
 from flexdisassembly.agents.jax_backend.common import flatten_params, mlp_apply, mlp_init
+from flexdisassembly.agents.jax_backend.configs import DDPGConfig
 from flexdisassembly.agents.jax_backend.offpolicy import OffPolicyAgent, soft_update
 
 
@@ -35,14 +36,13 @@ def q_value(critic: Any, obs: jax.Array, action: jax.Array) -> jax.Array:
 
 
 class DDPG(OffPolicyAgent):
-    keys = (
-        "learning_rate", "buffer_size", "batch_size", "tau", "gamma", "learning_starts", "n_envs",
-        "train_freq", "gradient_steps", "action_noise_std", "net_arch", "normalize_observations", "features", "force_noise_rel", "force_shaping",
-    )  # fmt: skip
+    """The DDPG agent: the off-policy loop with DDPG's learner."""
 
-    def __init__(self, hp: dict[str, Any], env, steps: int):
-        super().__init__(hp, env, steps)
-        self.noise_std = float(hp.get("action_noise_std", 0.1))
+    Config = DDPGConfig
+
+    def __init__(self, config: DDPGConfig, env, steps: int):
+        super().__init__(config, env, steps)
+        self.noise_std = config.action_noise_std
         self.opt = optax.adam(self.lr)
 
     def learner_init(self, key: jax.Array) -> DDPGLearner:

@@ -12,13 +12,13 @@ buffer's ``terminated`` excludes truncation, so targets bootstrap through the ho
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from flexdisassembly.agents.jax_backend.common import (
-    check_features,
     EpisodeStats,
     RunningMeanStd,
     normalize,
@@ -27,6 +27,7 @@ from flexdisassembly.agents.jax_backend.common import (
     stats_init,
     stats_update,
 )
+from flexdisassembly.agents.jax_backend.configs import OffPolicyConfig
 from flexdisassembly.agents.jax_backend.replay import Replay, capacity, replay_add, replay_init, replay_sample
 from flexdisassembly.envs.jax_env import EnvState, JaxExtractionEnv
 
@@ -41,55 +42,49 @@ class OffPolicyState(NamedTuple):
     learner: Any  # the algorithm's parameters, targets and optimiser states
 
 
-class OffPolicyAgent:
-    """Base of :class:`~.sac.SAC` and :class:`~.ddpg.DDPG`: subclasses provide
-    ``learner_init(key)``, ``explore(learner, obs_norm, key)`` and
-    ``update(learner, batch, key)`` and ``policy_arrays(learner)``."""
+class OffPolicyAgent(ABC):
+    """The off-policy loop of :class:`~.sac.SAC` and :class:`~.ddpg.DDPG` (implements
+    :class:`~.interface.JaxAgent`); a subclass provides the learner: its parameters,
+    targets and optimiser states (:meth:`learner_init`), exploration (:meth:`explore`),
+    one gradient update (:meth:`update`) and the actor's arrays (:meth:`policy_arrays`)."""
 
-    #: hyperparameter keys this backend reads (all others are refused)
-    keys: tuple[str, ...] = ()
-
-    def __init__(self, hp: dict[str, Any], env: JaxExtractionEnv, steps: int):
-        unknown = sorted(set(hp) - set(self.keys))
-        if unknown:
-            raise ValueError(
-                f"hyperparameters: {unknown[0]!r} is not read by the JAX backend; allowed: {', '.join(self.keys)}"
-            )
-        self.hp = hp
-        check_features(hp)
+    def __init__(self, config: OffPolicyConfig, env: JaxExtractionEnv, steps: int):
+        self.config = config
         self.env = env
-        self.n_envs = int(hp["n_envs"])
-        if int(hp.get("train_freq", 1)) != 1:
-            raise ValueError("train_freq: the JAX backend supports train_freq 1 (one update block per vector step)")
-        self.gradient_steps = int(hp.get("gradient_steps", 1))
-        self.batch_size = int(hp["batch_size"])
-        self.gamma = float(hp["gamma"])
-        self.tau = float(hp["tau"])
-        self.lr = float(hp["learning_rate"])
-        self.net_arch = [int(x) for x in hp["net_arch"]]
-        self.normalize_obs = bool(hp.get("normalize_observations", True))
+        self.n_envs = config.n_envs
+        self.gradient_steps = config.gradient_steps
+        self.batch_size = config.batch_size
+        self.gamma = config.gamma
+        self.tau = config.tau
+        self.lr = config.learning_rate
+        self.net_arch = list(config.net_arch)
+        self.normalize_obs = config.normalize_observations
         self.steps_per_iter = self.n_envs
         self.total_iters = math.ceil(steps / self.n_envs)
         self.total_steps = self.total_iters * self.n_envs
-        ls = int(hp.get("learning_starts", 0))
+        ls = config.learning_starts
         # SB3: random actions while num_timesteps < learning_starts (checked before the
         # step), training after a step once num_timesteps > learning_starts.
         self.random_until = math.ceil(ls / self.n_envs)
         self.train_from = ls // self.n_envs
-        self.capacity = capacity(int(hp["buffer_size"]), self.n_envs, self.total_iters)
+        self.capacity = capacity(config.buffer_size, self.n_envs, self.total_iters)
 
     # -- for subclasses ----------------------------------------------------------------
+    @abstractmethod
     def learner_init(self, key: jax.Array) -> Any:
-        raise NotImplementedError
+        """The learner of one seed: networks, targets, optimiser states."""
 
+    @abstractmethod
     def explore(self, learner: Any, obs: jax.Array, key: jax.Array) -> jax.Array:
-        raise NotImplementedError
+        """Exploration actions in [-1, 1] for normalised observations ``(n_envs, obs_dim)``."""
 
+    @abstractmethod
     def update(self, learner: Any, batch: Any, key: jax.Array) -> Any:
-        raise NotImplementedError
+        """One gradient update on a normalised replay sample."""
 
+    @abstractmethod
     def policy_arrays(self, learner: Any) -> dict[str, Any]:
-        raise NotImplementedError
+        """The deterministic actor's arrays (``actor/<i>/w``, ...) for ``policy.npz``."""
 
     # -- the loop -------------------------------------------------------------------------
     def init(self, key: jax.Array) -> OffPolicyState:

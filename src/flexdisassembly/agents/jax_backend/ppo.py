@@ -22,7 +22,6 @@ import jax.numpy as jnp
 import optax
 
 from flexdisassembly.agents.jax_backend.common import (
-    check_features,
     EpisodeStats,
     RunningMeanStd,
     flatten_params,
@@ -34,6 +33,7 @@ from flexdisassembly.agents.jax_backend.common import (
     stats_init,
     stats_update,
 )
+from flexdisassembly.agents.jax_backend.configs import PPOConfig
 from flexdisassembly.envs.jax_env import EnvState, JaxExtractionEnv
 
 
@@ -62,34 +62,56 @@ def gaussian_logp(mean: jax.Array, log_std: jax.Array, a: jax.Array) -> jax.Arra
     return jnp.sum(-0.5 * z * z - log_std - 0.5 * math.log(2 * math.pi), axis=-1)
 
 
-class PPO:
-    keys = (
-        "learning_rate", "batch_size", "gamma", "gae_lambda", "n_envs", "n_steps", "n_epochs", "clip_range",
-        "ent_coef", "vf_coef", "max_grad_norm", "net_arch", "normalize_observations", "features", "force_noise_rel", "force_shaping", "normalize_advantage",
-        "learning_rate_schedule", "log_std_init",
-    )  # fmt: skip
+def bootstrap_timeouts(reward: jax.Array, truncated: jax.Array, v_last: jax.Array, gamma: float) -> jax.Array:
+    """SB3's handling of ``TimeLimit.truncated``: at a timeout the episode did not end, so
+    ``gamma V(last obs)`` (the value of the observation the timeout cut off) is added to
+    the step's reward; GAE then treats the step as an episode end."""
+    return reward + jnp.where(truncated, gamma * v_last, 0.0)
 
-    def __init__(self, hp: dict[str, Any], env: JaxExtractionEnv, steps: int):
-        unknown = sorted(set(hp) - set(self.keys))
-        if unknown:
-            raise ValueError(
-                f"hyperparameters: {unknown[0]!r} is not read by the JAX backend; allowed: {', '.join(self.keys)}"
-            )
+
+def gae(reward: jax.Array, value: jax.Array, episode_start: jax.Array, last_value: jax.Array, last_start: jax.Array,
+        gamma: float, lam: float) -> tuple[jax.Array, jax.Array]:
+    """GAE(lambda) advantages and returns of a rollout, SB3's ``compute_returns_and_advantage``.
+
+    ``reward``, ``value``, ``episode_start``: ``(n_steps, n_envs)``; ``episode_start[t]`` is
+    1 where observation ``t`` is the first of an episode (the step before it ended one).
+    ``last_value``, ``last_start``: ``(n_envs,)``, the value of the observation after the
+    rollout and whether it starts an episode. Returns ``(advantages, advantages + value)``.
+    """
+    next_non_terminal = jnp.concatenate([1.0 - episode_start[1:], (1.0 - last_start)[None]], axis=0)
+    next_values = jnp.concatenate([value[1:], last_value[None]], axis=0)
+    deltas = reward + gamma * next_values * next_non_terminal - value
+
+    def backward(last, x):
+        delta, nnt = x
+        last = delta + gamma * lam * nnt * last
+        return last, last
+
+    _, adv = jax.lax.scan(backward, jnp.zeros(last_value.shape, jnp.float32), (deltas, next_non_terminal), reverse=True)
+    return adv, adv + value
+
+
+class PPO:
+    """The PPO agent (implements :class:`~.interface.JaxAgent`)."""
+
+    Config = PPOConfig
+
+    def __init__(self, config: PPOConfig, env: JaxExtractionEnv, steps: int):
+        self.config = config
         self.env = env
-        check_features(hp)
-        self.n_envs = int(hp["n_envs"])
-        self.n_steps = int(hp["n_steps"])
-        self.batch_size = int(hp["batch_size"])
-        self.n_epochs = int(hp["n_epochs"])
-        self.gamma = float(hp["gamma"])
-        self.lam = float(hp["gae_lambda"])
-        self.clip = float(hp["clip_range"])
-        self.ent_coef = float(hp["ent_coef"])
-        self.vf_coef = float(hp["vf_coef"])
-        self.net_arch = [int(x) for x in hp["net_arch"]]
-        self.normalize_obs = bool(hp.get("normalize_observations", True))
-        self.normalize_adv = bool(hp.get("normalize_advantage", True))
-        self.log_std_init = float(hp.get("log_std_init", 0.0))  # SB3's policy_kwargs log_std_init
+        self.n_envs = config.n_envs
+        self.n_steps = config.n_steps
+        self.batch_size = config.batch_size
+        self.n_epochs = config.n_epochs
+        self.gamma = config.gamma
+        self.lam = config.gae_lambda
+        self.clip = config.clip_range
+        self.ent_coef = config.ent_coef
+        self.vf_coef = config.vf_coef
+        self.net_arch = list(config.net_arch)
+        self.normalize_obs = config.normalize_observations
+        self.normalize_adv = config.normalize_advantage
+        self.log_std_init = config.log_std_init  # SB3's policy_kwargs log_std_init
         self.rollout_size = self.n_envs * self.n_steps
         self.n_minibatches = math.ceil(self.rollout_size / self.batch_size)
         self.steps_per_iter = self.rollout_size
@@ -97,20 +119,17 @@ class PPO:
         self.total_iters = math.ceil(steps / self.rollout_size)
         self.total_steps = self.total_iters * self.rollout_size
         self.opt = optax.chain(
-            optax.clip_by_global_norm(float(hp["max_grad_norm"])),
-            optax.adam(self._learning_rate(hp, steps), eps=1e-5),
+            optax.clip_by_global_norm(config.max_grad_norm),
+            optax.adam(self._learning_rate(steps), eps=1e-5),
         )
 
-    def _learning_rate(self, hp: dict[str, Any], steps: int):
+    def _learning_rate(self, steps: int):
         """A constant, or SB3's linear schedule: during iteration ``i`` (0-based) the rate is
         ``lr0 * max(1 - (i + 1) * rollout / steps, 0)``, SB3's progress after collecting
         that rollout."""
-        lr0 = float(hp["learning_rate"])
-        schedule = hp.get("learning_rate_schedule", "constant")
-        if schedule == "constant":
+        lr0 = self.config.learning_rate
+        if self.config.learning_rate_schedule == "constant":
             return lr0
-        if schedule != "linear":
-            raise ValueError(f"hyperparameters: learning_rate_schedule {schedule!r} is unknown; allowed: constant, linear")
         updates_per_iter = self.n_epochs * self.n_minibatches
         rollout, total = float(self.rollout_size), float(steps)
 
@@ -159,7 +178,7 @@ class PPO:
             rms = rms_update(rms, next_obs) if self.normalize_obs else rms
             # timeout: bootstrap from the true last observation (normalised with the updated stats)
             v_last = self.value(s.params, normalize(rms, last_obs, self.normalize_obs))
-            reward_b = reward + jnp.where(truncated, self.gamma * v_last, 0.0)
+            reward_b = bootstrap_timeouts(reward, truncated, v_last, self.gamma)
             done = info.done.astype(jnp.float32)
             return (env_state, next_obs, done, rms, stats), Rollout(obs_n, action, reward_b, start, value, logp)
 
@@ -169,18 +188,7 @@ class PPO:
         )
         last_value = self.value(s.params, normalize(rms, obs, self.normalize_obs))
 
-        # GAE, SB3's compute_returns_and_advantage
-        next_non_terminal = jnp.concatenate([1.0 - ro.episode_start[1:], (1.0 - start)[None]], axis=0)
-        next_values = jnp.concatenate([ro.value[1:], last_value[None]], axis=0)
-        deltas = ro.reward + self.gamma * next_values * next_non_terminal - ro.value
-
-        def gae(last, x):
-            delta, nnt = x
-            last = delta + self.gamma * self.lam * nnt * last
-            return last, last
-
-        _, adv = jax.lax.scan(gae, jnp.zeros(self.n_envs, jnp.float32), (deltas, next_non_terminal), reverse=True)
-        returns = adv + ro.value
+        adv, returns = gae(ro.reward, ro.value, ro.episode_start, last_value, start, self.gamma, self.lam)
 
         flat = jax.tree_util.tree_map(lambda x: x.reshape((self.rollout_size,) + x.shape[2:]), ro)
         adv_f, ret_f = adv.reshape(-1), returns.reshape(-1)

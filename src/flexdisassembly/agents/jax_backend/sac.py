@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import optax
 
 from flexdisassembly.agents.jax_backend.common import flatten_params, mlp_apply, mlp_init
+from flexdisassembly.agents.jax_backend.configs import SACConfig
 from flexdisassembly.agents.jax_backend.offpolicy import OffPolicyAgent, soft_update
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
@@ -61,23 +62,14 @@ def q_values(critics: Any, obs: jax.Array, action: jax.Array) -> jax.Array:
 
 
 class SAC(OffPolicyAgent):
-    keys = (
-        "learning_rate", "buffer_size", "batch_size", "tau", "gamma", "learning_starts", "n_envs",
-        "train_freq", "gradient_steps", "ent_coef", "target_entropy", "net_arch", "normalize_observations", "features", "force_noise_rel", "force_shaping",
-    )  # fmt: skip
+    """The SAC agent: the off-policy loop with SAC's learner."""
 
-    def __init__(self, hp: dict[str, Any], env, steps: int):
-        super().__init__(hp, env, steps)
-        ent = hp.get("ent_coef", "auto")
-        if isinstance(ent, str):
-            if not ent.startswith("auto"):
-                raise ValueError(f"ent_coef: {ent!r} is not understood; allowed: auto, auto_<init>, a number")
-            self.auto_ent = True
-            self.ent_init = float(ent.split("_", 1)[1]) if "_" in ent else 1.0
-        else:
-            self.auto_ent = False
-            self.ent_init = float(ent)
-        te = hp.get("target_entropy", "auto")
+    Config = SACConfig
+
+    def __init__(self, config: SACConfig, env, steps: int):
+        super().__init__(config, env, steps)
+        self.auto_ent, self.ent_init = config.entropy_coefficient()
+        te = config.target_entropy
         self.target_entropy = -float(env.action_dim) if te == "auto" else float(te)
         self.opt = optax.adam(self.lr)
 

@@ -31,6 +31,7 @@ from flexdisassembly.agents.jax_backend.common import stats_clear
 from flexdisassembly.agents.jax_backend.compile_cache import enable_compilation_cache
 from flexdisassembly.agents.jax_backend.ddpg import DDPG
 from flexdisassembly.agents.jax_backend.features import wrap_env
+from flexdisassembly.agents.jax_backend.interface import JaxAgent
 from flexdisassembly.agents.jax_backend.ppo import PPO
 from flexdisassembly.agents.jax_backend.sac import SAC
 from flexdisassembly.agents.jax_backend.tb_log import ScalarLogs
@@ -39,6 +40,7 @@ from flexdisassembly.envs.jax_env import JaxExtractionEnv
 from flexdisassembly.io import atomic_write_bytes, atomic_write_json, atomic_write_text, read_json
 from flexdisassembly.progress import Progress, say
 
+#: The agents, each implementing :class:`~.interface.JaxAgent` and built from its ``Config``.
 AGENTS = {"sac": SAC, "ddpg": DDPG, "ppo": PPO}
 POLICY_FILE = "policy.npz"
 CHECKPOINT_FILE = "jax_checkpoint.npz"
@@ -56,9 +58,11 @@ def default_log_every(steps: int) -> int:
     return max(1_000, min(10_000, steps // 50))
 
 
-def make_agent(rc: RunConfig):
+def make_agent(rc: RunConfig) -> JaxAgent:
+    """The agent of ``rc``: its typed config (:mod:`.configs`), on the env seen through its features."""
     env = wrap_env(JaxExtractionEnv(rc.scenario_obj, rc.task_config), rc.hyperparameters)
-    return AGENTS[rc.algo](dict(rc.hyperparameters), env, rc.steps)
+    cls = AGENTS[rc.algo]
+    return cls(cls.Config.from_hyperparameters(rc.hyperparameters), env, rc.steps)
 
 
 def _check_group(run_configs: list[RunConfig], run_dirs: list[Path]) -> None:

@@ -1,0 +1,183 @@
+"""Typed configs of the JAX agents: what each agent reads from an agent config.
+
+An agent config is a mapping (``flexdisassembly/data/agents/<algo>.yaml`` plus ``--set``
+overrides, resolved by :class:`~flexdisassembly.agents.run_config.RunConfig`).
+:meth:`PPOConfig.from_hyperparameters` (and its SAC/DDPG siblings) turns it into a
+frozen dataclass: unknown keys are refused by the table of
+:mod:`flexdisassembly.agents.hyperparams` (naming the key, the algorithm, the backend
+and the accepted keys), every value is checked against that table's range, and the
+constraints of this backend (``train_freq`` 1, ``gradient_steps`` >= 1) are added
+here. Values are stored as the Python types the agents compute with (``float``,
+``int``), so building an agent from a config is bit-identical to reading the mapping.
+"""
+
+from __future__ import annotations
+
+from dataclasses import MISSING, dataclass, fields
+from typing import Any, ClassVar
+
+from flexdisassembly.agents import hyperparams
+from flexdisassembly.agents.features import make_features
+
+BACKEND = "jax"
+
+
+def _jax_error(key: str, allowed: str, value: Any) -> ValueError:
+    return ValueError(f"hyperparameters: {key} must be {allowed} on the JAX backend, got {value!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class AgentConfig:
+    """Keys every JAX agent reads."""
+
+    algo: ClassVar[str] = ""
+
+    learning_rate: float
+    """Adam step size, (0, inf) (PPO: the start of the schedule)."""
+    gamma: float
+    """Discount factor, (0, 1]."""
+    batch_size: int
+    """Off-policy: transitions per gradient step, >= 1; PPO: minibatch size, >= 2."""
+    n_envs: int
+    """Parallel envs per seed, >= 1."""
+    net_arch: tuple[int, ...]
+    """Hidden layer widths of every network, each >= 1."""
+    normalize_observations: bool = True
+    """Running observation normalisation (SB3's ``VecNormalize``; rewards untouched)."""
+    features: dict[str, Any] | None = None
+    """Agent-side observation features (:mod:`flexdisassembly.agents.features`); None: the paper's observation."""
+    force_noise_rel: float = 0.0
+    """Training-time relative noise on the force the agent sees, >= 0 (needs ``features``;
+    applied by :func:`flexdisassembly.agents.jax_backend.features.wrap_env`)."""
+    force_shaping: float = 0.0
+    """Training-time penalty on force above the ideal path, >= 0 (needs ``features``; ``wrap_env``)."""
+
+    def __post_init__(self) -> None:
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        hyperparams.check_values(self.algo, values)
+        make_features(self.features)  # refuse a bad features spec by name before anything compiles
+        self.check_backend()
+
+    def check_backend(self) -> None:
+        """Constraints of the JAX backend beyond the table's ranges (subclasses add)."""
+
+    @classmethod
+    def from_hyperparameters(cls, hp: dict[str, Any]) -> "AgentConfig":
+        """The config of an agent-config mapping: unknown keys refused, values checked, types converted."""
+        hyperparams.check_keys(cls.algo, hp, BACKEND)
+        names = {f.name: f for f in fields(cls)}
+        missing = [n for n, f in names.items() if f.default is MISSING and f.default_factory is MISSING and n not in hp]
+        if missing:
+            raise ValueError(f"hyperparameters: {missing[0]!r} is missing; the JAX {cls.algo} agent needs "
+                             f"{', '.join(missing)}")
+        hyperparams.check_values(cls.algo, hp)
+        return cls(**{n: _convert(names[n].type, hp[n]) for n in names if n in hp})
+
+
+def _convert(annotation: str, value: Any) -> Any:
+    """``value`` as the field's type (the conversions the agents made of the raw mapping)."""
+    if annotation == "float":
+        return float(value)
+    if annotation == "int":
+        return int(value)
+    if annotation == "bool":
+        return bool(value)
+    if annotation == "tuple[int, ...]":
+        return tuple(int(x) for x in value)
+    return value
+
+
+@dataclass(frozen=True, kw_only=True)
+class PPOConfig(AgentConfig):
+    """:class:`~flexdisassembly.agents.jax_backend.ppo.PPO`'s settings (SB3 2.x PPO semantics)."""
+
+    algo: ClassVar[str] = "ppo"
+
+    n_steps: int
+    """Rollout length per env, >= 1 (``n_steps * n_envs >= 2``)."""
+    n_epochs: int
+    """Passes over each rollout, >= 1."""
+    gae_lambda: float
+    """GAE lambda, [0, 1]."""
+    clip_range: float
+    """Clipping of the surrogate's probability ratio, (0, inf)."""
+    ent_coef: float
+    """Entropy bonus weight, [0, inf)."""
+    vf_coef: float
+    """Value-loss weight, [0, inf)."""
+    max_grad_norm: float
+    """Global gradient-norm clip, (0, inf)."""
+    learning_rate_schedule: str = "constant"
+    """``constant``, or ``linear``: SB3's decay to 0 over the run."""
+    normalize_advantage: bool = True
+    """Normalise the advantages per minibatch (SB3's default)."""
+    log_std_init: float = 0.0
+    """Initial log standard deviation of the Gaussian policy (SB3's ``policy_kwargs``)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class OffPolicyConfig(AgentConfig):
+    """Settings of the off-policy loop shared by SAC and DDPG (:mod:`~.offpolicy`)."""
+
+    buffer_size: int
+    """Replay buffer size in transitions, >= 1 (stored: ``min(buffer_size // n_envs, iterations)`` positions)."""
+    tau: float
+    """Polyak coefficient of the target networks, (0, 1]."""
+    learning_starts: int = 0
+    """Env steps of uniform random actions before training starts, >= 0."""
+    train_freq: int = 1
+    """Vector steps between update blocks: 1 on this backend."""
+    gradient_steps: int = 1
+    """Gradient steps per vector step, >= 1."""
+
+    def check_backend(self) -> None:
+        if isinstance(self.train_freq, (list, tuple)) or self.train_freq != 1:
+            raise _jax_error("train_freq", "1 (one update block per vector step)", self.train_freq)
+        if self.gradient_steps < 1:
+            raise _jax_error("gradient_steps", "an integer >= 1", self.gradient_steps)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SACConfig(OffPolicyConfig):
+    """:class:`~flexdisassembly.agents.jax_backend.sac.SAC`'s settings (SB3 2.x SAC semantics)."""
+
+    algo: ClassVar[str] = "sac"
+
+    ent_coef: str | float = "auto"
+    """``auto`` (tuned, starting at 1), ``auto_<init>`` (tuned, starting at <init> > 0) or a fixed number >= 0."""
+    target_entropy: str | float = "auto"
+    """Entropy target of the tuned coefficient: ``auto`` (``-dim(A)``) or a number."""
+
+    def check_backend(self) -> None:
+        super().check_backend()
+        self.entropy_coefficient()
+
+    def entropy_coefficient(self) -> tuple[bool, float]:
+        """``(tuned, initial value)`` of the entropy coefficient."""
+        ent = self.ent_coef
+        if not isinstance(ent, str):
+            return False, float(ent)
+        if ent == "auto":
+            return True, 1.0
+        head, _, init = ent.partition("_")
+        try:
+            value = float(init)
+        except ValueError:
+            value = float("nan")
+        if head != "auto" or not value > 0:
+            raise ValueError(f"hyperparameters: ent_coef {ent!r} is not understood; allowed: auto, auto_<init> (init > 0), "
+                             "a number >= 0")
+        return True, value
+
+
+@dataclass(frozen=True, kw_only=True)
+class DDPGConfig(OffPolicyConfig):
+    """:class:`~flexdisassembly.agents.jax_backend.ddpg.DDPG`'s settings (SB3 2.x DDPG semantics)."""
+
+    algo: ClassVar[str] = "ddpg"
+
+    action_noise_std: float = 0.1
+    """Sigma of the Gaussian exploration noise (actions in [-1, 1]), [0, inf)."""
+
+
+CONFIGS: dict[str, type[AgentConfig]] = {"ppo": PPOConfig, "sac": SACConfig, "ddpg": DDPGConfig}
