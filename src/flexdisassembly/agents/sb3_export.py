@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.agents.jax_backend.policy import JaxPolicy
+from flexdisassembly.agents.jax_backend.policy import POLICY_KEYS, JaxPolicy, PolicyFileError, read_npz  # noqa: F401 (re-exported)
 from flexdisassembly.io import atomic_write_bytes
 
 POLICY_FILE = "policy.npz"  # as the JAX backend's (flexdisassembly.agents.jax_backend.policy)
@@ -36,10 +36,6 @@ NORMALIZER_NPZ = "vecnormalize.npz"
 NORM_EPS = 1e-8
 CLIP_OBS = 10.0
 SQUASH = {"sac": "tanh", "ddpg": "tanh", "ppo": "clip"}
-
-
-class PolicyFileError(ValueError):
-    """A policy or normaliser file that is missing, truncated or malformed."""
 
 
 # -- normaliser -------------------------------------------------------------------------
@@ -57,22 +53,6 @@ def save_normalizer(vec_normalize: Any, path: str | Path) -> Path:
         norm_obs=np.asarray(bool(vec_normalize.norm_obs)),
     )
     return atomic_write_bytes(path, buf.getvalue())
-
-
-def read_npz(path: str | Path, required: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """The arrays of an npz file, refused with one line if absent, truncated or incomplete."""
-    path = Path(path)
-    if not path.is_file():
-        raise PolicyFileError(f"{path.name}: {str(path)!r} does not exist (is the run finished?)")
-    try:
-        with np.load(path, allow_pickle=False) as f:
-            arrays = {k: f[k] for k in f.files}
-    except Exception as exc:  # zipfile.BadZipFile, ValueError (pickled object), OSError, EOFError
-        raise PolicyFileError(f"{path.name}: {str(path)!r} is not a readable npz file ({type(exc).__name__}: {exc})") from None
-    missing = [k for k in required if k not in arrays]
-    if missing:
-        raise PolicyFileError(f"{path.name}: {str(path)!r} lacks {', '.join(missing)}")
-    return arrays
 
 
 def load_normalizer(path: str | Path, venv: Any, training: bool = True) -> Any:
@@ -201,9 +181,6 @@ def export_sb3_policy(run_dir: str | Path) -> Path:
 
 
 # -- loading (numpy only) ------------------------------------------------------------------
-POLICY_KEYS = ("algo", "activation", "squash", "normalize_observations", "obs_mean", "obs_var", "actor/0/w", "actor/0/b")
-
-
 class NumpyPolicy(JaxPolicy):
     """``reset(n)`` / ``__call__(obs (n, 5), info) -> actions (n, 3)``, deterministic, numpy only.
 
