@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from flexdisassembly.agents import hyperparams
-from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, agent_config_dir, default_hyperparameters
+from flexdisassembly.agents.run_config import ALGOS, BACKENDS, agent_config_dir, default_hyperparameters
 from flexdisassembly.cli.main import build_parser
 from flexdisassembly.cli.main import main as cli
 

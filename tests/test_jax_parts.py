@@ -11,16 +11,16 @@ import pytest
 
 jax = pytest.importorskip("jax")
 pytest.importorskip("optax")
-import jax.numpy as jnp  # noqa: E402
+import jax.numpy as jnp
 
-from flexdisassembly.agents.jax_backend.common import mlp_apply, mlp_init, normalize, rms_init, rms_update  # noqa: E402
-from flexdisassembly.agents.jax_backend.configs import DDPGConfig, PPOConfig, SACConfig  # noqa: E402
-from flexdisassembly.agents.jax_backend.interface import JaxAgent  # noqa: E402
-from flexdisassembly.agents.jax_backend.policy import PolicyFileError, load_jax_policy  # noqa: E402
-from flexdisassembly.agents.jax_backend.ppo import bootstrap_timeouts, gae  # noqa: E402
-from flexdisassembly.agents.jax_backend.replay import capacity, replay_add, replay_init, replay_sample  # noqa: E402
-from flexdisassembly.agents.jax_backend.trainer import POLICY_FILE, make_agent, save_policy  # noqa: E402
-from flexdisassembly.agents.run_config import RunConfig, default_hyperparameters  # noqa: E402
+from flexdisassembly.agents.jax_backend.common import mlp_apply, mlp_init, normalize, rms_init, rms_update
+from flexdisassembly.agents.jax_backend.configs import DDPGConfig, PPOConfig, SACConfig
+from flexdisassembly.agents.jax_backend.interface import JaxAgent
+from flexdisassembly.agents.jax_backend.policy import PolicyFileError, load_jax_policy
+from flexdisassembly.agents.jax_backend.ppo import bootstrap_timeouts, gae
+from flexdisassembly.agents.jax_backend.replay import capacity, replay_add, replay_init, replay_sample
+from flexdisassembly.agents.jax_backend.trainer import POLICY_FILE, make_agent, save_policy
+from flexdisassembly.agents.run_config import RunConfig, default_hyperparameters
 
 
 # -- GAE -----------------------------------------------------------------------------------
@@ -249,16 +249,16 @@ def test_the_interface_names_what_the_trainer_needs():
 
 
 @pytest.mark.parametrize("cls, hp, message", [
-    (PPOConfig, {"use_sde": True}, r"^hyperparameters: 'use_sde' is not a ppo setting \(not read by the JAX backend\); "
-                                    r"allowed: batch_size, .*normalize_advantage"),
-    (SACConfig, {"learning_rate_schedule": "linear"}, r"'learning_rate_schedule' is not a sac setting \(not read by the "
-                                                       r"JAX backend\) \(the sb3 backend reads it: --backend sb3\)"),
-    (SACConfig, {"train_freq": 4}, r"^hyperparameters: train_freq must be 1 \(one update block per vector step\) on the "
-                                   r"JAX backend, got 4$"),
-    (DDPGConfig, {"gradient_steps": -1}, r"^hyperparameters: gradient_steps must be an integer >= 1 on the JAX backend, "
-                                         r"got -1$"),
-    (SACConfig, {"ent_coef": "auto_-1"}, r"^hyperparameters: ent_coef 'auto_-1' is not understood; allowed: auto, "
-                                         r"auto_<init> \(init > 0\), a number >= 0$"),
+    (PPOConfig, {"use_sde": True}, (r"^hyperparameters: 'use_sde' is not a ppo setting \(not read by the JAX backend\); "
+                                    r"allowed: batch_size, .*normalize_advantage")),
+    (SACConfig, {"learning_rate_schedule": "linear"}, (r"'learning_rate_schedule' is not a sac setting \(not read by the "
+                                                       r"JAX backend\) \(the sb3 backend reads it: --backend sb3\)")),
+    (SACConfig, {"train_freq": 4}, (r"^hyperparameters: train_freq must be 1 \(one update block per vector step\) on the "
+                                   r"JAX backend, got 4$")),
+    (DDPGConfig, {"gradient_steps": -1}, (r"^hyperparameters: gradient_steps must be an integer >= 1 on the JAX backend, "
+                                         r"got -1$")),
+    (SACConfig, {"ent_coef": "auto_-1"}, (r"^hyperparameters: ent_coef 'auto_-1' is not understood; allowed: auto, "
+                                         r"auto_<init> \(init > 0\), a number >= 0$")),
     (PPOConfig, {"gae_lambda": 1.5}, r"^hyperparameters: gae_lambda must be in \[0, 1\], got 1.5$"),
     (PPOConfig, {"normalize_advantage": "yes"}, r"^hyperparameters: normalize_advantage must be true or false, got 'yes'$"),
     (DDPGConfig, {"features": {"type": "gru"}}, r"^features: unknown type 'gru'; allowed: "),

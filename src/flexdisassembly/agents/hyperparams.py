@@ -20,8 +20,9 @@ The Markdown table in docs/agents.md is rebuilt by
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -152,8 +153,8 @@ class HyperparameterKey:
         return tuple(a for a in ALGOS if a in self.sb3 | self.jax)
 
 
-def _key(name, sb3, jax, type, allowed, doc, check=None) -> HyperparameterKey:  # noqa: A002
-    return HyperparameterKey(name, frozenset(sb3), frozenset(jax), type, allowed, doc, check)
+def _key(name, sb3, jax, kind, allowed, doc, check=None) -> HyperparameterKey:
+    return HyperparameterKey(name, frozenset(sb3), frozenset(jax), kind, allowed, doc, check)
 
 
 #: The table. Order: shared keys, then off-policy, SAC, DDPG, PPO, then JAX-only training aids.

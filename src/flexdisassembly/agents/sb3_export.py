@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.agents.jax_backend.policy import POLICY_KEYS, JaxPolicy, PolicyFileError, read_npz  # noqa: F401 (re-exported)
+from flexdisassembly.agents.jax_backend.policy import POLICY_KEYS, JaxPolicy, PolicyFileError, read_npz
 from flexdisassembly.io import atomic_write_bytes
 
 POLICY_FILE = "policy.npz"  # as the JAX backend's (flexdisassembly.agents.jax_backend.policy)

@@ -62,7 +62,7 @@ class AgentConfig:
         """Constraints of the JAX backend beyond the table's ranges (subclasses add)."""
 
     @classmethod
-    def from_hyperparameters(cls, hp: dict[str, Any]) -> "AgentConfig":
+    def from_hyperparameters(cls, hp: dict[str, Any]) -> AgentConfig:
         """The config of an agent-config mapping: unknown keys refused, values checked, types converted."""
         hyperparams.check_keys(cls.algo, hp, BACKEND)
         names = {f.name: f for f in fields(cls)}

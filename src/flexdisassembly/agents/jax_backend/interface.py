@@ -28,7 +28,7 @@ class TrainingState(Protocol):
 
     stats: EpisodeStats
 
-    def _replace(self: State, **changes: Any) -> State: ...
+    def _replace(self: State, **changes: Any) -> State: ...  # noqa: PYI019 (typing.Self needs Python 3.11)
 
 
 @runtime_checkable

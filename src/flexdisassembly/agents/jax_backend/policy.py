@@ -42,7 +42,7 @@ def read_npz(path: str | Path, required: tuple[str, ...]) -> dict[str, np.ndarra
     try:
         with np.load(path, allow_pickle=False) as f:
             arrays = {k: f[k] for k in f.files}
-    except Exception as exc:  # zipfile.BadZipFile, ValueError (pickled object), OSError, EOFError
+    except Exception as exc:  # noqa: BLE001  zipfile.BadZipFile, ValueError (pickled object), OSError, EOFError
         raise PolicyFileError(f"{path.name}: {str(path)!r} is not a readable npz file ({type(exc).__name__}: {exc})") from None
     missing = [k for k in required if k not in arrays]
     if missing:
