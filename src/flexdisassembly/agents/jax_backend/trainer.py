@@ -1,6 +1,7 @@
 """Train every seed of one (algorithm, scenario, configuration) in ONE compiled program.
 
-:func:`train_seeds` builds the agent for the shared configuration, ``jax.vmap``-s its
+:func:`train_seeds` builds the agent for the shared configuration (any
+:class:`~.interface.JaxAgent`, from its typed config), ``jax.vmap``-s its
 ``init`` and its training iteration over the seeds, and runs the iterations in chunks
 of one logging interval each: a chunk is a ``jax.lax.scan`` over iterations inside one
 ``jax.jit``-compiled, vmapped function (compiled once; the iteration index is shared by
