@@ -16,12 +16,13 @@ from typing import Any
 import yaml
 
 from flexdisassembly import scenarios
+from flexdisassembly.agents import hyperparams
+from flexdisassembly.agents.hyperparams import ALGOS
 from flexdisassembly.agents.run_folder import CURVE_COLUMNS, CURVE_FILE, RESULT_FILE, RUN_FILE, is_finished
 from flexdisassembly.io import atomic_write_text
 from flexdisassembly.task import TaskConfig
-from flexdisassembly.validation import check_hyperparameter_values, load_yaml
+from flexdisassembly.validation import load_yaml
 
-ALGOS = ("sac", "ddpg", "ppo")
 #: Agent backends (who trains): Stable-Baselines3 or the JAX one. Not the simulator an
 #: evaluation runs on (``analytic`` / ``mujoco``: :mod:`flexdisassembly.envs.simulators`).
 BACKENDS = ("sb3", "jax")
@@ -117,7 +118,7 @@ class RunConfig:
         TaskConfig.from_kwargs(**self.task)  # validates
         merged = default_hyperparameters(self.algo)
         merged.update(copy.deepcopy(self.hyperparameters))
-        check_hyperparameter_values(self.algo, merged)
+        hyperparams.check(self.algo, merged, self.backend)  # keys this backend reads, value ranges
         self.hyperparameters = merged
 
     @property

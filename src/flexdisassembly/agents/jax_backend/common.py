@@ -23,16 +23,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from flexdisassembly.agents.jax_backend.policy import CLIP_OBS, NORM_EPS  # defined on the numpy side
+
 RMS_EPS = 1e-4
-
-
-def check_features(hp: dict[str, Any]) -> None:
-    """Refuse a bad ``features`` spec by name before anything compiles (any type of
-    :data:`flexdisassembly.agents.features.FEATURES`; computed in the rollout by
-    :mod:`flexdisassembly.agents.jax_backend.features`)."""
-    from flexdisassembly.agents.features import make_features
-
-    make_features(hp.get("features"))
 
 
 # -- networks ------------------------------------------------------------------------
