@@ -47,10 +47,20 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 
 #: Modules in which an import inside a function must say why it is lazy (a ``# lazy: ...``
 #: comment on its line or just above its block of imports): a heavy optional dependency
-#: (MuJoCo, JAX, torch, Ray, ...) behind it.
-LAZY_MUST_SAY_WHY = ("planning", "experiments", "figures", "benchmarking", "cli.cmd_bench", "cli.cmd_reproduce",
-                     "envs.film")
-LAZY_EXEMPT = ("planning.cell",)  # the robot runtime's module (issue 13 part 1)
+#: (MuJoCo, JAX, torch, Ray, ...) behind it. The whole package: every top-level name of
+#: :data:`LAYERS` (``__init__`` is the package's own ``__init__.py``).
+LAZY_MUST_SAY_WHY = tuple(name for layer in LAYERS for name in layer)
+#: Temporary: the JAX backend is being rewritten by the performance issue (15) as this rule
+#: lands; drop this exemption once that work is merged.
+LAZY_EXEMPT = ("agents.jax_backend",)
+
+#: Third-party packages too heavy (or too optional) to import at start-up: an internal
+#: import inside a function is justified where its target pulls one of them in at import.
+HEAVY = ("jax", "jaxlib", "optax", "mujoco", "torch", "stable_baselines3", "ray", "optuna", "sqlalchemy", "rclpy",
+         "onnx", "onnxruntime", "matplotlib", "imageio", "PIL", "tensorboardX", "tensorboard")
+#: Targets that may stay lazy although importing them pulls no heavy package in yet: the JAX
+#: backend's facade defers JAX to the first call, and a caller must set ``XLA_FLAGS`` first.
+LAZY_FOR_XLA_FLAGS = ("agents.jax_backend",)
 
 
 @dataclass(frozen=True)
@@ -215,28 +225,139 @@ def test_every_package_has_a_layer(graph):
     assert not missing, f"packages with no place in LAYERS: {missing}"
 
 
+def _short(module: str) -> str:
+    """``flexdisassembly.planning.door`` -> ``planning.door``; the package itself -> ``__init__``."""
+    return module[len(PACKAGE) + 1:] or "__init__"
+
+
+def _says_lazy(mods: dict[str, tuple[Path, bool]], e: Edge) -> bool:
+    """A ``# lazy`` comment on the import's line or on the imports and comments just above it."""
+    lines = mods[e.src][0].read_text().splitlines()
+    i = e.line - 1
+    near = [lines[i]]
+    while i > 0 and lines[i - 1].strip().startswith(("#", "from ", "import ")):
+        i -= 1
+        near.append(lines[i])
+    return any("# lazy" in line for line in near)
+
+
 def silent_lazy_imports(mods: dict[str, tuple[Path, bool]], edges: list[Edge]) -> list[str]:
     """Imports inside functions of :data:`LAZY_MUST_SAY_WHY` modules with no ``# lazy`` comment."""
     silent = []
     for e in edges:
-        short = e.src[len(PACKAGE) + 1:]
+        short = _short(e.src)
         if not e.lazy or short.startswith(LAZY_EXEMPT) or not any(
                 short == m or short.startswith(m + ".") for m in LAZY_MUST_SAY_WHY):
             continue
-        lines = mods[e.src][0].read_text().splitlines()
-        i = e.line - 1  # the import's line, then the imports and comments just above it
-        near = [lines[i]]
-        while i > 0 and lines[i - 1].strip().startswith(("#", "from ", "import ")):
-            i -= 1
-            near.append(lines[i])
-        if not any("# lazy" in line for line in near):
+        if not _says_lazy(mods, e):
             silent.append(str(e))
     return silent
+
+
+def third_party_imports(mods: dict[str, tuple[Path, bool]]) -> dict[str, set[str]]:
+    """module -> the top-level names of the non-package modules it imports at module level
+    (``import x.y`` and ``from x.y import z`` -> ``x``; not inside functions, not under
+    ``if TYPE_CHECKING:``)."""
+    out: dict[str, set[str]] = {}
+    for name, (path, _) in mods.items():
+        found: set[str] = set()
+
+        def visit(node: ast.AST) -> None:
+            for child in ast.iter_child_nodes(node):
+                if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+                    continue
+                if isinstance(child, ast.If) and _is_type_checking(child):
+                    for sub in child.orelse:
+                        visit(sub)
+                    continue
+                if isinstance(child, ast.Import):
+                    found.update(a.name.split(".")[0] for a in child.names)
+                elif isinstance(child, ast.ImportFrom) and not child.level and child.module:
+                    found.add(child.module.split(".")[0])
+                visit(child)
+
+        visit(ast.parse(path.read_text(), str(path)))
+        out[name] = found - {PACKAGE}
+    return out
+
+
+def heavy_at_import(mods: dict[str, tuple[Path, bool]], edges: list[Edge]) -> dict[str, set[str]]:
+    """module -> the :data:`HEAVY` packages importing it pulls in (its module-level closure,
+    read from the source; each package's ``__init__`` counted as imported with it)."""
+    direct = {m: names & set(HEAVY) for m, names in third_party_imports(mods).items()}
+    deps: dict[str, set[str]] = {m: set() for m in mods}
+    for e in edges:
+        if not e.lazy:
+            deps[e.src].add(e.dst)
+    for m in mods:  # importing a.b.c runs a/__init__ and a/b/__init__ first
+        parts = m.split(".")
+        deps[m].update(".".join(parts[:i]) for i in range(1, len(parts)) if ".".join(parts[:i]) in mods)
+    out = {}
+    for m in mods:
+        seen, stack = {m}, [m]
+        while stack:
+            for d in deps[stack.pop()] - seen:
+                seen.add(d)
+                stack.append(d)
+        out[m] = set().union(*(direct[s] for s in seen))
+    return out
+
+
+def unjustified_lazy_imports(mods: dict[str, tuple[Path, bool]], edges: list[Edge]) -> list[str]:
+    """Imports inside functions that say ``# lazy`` although their target pulls in no
+    :data:`HEAVY` package (they belong at the top of the module)."""
+    heavy = heavy_at_import(mods, edges)
+    bad = []
+    for e in edges:
+        if not e.lazy or _short(e.src).startswith(LAZY_EXEMPT) or heavy[e.dst]:
+            continue
+        if any(_short(e.dst) == m or _short(e.dst).startswith(m + ".") for m in LAZY_FOR_XLA_FLAGS):
+            continue
+        if _says_lazy(mods, e):
+            bad.append(f"{e}: {_short(e.dst)} imports none of {', '.join(HEAVY)} at import")
+    return bad
 
 
 def test_lazy_internal_imports_say_why(graph):
     silent = silent_lazy_imports(*graph)
     assert not silent, "imports inside functions without a '# lazy: why' comment:\n" + "\n".join(silent)
+
+
+def test_lazy_internal_imports_have_a_heavy_target(graph):
+    bad = unjustified_lazy_imports(*graph)
+    assert not bad, "lazy imports of light modules (hoist them to the top):\n" + "\n".join(bad)
+
+
+def test_the_heavy_modules_are_found(graph):
+    heavy = heavy_at_import(*graph)
+    assert "jax" in heavy[f"{PACKAGE}.agents.jax_backend.ppo"] and "optuna" in heavy[f"{PACKAGE}.tuning.sampler"]
+    assert "rclpy" in heavy[f"{PACKAGE}.ros2.sim"]
+    for light in ("", ".cli.main", ".deployment.policy", ".envs.mujoco_env", ".agents.sb3_backend"):
+        assert not heavy[PACKAGE + light], (PACKAGE + light, heavy[PACKAGE + light])
+
+
+CLI_START_UP = """
+import contextlib, io, sys
+from flexdisassembly.cli.main import build_parser, main
+build_parser()
+with contextlib.redirect_stdout(io.StringIO()):
+    assert main(["pretrained"]) == 0
+print(" ".join(sorted(m for m in {heavy} if m in sys.modules)))
+"""
+
+
+def test_cli_start_up_imports_no_heavy_package():
+    """``flexdis --help`` and ``flexdis pretrained`` (every command's parser is built) import
+    none of :data:`HEAVY`: each command imports its heavy pieces when it runs."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")])}
+    r = subprocess.run([sys.executable, "-c", CLI_START_UP.format(heavy=HEAVY)], capture_output=True, text=True,
+                       env=env, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "", f"flexdis start-up imported: {r.stdout.strip()}"
 
 
 # -- the checks can fail: a synthetic graph -------------------------------------------------
@@ -291,4 +412,12 @@ def test_self_check_finds_a_silent_lazy_import(tmp_path):
     (pkg / "a.py").write_text("def f():\n    from flexdisassembly import robot\n\n\n"
                               "def g():\n    # lazy: MuJoCo\n    from flexdisassembly import robot\n")
     mods = modules(tmp_path)
-    assert silent_lazy_imports(mods, import_edges(mods)) == [f"{PACKAGE}.planning.a -> {PACKAGE}.robot (line 2, inside a function)"]
+    edges = import_edges(mods)
+    assert silent_lazy_imports(mods, edges) == [f"{PACKAGE}.planning.a -> {PACKAGE}.robot (line 2, inside a function)"]
+    # g's '# lazy' is unjustified while robot imports nothing heavy, justified once it imports mujoco
+    assert [b.split(":")[0] for b in unjustified_lazy_imports(mods, edges)] == [
+        f"{PACKAGE}.planning.a -> {PACKAGE}.robot (line 7, inside a function)"]
+    (tmp_path / PACKAGE / "robot.py").write_text("import mujoco\n")
+    assert unjustified_lazy_imports(mods, edges) == []
+    (tmp_path / PACKAGE / "robot.py").write_text("def f():\n    import mujoco\n")
+    assert heavy_at_import(mods, edges)[f"{PACKAGE}.robot"] == set()

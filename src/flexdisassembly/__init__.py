@@ -15,18 +15,12 @@ controller, ``.npz`` or exported ``.onnx``) behind one interface, ``act(obs)`` a
 
 from gymnasium.envs.registration import register, registry
 
+from flexdisassembly.deployment.policy import load_policy
 from flexdisassembly.envs import ENV_ID, MUJOCO_ENV_ID, FlexibleExtractionEnv, FlexibleExtractionVectorEnv
 from flexdisassembly.scenarios import Scenario, ScenarioError
 from flexdisassembly.task import TaskConfig
 
 __version__ = "0.1.0"
-
-
-def load_policy(spec, **kwargs):
-    """See :func:`flexdisassembly.deployment.policy.load_policy` (imported on first use)."""
-    from flexdisassembly.deployment.policy import load_policy as _load
-
-    return _load(spec, **kwargs)
 
 
 if ENV_ID not in registry:

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import importlib.util
 
+from flexdisassembly.robot import render
+
 #: The torch caveat, said where a user installs SB3: PyPI's Linux torch is the CUDA build.
 TORCH_CPU = ("torch from PyPI is the multi-GB CUDA build on Linux; for the CPU wheel first run "
              "pip install torch --index-url https://download.pytorch.org/whl/cpu")
@@ -95,9 +97,8 @@ def require_gl() -> None:
     import os
 
     require("mujoco", "rendering the robot")
-    from flexdisassembly.robot.render import gl_backend_available
 
-    ok, reason = gl_backend_available()
+    ok, reason = render.gl_backend_available()
     if not ok:
         backend = os.environ.get("MUJOCO_GL", "") or "egl"
         packages = GL_PACKAGES.get(backend, GL_PACKAGES["egl"] + " or " + GL_PACKAGES["osmesa"])

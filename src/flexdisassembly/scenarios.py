@@ -35,6 +35,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from flexdisassembly.validation import parse_yaml
+
 #: Admitted extraction directions: |phi| <= 90 deg, the half-space in front of the door
 #: (p = (cos phi, sin phi, 0) with cos phi >= 0); beyond it p points into the door.
 PHI_LIMIT_DEG = 90.0
@@ -235,8 +237,6 @@ def load(path: str | Path) -> Scenario:
 
         data = tomllib.loads(text)
     else:
-        from flexdisassembly.validation import parse_yaml
-
         try:
             data = parse_yaml(text, "scenario", str(path))
         except ValueError as exc:

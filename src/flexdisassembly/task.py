@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 from flexdisassembly._array import namespace
-from flexdisassembly.physics.force import DEFAULT_CONSTRAINT_FORCE
+from flexdisassembly.physics.force import DEFAULT_CONSTRAINT_FORCE, force_components
 from flexdisassembly.rewards import (
     DEFAULT_BETA,
     DEFAULT_K_REF,
@@ -171,7 +171,6 @@ def guarded_move(ex: Any, ey: Any, ez: Any, ax: Any, ay: Any, az: Any, config: "
     limit = config.force_limit
     if limit is None:
         return nx, ny, nz
-    from flexdisassembly.physics.force import force_components
 
     xp = namespace(ex, ey, ez, nx, ny, nz, k)
     cx, cy, cz = ex, ey, ez

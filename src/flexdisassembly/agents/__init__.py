@@ -13,8 +13,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from flexdisassembly.agents import jax_backend, sb3_backend
+from flexdisassembly.agents.jax_backend.policy import JaxPolicy
+from flexdisassembly.agents.pretrained import resolve_run_dir
 from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, default_hyperparameters
 from flexdisassembly.agents.run_folder import POLICY_FILE, RUN_FILE, is_finished
+from flexdisassembly.agents.sb3_backend import SB3Policy
+from flexdisassembly.agents.sb3_export import POLICY_KEYS, read_npz
 
 
 def fastest_backend() -> str:
@@ -29,20 +34,14 @@ def train(rc: RunConfig, run_dir: str | Path, **kwargs: Any) -> dict[str, Any]:
     """Train ``rc`` into ``run_dir`` with its agent backend; returns ``result.json``'s content
     (the same keys on both backends: :data:`flexdisassembly.agents.run_folder.RESULT_FIELDS`)."""
     if rc.backend == "sb3":
-        from flexdisassembly.agents import sb3_backend
-
         return sb3_backend.train(rc, run_dir, **kwargs)
     if rc.backend == "jax":
-        from flexdisassembly.agents import jax_backend
-
         return jax_backend.train_seeds([rc], [Path(run_dir)], **kwargs)[0]
     raise ValueError(f"backend: unknown agent backend {rc.backend!r}; allowed: {', '.join(BACKENDS)}")
 
 
 def load_policy(run_dir: str | Path):
     """The trained policy of a finished run folder (or ``pretrained:NAME``), whatever its backend."""
-    from flexdisassembly.agents.pretrained import resolve_run_dir
-
     run_dir = resolve_run_dir(run_dir)
     if not (run_dir / RUN_FILE).is_file():
         raise FileNotFoundError(f"run folder: {str(run_dir)!r} has no {RUN_FILE} (not a run folder?)")
@@ -50,11 +49,7 @@ def load_policy(run_dir: str | Path):
     if not is_finished(run_dir):
         raise FileNotFoundError(f"run folder: {str(run_dir)!r} is not finished (no result.json); rerun its train command")
     if rc.backend == "sb3":
-        from flexdisassembly.agents.sb3_backend import SB3Policy
-
         return SB3Policy(run_dir)
-    from flexdisassembly.agents.jax_backend.policy import JaxPolicy
-    from flexdisassembly.agents.sb3_export import POLICY_KEYS, read_npz
 
     # read once, checked: a missing, truncated or incomplete file is one clear line
     return JaxPolicy(read_npz(run_dir / POLICY_FILE, POLICY_KEYS), rc.task_config.horizon)

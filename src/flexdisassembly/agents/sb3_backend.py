@@ -42,10 +42,18 @@ from flexdisassembly.agents.run_folder import (
     read_result,
     write_result,
 )
-from flexdisassembly.agents.sb3_export import export_model, load_normalizer, load_sb3_policy, policy_bytes, save_normalizer
+from flexdisassembly.agents.sb3_export import (
+    export_model,
+    load_normalizer,
+    load_sb3_policy,
+    policy_bytes,
+    save_normalizer,
+)
 from flexdisassembly.envs import ENV_ID
 from flexdisassembly.io import atomic_write_bytes, atomic_write_json, read_json
-from flexdisassembly.signing import sign
+from flexdisassembly.progress import sb3_callback
+from flexdisassembly.runlock import folder_lock
+from flexdisassembly.signing import require_trusted, sign
 
 #: The files of a checkpoint that hold pickles (loaded only when signed or trusted).
 PICKLED = [MODEL_FILE, REPLAY_FILE]
@@ -195,8 +203,6 @@ def train(
     run, finished or not, and a folder another process is writing.
     ``trust_checkpoint``: resume from a checkpoint whose pickles this user did not sign.
     """
-    from flexdisassembly.runlock import folder_lock
-
     check_hyperparameters(rc.algo, rc.hyperparameters)
     with folder_lock(run_dir):
         return _train_locked(rc, Path(run_dir), checkpoint_every, log_every, progress, torch_threads, callback,
@@ -205,8 +211,6 @@ def train(
 
 def _train_locked(rc, run_dir, checkpoint_every, log_every, progress, torch_threads, callback, trust_checkpoint):
     import torch
-
-    from flexdisassembly.signing import require_trusted
 
     check_same_run(run_dir, rc)
     if is_finished(run_dir):
@@ -238,7 +242,6 @@ def _train_locked(rc, run_dir, checkpoint_every, log_every, progress, torch_thre
     if callback is not None:
         callbacks.append(callback)
     if progress is not False:  # a bar on a terminal, status lines in a log (flexdisassembly.progress)
-        from flexdisassembly.progress import sb3_callback
 
         callbacks.append(sb3_callback(f"train {rc.algo} {rc.scenario}", rc.steps, done_steps, curve))
     remaining = rc.steps - done_steps

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly.agents.jax_backend.policy import POLICY_KEYS, JaxPolicy, PolicyFileError, read_npz
+from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.agents.run_folder import NORMALIZER_FILE as NORMALIZER_NPZ
 from flexdisassembly.agents.run_folder import POLICY_FILE
 from flexdisassembly.io import atomic_write_bytes
@@ -205,8 +206,6 @@ def load_npz_policy(path: str | Path, horizon: int = 50, name: str = "policy") -
 
 def load_sb3_policy(run_dir: str | Path) -> Any:
     """The evaluation policy of a finished SB3 run folder: ``policy.npz`` only (no pickle)."""
-    from flexdisassembly.agents.run_config import RunConfig
-
     run_dir = Path(run_dir)
     rc = RunConfig.load(run_dir)
     if not (run_dir / POLICY_FILE).is_file():

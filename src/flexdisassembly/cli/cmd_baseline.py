@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from flexdisassembly import scenarios
 from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
 from flexdisassembly.cli.common import (
     add_task_options,
@@ -14,6 +15,7 @@ from flexdisassembly.cli.common import (
 from flexdisassembly.cli.shield import add_shield_option, apply_shield
 from flexdisassembly.envs.simulators import add_simulator_option, simulator_factory
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
+from flexdisassembly.extras import require
 from flexdisassembly.io import atomic_write_json
 from flexdisassembly.task import TaskConfig
 
@@ -33,13 +35,9 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from flexdisassembly import scenarios
-
     cfg = TaskConfig(**task_settings(args))
     tests = args.scenario or [scenarios.preset(n) for n in ("S", "O", "U")]
     if args.sim == "mujoco":
-        from flexdisassembly.extras import require
-
         require("mujoco", "--sim mujoco")
     make_env = simulator_factory(args.sim)
     results = {}

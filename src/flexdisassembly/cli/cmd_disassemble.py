@@ -6,6 +6,19 @@ import sys
 from pathlib import Path
 
 from flexdisassembly.baselines.controllers import CONTROLLERS
+from flexdisassembly.cli.common import print_table
+from flexdisassembly.cli.shield import add_shield_option
+from flexdisassembly.extras import require, require_gl
+from flexdisassembly.io import atomic_write_json
+from flexdisassembly.planning.cell import TICK
+from flexdisassembly.planning.disassembly import disassemble
+from flexdisassembly.planning.door import grasp_points, load_door
+from flexdisassembly.planning.global_planner import PlanningError
+from flexdisassembly.planning.local_planner import make_local_planner
+from flexdisassembly.planning.video import frame_strip
+from flexdisassembly.robot.video import write_video
+from flexdisassembly.safety import ForceShield
+from flexdisassembly.task import TaskConfig
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 
@@ -26,7 +39,6 @@ def register(sub) -> None:
     p.add_argument("--height", type=int, default=480, help="video height, pixels (480)")
     p.add_argument("--speed", type=float, default=4.0,
                    help="video playback speed over simulated time (4: one frame every 0.2 s simulated, at 20 fps)")
-    from flexdisassembly.cli.shield import add_shield_option
 
     add_shield_option(p)
     p.add_argument("--no-progress", "--quiet", action="store_true", dest="no_progress",
@@ -50,7 +62,6 @@ def _check_args(args) -> None:
 
 def run(args) -> int:
     _check_args(args)
-    from flexdisassembly.extras import require, require_gl
 
     require("mujoco", "flexdis disassemble (the robot cell)")
     if args.video or args.frames:
@@ -58,18 +69,11 @@ def run(args) -> int:
         if args.video and args.video.lower().endswith(".mp4"):
             require("mp4")
         require_gl()
-    from flexdisassembly.cli.common import print_table
-    from flexdisassembly.io import atomic_write_json
-    from flexdisassembly.planning.door import load_door
-    from flexdisassembly.planning.disassembly import disassemble
-    from flexdisassembly.planning.door import grasp_points
 
     config = load_door(args.door)
     n = len(grasp_points(config))
     render = None
     if args.video or args.frames:
-        from flexdisassembly.planning.cell import TICK
-
         every = max(1, int(round(args.speed / 20.0 / TICK)))
         render = {"width": args.width, "height": args.height, "camera": args.camera, "every": every}
     progress = None
@@ -91,15 +95,10 @@ def run(args) -> int:
     if progress is not None:
         progress.start()
         task = progress.add_task(label, total=n)
-    from flexdisassembly.planning.global_planner import PlanningError
 
     try:
         local = args.local_planner
         if args.shield is not None:
-            from flexdisassembly.planning.local_planner import make_local_planner
-            from flexdisassembly.safety import ForceShield
-            from flexdisassembly.task import TaskConfig
-
             task = TaskConfig(horizon=config.process.horizon)
             local = make_local_planner(args.local_planner, task)
             local.policy = ForceShield(local.policy, args.shield, task)
@@ -135,13 +134,9 @@ def run(args) -> int:
         print(f"wrote {args.json}")
     try:
         if args.video:
-            from flexdisassembly.robot.video import write_video
-
             write_video(args.video, cell.frames, 20.0)
             print(f"wrote {args.video} ({len(cell.frames)} frames)")
         if args.frames:
-            from flexdisassembly.planning.video import frame_strip
-
             frame_strip(cell.frames, args.frames)
             print(f"wrote {args.frames}")
     finally:

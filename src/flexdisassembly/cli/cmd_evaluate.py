@@ -5,17 +5,19 @@ from __future__ import annotations
 from collections import defaultdict
 from pathlib import Path
 
+from flexdisassembly.agents.pretrained import resolve_run_dir
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.cli.common import nonnegative_int, positive_int, print_table, scenario_arg, scenarios_arg
 from flexdisassembly.cli.shield import add_shield_option, evaluate_shielded
+from flexdisassembly.envs.simulators import add_simulator_option
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.evaluation.metrics import THRESHOLDS_DEG
+from flexdisassembly.evaluation.runs import aggregate, evaluate_run
+from flexdisassembly.extras import require
 from flexdisassembly.io import atomic_write_json
 
 
 def register(sub) -> None:
-    from flexdisassembly.envs.simulators import add_simulator_option
-
     p = sub.add_parser("evaluate", help="evaluate trained run folders on test scenarios")
     p.add_argument("runs", nargs="+", help="run folders (or folders holding run folders, or pretrained:NAME)")
     p.add_argument("--test", type=scenarios_arg, action="extend", default=None,
@@ -31,8 +33,6 @@ def register(sub) -> None:
 
 
 def find_runs(paths: list[str]) -> list[Path]:
-    from flexdisassembly.agents.pretrained import resolve_run_dir
-
     runs: list[Path] = []
     for p in map(resolve_run_dir, paths):
         if p.is_file():
@@ -74,10 +74,7 @@ def mean_metrics(ms: list[dict]) -> dict:
 
 
 def run(args) -> int:
-    from flexdisassembly.evaluation.runs import aggregate, evaluate_run
-
     runs = find_runs(args.runs)
-    from flexdisassembly.extras import require
 
     if args.sim == "mujoco":
         require("mujoco", "--sim mujoco")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from flexdisassembly.deployment.onnx_export import export_onnx
+
 
 def register(sub) -> None:
     p = sub.add_parser("export", help="export a trained policy (run folder, pretrained:NAME, policy.npz) to ONNX")
@@ -12,8 +14,6 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from flexdisassembly.deployment.onnx_export import export_onnx
-
     info = export_onnx(args.run, args.out)  # a missing onnx: one line, from flexdis's MissingPiece handler
     if info["features"] is None:
         inputs = "input obs [N, 5] = [ex, ey, ez, F, d]"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from flexdisassembly.cli.common import add_task_options, task_settings
+from flexdisassembly.figures.fields import plot_fields
 from flexdisassembly.task import TaskConfig
 
 
@@ -16,8 +17,6 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from flexdisassembly.figures.fields import plot_fields
-
     if not args.k > 0:
         raise ValueError(f"--k: {args.k} is out of range; allowed: > 0 N/m")
     if not -180 <= args.phi <= 180:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from flexdisassembly.agents.pretrained import card_summary, list_pretrained
 from flexdisassembly.cli.common import print_table
 
 
@@ -11,8 +12,6 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from flexdisassembly.agents.pretrained import card_summary, list_pretrained
-
     names = list_pretrained()
     if not names:
         print("no pretrained policies in this install")

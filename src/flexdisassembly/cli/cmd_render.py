@@ -4,10 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from flexdisassembly.baselines.controllers import CONTROLLERS
+from flexdisassembly.agents import load_policy as load_agent
+from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
 from flexdisassembly.cli.common import add_quiet_option, add_task_options, nonnegative_int, scenario_arg, task_settings
 from flexdisassembly.cli.shield import add_shield_option, apply_shield
+from flexdisassembly.envs.film import film_episode
 from flexdisassembly.envs.simulators import add_simulator_option
+from flexdisassembly.extras import require, require_gl
+from flexdisassembly.task import TaskConfig
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 
@@ -33,19 +37,10 @@ def register(sub) -> None:
 def load_policy(name: str, config):
     """A scripted controller by name, or a trained agent from its run folder."""
     if name in CONTROLLERS:
-        from flexdisassembly.baselines.controllers import make_controller
-
         return make_controller(name, config)
     if not (name.startswith("pretrained:") or Path(name).is_dir()):
         raise FileNotFoundError(f"policy: {name!r} is neither a run folder, pretrained:NAME nor a controller "
                                 f"({', '.join(CONTROLLERS)})")
-    try:
-        from flexdisassembly.agents import load_policy as load_agent
-    except ImportError as exc:
-        raise ImportError(
-            f"policy: loading trained agents needs flexdisassembly.agents.load_policy (the training pipeline); "
-            f"it is not available in this install ({exc})"
-        ) from exc
     return load_agent(name)
 
 
@@ -55,15 +50,12 @@ def run(args) -> int:
         raise ValueError(f"--out: {args.out!r} has suffix {out.suffix!r}; allowed: {', '.join(VIDEO_SUFFIXES)}")
     if args.substeps < 1:
         raise ValueError(f"--substeps: {args.substeps} is out of range; allowed: >= 1")
-    from flexdisassembly.extras import require, require_gl
 
     require("video")
     if out.suffix.lower() == ".mp4":
         require("mp4")
     if args.sim == "mujoco":
         require_gl()  # before loading the policy or the robot
-    from flexdisassembly.envs.film import film_episode
-    from flexdisassembly.task import TaskConfig
 
     settings = task_settings(args)
     policy = apply_shield(load_policy(args.policy, TaskConfig(**settings)), args, TaskConfig(**settings))

@@ -5,6 +5,9 @@ from __future__ import annotations
 import sys
 
 from flexdisassembly.cli.common import positive_int, scenario_arg
+from flexdisassembly.io import atomic_write_json
+from flexdisassembly.ros2 import netns, require_rclpy
+from flexdisassembly.ros2.demo import run_demo as demo
 
 
 def register(sub) -> None:
@@ -63,6 +66,7 @@ def _check(args) -> None:
 
 def run_controller(args) -> int:
     _check(args)
+    # lazy: rclpy
     from flexdisassembly.ros2.controller import spin  # a missing rclpy: one line (MissingPiece)
 
     return spin(args.policy, force_limit=args.force_limit, control_rate=args.rate, step_size=args.step_size,
@@ -71,6 +75,7 @@ def run_controller(args) -> int:
 
 
 def run_sim(args) -> int:
+    # lazy: rclpy
     from flexdisassembly.ros2.sim import spin  # a missing rclpy: one line (MissingPiece)
 
     if not 0 < args.sensor_rate <= 2000:
@@ -82,15 +87,12 @@ def run_demo(args) -> int:
     import subprocess
 
     _check(args)
-    from flexdisassembly.ros2 import netns, require_rclpy
 
     require_rclpy()
     if not args.host_network and not netns.inside():
         # the same demo again, inside a fresh loopback-only network namespace
         cmd = netns.isolated_command([sys.executable, "-m", "flexdisassembly.cli.main", *_argv(args)])
         return subprocess.run(cmd, env=netns.isolated_env()).returncode
-    from flexdisassembly.io import atomic_write_json
-    from flexdisassembly.ros2.demo import run_demo as demo
 
     result = demo(args.policy, args.scenario.canonical(), args.episodes, robot=args.robot, force_limit=args.force_limit,
                   rate=args.rate, seed=args.seed, phi_deg=args.phi_deg, log_dir=args.logs)

@@ -4,8 +4,17 @@ from __future__ import annotations
 
 from typing import Any
 
+from flexdisassembly.agents import train
 from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, agent_config_path, shipped_config_algo
-from flexdisassembly.cli.common import add_quiet_option, add_task_options, nonnegative_int, positive_int, scenario_arg, task_settings
+from flexdisassembly.cli.common import (
+    add_quiet_option,
+    add_task_options,
+    nonnegative_int,
+    positive_int,
+    scenario_arg,
+    task_settings,
+)
+from flexdisassembly.extras import require_backend
 from flexdisassembly.validation import load_yaml, parse_yaml
 
 
@@ -70,10 +79,6 @@ def resolve(args) -> RunConfig:
 
 
 def run(args) -> int:
-    from flexdisassembly.agents import train
-
-    from flexdisassembly.extras import require_backend
-
     rc = resolve(args)
     require_backend(rc.backend)
     kwargs = {} if args.checkpoint_every is None else {"checkpoint_every": args.checkpoint_every}

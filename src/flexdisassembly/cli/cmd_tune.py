@@ -17,16 +17,24 @@ from flexdisassembly.agents.run_config import ALGOS
 from flexdisassembly.cli.common import (
     add_executor_options,
     add_task_options,
+    executor_from_args,
     nonnegative_int,
     positive_int,
+    print_table,
     scenario_arg,
     task_settings,
 )
+from flexdisassembly.experiments import paper
+from flexdisassembly.experiments.executors import JobFailure
+from flexdisassembly.extras import require
+from flexdisassembly.tuning import storage as st
+from flexdisassembly.tuning.export import export_best
+from flexdisassembly.tuning.objective import RETRY_OF
+from flexdisassembly.tuning.space import load_space
+from flexdisassembly.tuning.study import ERROR, TuneJob, open_study, plan, run_worker, summarize
 
 
 def register(sub) -> None:
-    from flexdisassembly.experiments import paper
-
     p = sub.add_parser("tune", help="search hyperparameters with Optuna (resumable, many workers)")
     p.add_argument("--algo", choices=ALGOS, required=True, help="algorithm")
     p.add_argument("--scenario", type=scenario_arg, required=True, help="tuning scenario (e.g. OO)")
@@ -60,10 +68,6 @@ def _slug(text: str) -> str:
 
 
 def build_job(args):
-    from flexdisassembly.tuning import storage as st
-    from flexdisassembly.tuning.space import load_space
-    from flexdisassembly.tuning.study import TuneJob
-
     scenario = args.scenario.canonical()
     study = args.study or f"{args.algo}-{_slug(scenario)}"
     if args.out:
@@ -95,10 +99,6 @@ def _params(params: dict) -> str:
 
 
 def print_study(study, job) -> dict:
-    from flexdisassembly.cli.common import print_table
-    from flexdisassembly.tuning.objective import RETRY_OF
-    from flexdisassembly.tuning.study import summarize
-
     info = summarize(study)
     trials = study.get_trials(deepcopy=False)
     ranked = sorted(trials, key=lambda t: (t.value is None, -(t.value or 0.0), t.number))[:10]
@@ -118,14 +118,6 @@ def print_study(study, job) -> dict:
 
 
 def run(args) -> int:
-    from flexdisassembly.cli.common import executor_from_args
-    from flexdisassembly.experiments.executors import JobFailure
-    from flexdisassembly.tuning import storage as st
-    from flexdisassembly.tuning.export import export_best
-    from flexdisassembly.tuning.study import ERROR, open_study, plan, run_worker
-
-    from flexdisassembly.extras import require
-
     require("tune")
     require("sb3", "flexdis tune (its trials train with Stable-Baselines3)")
     if args.executor == "ray":

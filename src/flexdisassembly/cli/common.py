@@ -7,6 +7,10 @@ import math
 from typing import Any, Iterable
 
 from flexdisassembly import scenarios
+from flexdisassembly.agents import hyperparams
+from flexdisassembly.agents.run_config import ALGOS, agent_config_path
+from flexdisassembly.experiments.executors import EXECUTORS, make_executor
+from flexdisassembly.validation import load_yaml
 
 
 def scenario_arg(text: str):
@@ -50,8 +54,6 @@ def nonnegative_int(name: str):
 
 def add_executor_options(parser: argparse.ArgumentParser, workers_help: str = "parallel processes (all cores)") -> None:
     """``--executor``, ``--workers``, ``--ray-address``: where the many trainings run."""
-    from flexdisassembly.experiments.executors import EXECUTORS
-
     g = parser.add_argument_group("executor")
     g.add_argument("--executor", choices=EXECUTORS, default="local",
                    help="local: a process pool here; ray: tasks on a Ray cluster (local)")
@@ -66,8 +68,6 @@ def add_quiet_option(parser: argparse.ArgumentParser) -> None:
 
 
 def executor_from_args(args: argparse.Namespace, workers: int | None = None):
-    from flexdisassembly.experiments.executors import make_executor
-
     return make_executor(args.executor, args.workers if workers is None else workers, ray_address=args.ray_address)
 
 
@@ -75,13 +75,9 @@ def agent_config_arg(text: str) -> tuple[str, dict[str, Any]]:
     """argparse type for ``ALGO=FILE``: an agent config (e.g. from ``flexdis tune --export``)
     or a shipped config's name (``ppo=ppo_memory``)."""
 
-    from flexdisassembly.agents.run_config import ALGOS
-
     algo, sep, path = text.partition("=")
     if not sep or algo not in ALGOS:
         raise argparse.ArgumentTypeError(f"--config: {text!r} is not ALGO=FILE with ALGO one of {', '.join(ALGOS)}")
-    from flexdisassembly.agents.run_config import agent_config_path
-    from flexdisassembly.validation import load_yaml
 
     try:
         file = agent_config_path(path)
@@ -90,7 +86,6 @@ def agent_config_arg(text: str) -> tuple[str, dict[str, Any]]:
         raise argparse.ArgumentTypeError(str(exc)) from None
     if not isinstance(data, dict) or "algo" in data:
         raise argparse.ArgumentTypeError(f"--config: {path!r} must be an agent config (a mapping of hyperparameters)")
-    from flexdisassembly.agents import hyperparams
 
     try:  # keys either agent backend reads: --backend may come later (checked then, cmd_reproduce)
         hyperparams.check(algo, data)

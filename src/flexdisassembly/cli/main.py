@@ -10,6 +10,12 @@ import argparse
 import importlib
 import sys
 
+from flexdisassembly import __version__
+from flexdisassembly.experiments.lifeline import exit_on_sigterm
+from flexdisassembly.extras import MissingPiece, hint_for
+from flexdisassembly.progress import set_quiet
+from flexdisassembly.runlock import FolderBusyError
+
 #: Command modules, in the order ``flexdis --help`` lists them.
 COMMANDS = (
     "cmd_scenarios",
@@ -33,7 +39,6 @@ def build_parser() -> argparse.ArgumentParser:
         prog="flexdis",
         description="Learn and evaluate low-force extraction of flexible elements (Tapia Sal Paz et al., 2025).",
     )
-    from flexdisassembly import __version__
 
     parser.add_argument("--version", action="version", version=f"flexdisassembly {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -48,10 +53,6 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    from flexdisassembly.experiments.lifeline import exit_on_sigterm
-    from flexdisassembly.extras import MissingPiece, hint_for
-    from flexdisassembly.progress import set_quiet
-    from flexdisassembly.runlock import FolderBusyError
 
     if getattr(args, "quiet", False):
         set_quiet(True)

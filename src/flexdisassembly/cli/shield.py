@@ -6,6 +6,13 @@ import argparse
 import math
 from typing import Any
 
+from flexdisassembly.agents import load_policy
+from flexdisassembly.agents.run_config import RunConfig
+from flexdisassembly.envs.simulators import simulator_factory
+from flexdisassembly.evaluation.evaluate import evaluate_policy
+from flexdisassembly.evaluation.runs import evaluation_config
+from flexdisassembly.safety import ForceShield
+
 
 def newtons(text: str) -> float:
     try:
@@ -26,7 +33,6 @@ def apply_shield(policy: Any, args: argparse.Namespace, config: Any = None) -> A
     """``policy`` behind a :class:`~flexdisassembly.safety.ForceShield` when ``--shield`` is given."""
     if getattr(args, "shield", None) is None:
         return policy
-    from flexdisassembly.safety import ForceShield
 
     return ForceShield(policy, args.shield, config)
 
@@ -35,13 +41,6 @@ def evaluate_shielded(run_dir: Any, test: Any, episodes: int, *, limit: float, s
                       reward: str) -> dict[str, Any]:
     """``evaluate_run``'s metrics for the shielded policy (not cached: the cache keys
     plain runs), plus the largest force of any step (``max_force``)."""
-    from flexdisassembly.agents import load_policy
-    from flexdisassembly.agents.run_config import RunConfig
-    from flexdisassembly.envs.simulators import simulator_factory
-    from flexdisassembly.evaluation.evaluate import evaluate_policy
-    from flexdisassembly.evaluation.runs import evaluation_config
-    from flexdisassembly.safety import ForceShield
-
     cfg = evaluation_config(RunConfig.load(run_dir), reward)
     policy = ForceShield(load_policy(run_dir), limit, cfg)
     metrics, ro = evaluate_policy(policy, test, episodes, seed=seed, config=cfg, make_env=simulator_factory(env))

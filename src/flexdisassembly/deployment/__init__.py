@@ -13,13 +13,12 @@ by the functions that need them.
 
 from typing import Any
 
+from flexdisassembly.deployment.onnx_export import export_onnx as _export
 from flexdisassembly.deployment.policy import Policy, load_policy
 
 
 def export_onnx(*args: Any, **kwargs: Any):
     """See :func:`flexdisassembly.deployment.onnx_export.export_onnx`."""
-    from flexdisassembly.deployment.onnx_export import export_onnx as _export
-
     return _export(*args, **kwargs)
 
 

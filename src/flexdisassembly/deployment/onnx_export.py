@@ -27,8 +27,10 @@ import numpy as np
 
 from flexdisassembly.agents.jax_backend.policy import CLIP_OBS, NORM_EPS, POLICY_FILE
 from flexdisassembly.agents.pretrained import resolve_run_dir
+from flexdisassembly.agents.run_config import RunConfig, is_finished
 from flexdisassembly.deployment.npz_policy import features_spec, read_arrays
 from flexdisassembly.extras import require
+from flexdisassembly.io import atomic_write_bytes
 
 OPSET = 17
 IR_VERSION = 8  # onnxruntime >= 1.10 reads it
@@ -47,7 +49,6 @@ def policy_source(source: str | Path) -> tuple[dict[str, np.ndarray], int, str]:
     if path.is_dir():
         if not (path / "run.yaml").is_file():
             raise FileNotFoundError(f"export: {str(path)!r} has no run.yaml (not a run folder?)")
-        from flexdisassembly.agents.run_config import RunConfig, is_finished
 
         rc = RunConfig.load(path)
         if not is_finished(path):
@@ -141,8 +142,6 @@ def build_model(arrays: dict[str, np.ndarray], horizon: int = 50, name: str = "p
 def export_onnx(source: str | Path, out: str | Path) -> dict[str, Any]:
     """Write ``source``'s policy (run folder, ``pretrained:NAME``, ``policy.npz``) to the
     ``.onnx`` file ``out`` (atomically); returns a summary."""
-    from flexdisassembly.io import atomic_write_bytes
-
     out = Path(out)
     if out.suffix != ".onnx":
         raise ValueError(f"--out: {str(out)!r} must end in .onnx")

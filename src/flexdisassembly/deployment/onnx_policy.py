@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly.agents.features import make_features
+from flexdisassembly.extras import require
 
 
 class OnnxPolicy:
@@ -28,8 +29,6 @@ class OnnxPolicy:
     """
 
     def __init__(self, path: str | Path, threads: int = 1):
-        from flexdisassembly.extras import require
-
         require("onnxruntime")
         import onnxruntime as ort
 

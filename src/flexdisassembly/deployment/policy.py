@@ -27,7 +27,10 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.baselines.controllers import CONTROLLERS
+from flexdisassembly.agents import load_policy as load_agent
+from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
+from flexdisassembly.deployment.npz_policy import NpzPolicy
+from flexdisassembly.deployment.onnx_policy import OnnxPolicy
 from flexdisassembly.task import TaskConfig
 
 PRIVILEGED = ("ideal", "deg45")
@@ -102,23 +105,16 @@ def load_policy(spec: Any, *, config: TaskConfig | None = None, phi_deg: float |
     if phi_deg is not None and text not in PRIVILEGED:
         raise ValueError(f"phi_deg: only the privileged controllers ({', '.join(PRIVILEGED)}) take it, not {text!r}")
     if text in CONTROLLERS:
-        from flexdisassembly.baselines.controllers import make_controller
-
         info = {} if phi_deg is None else {"phi_deg": float(phi_deg)}
         return Policy(make_controller(text, cfg), text, "scripted", info)
     path = Path(text)
     if path.suffix == ".onnx":
-        from flexdisassembly.deployment.onnx_policy import OnnxPolicy
-
         return Policy(OnnxPolicy(path), path.name, "onnx")
     if path.suffix == ".npz":
-        from flexdisassembly.deployment.npz_policy import NpzPolicy
-
         return Policy(NpzPolicy.from_file(path, cfg.horizon), path.name, "npz")
     if not text.startswith("pretrained:") and not path.is_dir():
         raise FileNotFoundError(f"policy: {text!r} is neither a run folder, pretrained:NAME, a .npz/.onnx file, "
                                 f"nor a scripted controller ({', '.join(CONTROLLERS)})")
-    from flexdisassembly.agents import load_policy as load_agent
 
     batched = load_agent(text)  # features (if any) applied by the run's own policy, with its horizon
     return Policy(batched, getattr(batched, "name", None) or path.name or text, "agent")

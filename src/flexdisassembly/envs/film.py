@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly.envs.extraction import FlexibleExtractionEnv
+from flexdisassembly.envs.mujoco_env import FlexibleExtractionMujocoEnv
 from flexdisassembly.progress import Progress
 from flexdisassembly.robot.video import write_video
 from flexdisassembly.task import TaskConfig
@@ -29,8 +30,6 @@ def film_episode(policy: Any, scenario: Any, out: str | Path, *, env: str = "muj
     """
     out = Path(out)
     if env == "mujoco":
-        from flexdisassembly.envs.mujoco_env import FlexibleExtractionMujocoEnv  # lazy: MuJoCo (extra `mujoco`)
-
         sim = FlexibleExtractionMujocoEnv(scenario, render_mode="rgb_array", camera=camera, width=width,
                                           height=height, frames_per_step=substeps, **task_settings)
         fps = substeps / sim.robot.control_dt

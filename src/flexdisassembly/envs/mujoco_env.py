@@ -13,10 +13,20 @@ from flexdisassembly import scenarios
 from flexdisassembly.envs.extraction import _apply_overrides, action_space, observation_space
 from flexdisassembly.envs.sampling import EpisodeSampler
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
-from flexdisassembly.robot.model import DEFAULT_TIMESTEP, JOINT_NAMES, ROBOT_PREFIX, RobotLayout
+from flexdisassembly.robot.controller import solve_ik
+from flexdisassembly.robot.model import (
+    DEFAULT_TIMESTEP,
+    JOINT_NAMES,
+    ROBOT_PREFIX,
+    RobotLayout,
+    check_model_limits,
+    scene_spec,
+)
+from flexdisassembly.robot.render import draw_task
 from flexdisassembly.robot.runtime import ElementPull, SimulatedArm
 from flexdisassembly.robot.timing import RobotTiming
 from flexdisassembly.task import TaskConfig, move, step_outcome
+from flexdisassembly.validation import finite_actions
 
 #: Desired TCP orientation (w, x, y, z): tool axis (site z) along world +x, the door
 #: normal; tool x axis pointing down, so the fingers open horizontally.
@@ -206,8 +216,6 @@ class FlexibleExtractionMujocoEnv(gym.Env):
         self._noise = None if draws.noise is None else [float(x) for x in draws.noise[0]]
         self._t = 0
 
-        from flexdisassembly.robot.controller import solve_ik
-
         mj, m, d = self._mj, self.model, self.data
         start = self._G + np.asarray(offset, dtype=np.float64)
         mj.mj_resetData(m, d)
@@ -222,8 +230,6 @@ class FlexibleExtractionMujocoEnv(gym.Env):
         return obs, info
 
     def step(self, action: Any):
-        from flexdisassembly.validation import finite_actions
-
         a = finite_actions(action, (3,))  # NaN / inf refused before they reach IK
         cfg = self.config
         x = self.data.site_xpos[self._tcp]
@@ -298,7 +304,6 @@ class FlexibleExtractionMujocoEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        from flexdisassembly.robot.render import draw_task
 
         def overlay(scene) -> None:
             draw_task(scene, self._G, self._p, self.config.extraction_distance, self.data.site_xpos[self._tcp])
@@ -319,9 +324,6 @@ def _cell(layout: RobotLayout, physics_dt: float):
     import copy
 
     import mujoco
-
-    from flexdisassembly.robot.controller import solve_ik
-    from flexdisassembly.robot.model import check_model_limits, scene_spec
 
     key = (layout, float(physics_dt))
     if key not in _CELLS:

@@ -17,19 +17,22 @@ from __future__ import annotations
 import argparse
 from typing import Any, Callable
 
+from flexdisassembly.envs.mujoco_env import FlexibleExtractionMujocoEnv
+
 SIMULATORS = ("analytic", "mujoco")
 
 
 def make_mujoco_env(scenario: Any, **settings: Any):
     """A :class:`~flexdisassembly.envs.mujoco_env.FlexibleExtractionMujocoEnv` (task and
-    robot settings as keywords); MuJoCo is imported here, not before (an optional extra)."""
+    robot settings as keywords); MuJoCo is imported when the env is made (an optional extra)."""
     try:
-        from flexdisassembly.envs.mujoco_env import FlexibleExtractionMujocoEnv
-    except ImportError as exc:  # mujoco missing
+        return FlexibleExtractionMujocoEnv(scenario, **settings)
+    except ModuleNotFoundError as exc:
+        if exc.name != "mujoco":
+            raise
         raise ImportError(
             f"--sim mujoco needs the MuJoCo extra: pip install -c constraints.txt -e '.[mujoco]' ({exc})"
         ) from exc
-    return FlexibleExtractionMujocoEnv(scenario, **settings)
 
 
 def simulator_factory(name: str) -> Callable[..., Any] | None:

@@ -16,6 +16,7 @@ import numpy as np
 
 from flexdisassembly import scenarios
 from flexdisassembly.envs.vector import FlexibleExtractionVectorEnv
+from flexdisassembly.io import atomic_write_bytes
 from flexdisassembly.task import TaskConfig
 
 
@@ -51,8 +52,6 @@ class Rollout:
     def save(self, path: str) -> None:
         """Compressed ``.npz`` of every trace, written atomically."""
         import io
-
-        from flexdisassembly.io import atomic_write_bytes
 
         arrays = {k: v for k, v in self.__dict__.items() if isinstance(v, np.ndarray)}
         buf = io.BytesIO()

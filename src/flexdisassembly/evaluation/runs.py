@@ -19,11 +19,14 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly import scenarios
+from flexdisassembly.agents import load_policy
 from flexdisassembly.agents.pretrained import is_packaged, resolve_run_dir
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.agents.run_folder import EVAL_DIR
+from flexdisassembly.envs.simulators import simulator_factory
 from flexdisassembly.evaluation import cache as eval_cache
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
+from flexdisassembly.evaluation.intervals import bootstrap_ci, iqm, rate_interval
 from flexdisassembly.io import atomic_write_json
 from flexdisassembly.task import TaskConfig
 
@@ -74,9 +77,6 @@ def evaluate_run(
     """Metrics of one finished run (or ``pretrained:NAME``) on one test scenario (cached,
     except for shipped policies). ``env``: the simulator, ``analytic`` or ``mujoco``
     (:mod:`flexdisassembly.envs.simulators`), whatever agent backend trained the run."""
-    from flexdisassembly.agents import load_policy
-    from flexdisassembly.envs.simulators import simulator_factory
-
     run_dir = resolve_run_dir(run_dir)
     rc = RunConfig.load(run_dir)
     scen = scenarios.parse(test)
@@ -131,8 +131,6 @@ def aggregate(per_seed: list[dict[str, Any]]) -> dict[str, Any]:
     """Mean, std (ddof=1) and a 95 % interval over seeds of every numeric metric: for a
     rate a bootstrap over seeds (Wilson over the episodes of a single seed), plus its
     interquartile mean with a bootstrap interval; a Student-t interval otherwise."""
-    from flexdisassembly.evaluation.intervals import bootstrap_ci, iqm, rate_interval
-
     out: dict[str, Any] = {"seeds": len(per_seed)}
     if not per_seed:
         return out

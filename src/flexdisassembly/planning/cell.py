@@ -33,7 +33,15 @@ from typing import Any, Callable
 import numpy as np
 
 from flexdisassembly.physics.force import force_components
-from flexdisassembly.planning.door import ROBOT_PREFIX, DoorConfig, GraspPoint, base_pose_quat, compile_scene, grasp_points
+from flexdisassembly.planning.door import (
+    ROBOT_PREFIX,
+    DoorConfig,
+    GraspPoint,
+    base_pose_quat,
+    compile_scene,
+    grasp_points,
+)
+from flexdisassembly.planning.seal import SealState
 from flexdisassembly.robot.runtime import ElementPull, SimulatedArm
 from flexdisassembly.robot.timing import RobotTiming
 from flexdisassembly.robot.trajectory import min_jerk
@@ -95,8 +103,6 @@ class DoorCell:
         self._a = float(self.task.constraint_force)
         self.seal = None
         if seal == "deformable":
-            from flexdisassembly.planning.seal import SealState
-
             self.seal = SealState(m, d, config)
             self._grasp_eq = np.array([m.eq(f"grasp{p.index}").id for p in self.points])
         else:

@@ -13,11 +13,11 @@ rclpy is imported by the node modules only; :func:`require_rclpy` turns its abse
 one line naming the extra (:mod:`flexdisassembly.extras`).
 """
 
+from flexdisassembly.extras import require
+
 
 def require_rclpy():
     """``rclpy``, or :class:`~flexdisassembly.extras.MissingPiece` naming the extra to install."""
-    from flexdisassembly.extras import require
-
     require("ros")
     import rclpy
 

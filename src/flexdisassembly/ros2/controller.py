@@ -23,9 +23,13 @@ from typing import Any
 
 import numpy as np
 
+from flexdisassembly.deployment import load_policy
+from flexdisassembly.deployment.policy import PRIVILEGED
 from flexdisassembly.ros2 import interface as I
 from flexdisassembly.ros2 import require_rclpy, spin_until_interrupted
 from flexdisassembly.ros2.watchdog import SensorWatchdog
+from flexdisassembly.safety import ForceShield
+from flexdisassembly.task import TaskConfig
 
 rclpy = require_rclpy()
 from geometry_msgs.msg import PoseStamped, WrenchStamped
@@ -65,13 +69,8 @@ class ControllerNode(Node):
         self.wait_for_ack = bool(get("wait_for_ack"))
         self.watchdog = SensorWatchdog(float(get("watchdog_timeout")))
 
-        from flexdisassembly.deployment import load_policy
-        from flexdisassembly.safety import ForceShield
-        from flexdisassembly.task import TaskConfig
-
         cfg = TaskConfig(max_step=self.step_size, horizon=self.horizon)
         phi = float(get("phi_deg"))
-        from flexdisassembly.deployment.policy import PRIVILEGED
 
         if str(get("policy")) in PRIVILEGED and math.isnan(phi):
             raise ValueError(f"phi_deg: {get('policy')} is privileged and steers by the element's direction; "

@@ -19,6 +19,13 @@ from typing import Any
 
 import numpy as np
 
+from flexdisassembly import scenarios
+from flexdisassembly.deployment.policy import PRIVILEGED
+from flexdisassembly.evaluation.metrics import summarize
+from flexdisassembly.evaluation.rollout import Rollout, _allocate
+from flexdisassembly.ros2 import interface as I
+from flexdisassembly.ros2 import netns, require_rclpy
+
 
 def _percentiles(values: list[float]) -> dict[str, float]:
     if not values:
@@ -28,8 +35,6 @@ def _percentiles(values: list[float]) -> dict[str, float]:
 
 
 def _rollout(reports: list[dict[str, Any]], horizon: int, scenario: str):
-    from flexdisassembly.evaluation.rollout import Rollout, _allocate
-
     buf = _allocate(len(reports), horizon)
     k, phi = np.zeros(len(reports)), np.zeros(len(reports))
     for i, r in enumerate(reports):
@@ -49,18 +54,11 @@ def run_demo(policy: str, scenario: str, episodes: int, *, robot: bool = False, 
              rate: float = 20.0, seed: int = 1_000_000, watchdog: float = 0.25, phi_deg: float | None = None,
              startup_timeout: float = 60.0, log_dir: str | Path | None = None) -> dict[str, Any]:
     """Run the demo here (the caller provides the network namespace) and return its metrics."""
-    from flexdisassembly.ros2 import interface as I
-    from flexdisassembly.ros2 import netns, require_rclpy
-
     rclpy = require_rclpy()
     from std_msgs.msg import String
     from std_srvs.srv import Trigger
 
-    from flexdisassembly import scenarios
-    from flexdisassembly.evaluation.metrics import summarize
-
     scen = scenarios.parse(scenario)
-    from flexdisassembly.deployment.policy import PRIVILEGED
 
     if str(policy) in PRIVILEGED and phi_deg is None:
         if not scen.phi_deg.fixed:

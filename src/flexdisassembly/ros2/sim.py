@@ -21,6 +21,9 @@ from typing import Any
 
 import numpy as np
 
+from flexdisassembly import scenarios
+from flexdisassembly.envs.backends import make_mujoco_env
+from flexdisassembly.envs.extraction import FlexibleExtractionEnv
 from flexdisassembly.ros2 import interface as I
 from flexdisassembly.ros2 import require_rclpy, spin_until_interrupted
 
@@ -36,16 +39,11 @@ class SimNode(Node):
     def __init__(self, scenario: str, *, robot: bool = False, seed: int = 1_000_000, sensor_rate: float = I.SENSOR_RATE_HZ,
                  grasp_point: tuple[float, float, float] = I.GRASP_POINT, frame_id: str = I.FRAME_ID, **task: Any):
         super().__init__("flexdis_sim")
-        from flexdisassembly import scenarios
 
         self.scenario = scenarios.parse(scenario)
         if robot:
-            from flexdisassembly.envs.backends import make_mujoco_env
-
             self.env = make_mujoco_env(self.scenario, **task)
         else:
-            from flexdisassembly.envs.extraction import FlexibleExtractionEnv
-
             self.env = FlexibleExtractionEnv(self.scenario, **task)
         self.config = self.env.config
         self.robot = robot

@@ -28,6 +28,11 @@ from typing import Any
 
 import numpy as np
 
+from flexdisassembly.agents import train
+from flexdisassembly.agents.features import make_features
+from flexdisassembly.agents.run_config import RunConfig
+from flexdisassembly.evaluation.evaluate import evaluate_policy
+from flexdisassembly.evaluation.runs import evaluate_run, evaluation_config
 from flexdisassembly.io import atomic_write_json
 from flexdisassembly.tuning.space import TUNING_BACKEND
 
@@ -65,8 +70,6 @@ class LivePolicy:
     :class:`~flexdisassembly.agents.sb3_backend.SB3Policy` applies the saved ones."""
 
     def __init__(self, model: Any, rc: Any):
-        from flexdisassembly.agents.features import make_features
-
         self.model = model
         self.venv = model.get_vec_normalize_env()
         self._features = make_features(rc.hyperparameters.get("features"), rc.task_config.horizon)
@@ -91,9 +94,6 @@ def pruning_callback(trial: Any, rc: Any, every: int, episodes: int, seed: int =
     """An SB3 callback: evaluate every ``every`` steps, report, raise :class:`Pruned`."""
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from flexdisassembly.evaluation.evaluate import evaluate_policy
-    from flexdisassembly.evaluation.runs import evaluation_config
-
     cfg = evaluation_config(rc)
 
     class ReportAndPrune(BaseCallback):
@@ -117,10 +117,6 @@ def pruning_callback(trial: Any, rc: Any, every: int, episodes: int, seed: int =
 def run_trial(trial: Any, job: Any, space: Any) -> float:
     """Train and score the config ``space`` suggests for ``trial`` (``job``: a TuneJob)."""
     import optuna
-
-    from flexdisassembly.agents import train
-    from flexdisassembly.agents.run_config import RunConfig
-    from flexdisassembly.evaluation.runs import evaluate_run
 
     root = root_number(trial)
     hp = space.suggest(trial)

@@ -27,8 +27,11 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
+from flexdisassembly.experiments.jobs import _limit_threads
+from flexdisassembly.progress import Progress, is_quiet
 from flexdisassembly.tuning.objective import RETRY_OF, root_number, run_trial
 from flexdisassembly.tuning.space import SearchSpace
+from flexdisassembly.tuning.storage import make_storage, study_lock
 
 MAX_ATTEMPTS = 3
 #: User attributes our objective sets on a failed trial, telling how it ended.
@@ -98,6 +101,7 @@ def plan(trials: list[Any], n_trials: int) -> Plan | None:
 
 
 def _sampler(job: TuneJob, space: SearchSpace):
+    # lazy: optuna
     from flexdisassembly.tuning.sampler import TrialSeededTPE
 
     return TrialSeededTPE(seed=job.seed, n_startup_trials=space.sampler["n_startup_trials"])
@@ -123,8 +127,6 @@ def fail_stale(study: Any) -> None:
 def open_study(job: TuneJob, create: bool = False):
     """The study of ``job`` (created, with the Table 1 baseline queued, if ``create``)."""
     import optuna
-
-    from flexdisassembly.tuning.storage import make_storage, study_lock
 
     space = job.search_space()
     storage = make_storage(job.storage)
@@ -159,11 +161,6 @@ def open_study(job: TuneJob, create: bool = False):
 def run_worker(job: TuneJob) -> dict[str, Any]:
     """Run trials of ``job``'s study until it needs no more; return what this worker did."""
     import optuna
-
-    from flexdisassembly.experiments.jobs import _limit_threads
-    from flexdisassembly.tuning.storage import study_lock
-
-    from flexdisassembly.progress import Progress, is_quiet
 
     _limit_threads()
     optuna.logging.set_verbosity(optuna.logging.WARNING if is_quiet() else optuna.logging.INFO)
