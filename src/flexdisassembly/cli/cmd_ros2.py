@@ -66,8 +66,8 @@ def _check(args) -> None:
 
 def run_controller(args) -> int:
     _check(args)
-    # lazy: rclpy
-    from flexdisassembly.ros2.controller import spin  # a missing rclpy: one line (MissingPiece)
+    # lazy: rclpy (extra `ros`), imported by ros2.controller; a missing rclpy is one line (MissingPiece)
+    from flexdisassembly.ros2.controller import spin
 
     return spin(args.policy, force_limit=args.force_limit, control_rate=args.rate, step_size=args.step_size,
                 grasp_point=args.grasp_point, frame_id=args.frame, watchdog_timeout=args.watchdog,
@@ -75,8 +75,8 @@ def run_controller(args) -> int:
 
 
 def run_sim(args) -> int:
-    # lazy: rclpy
-    from flexdisassembly.ros2.sim import spin  # a missing rclpy: one line (MissingPiece)
+    # lazy: rclpy (extra `ros`), imported by ros2.sim; a missing rclpy is one line (MissingPiece)
+    from flexdisassembly.ros2.sim import spin
 
     if not 0 < args.sensor_rate <= 2000:
         raise ValueError(f"--sensor-rate: {args.sensor_rate} is out of range; allowed: (0, 2000] Hz")

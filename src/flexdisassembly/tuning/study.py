@@ -101,8 +101,7 @@ def plan(trials: list[Any], n_trials: int) -> Plan | None:
 
 
 def _sampler(job: TuneJob, space: SearchSpace):
-    # lazy: optuna
-    from flexdisassembly.tuning.sampler import TrialSeededTPE
+    from flexdisassembly.tuning.sampler import TrialSeededTPE  # lazy: optuna (extra `tune`), imported by the sampler
 
     return TrialSeededTPE(seed=job.seed, n_startup_trials=space.sampler["n_startup_trials"])
 
