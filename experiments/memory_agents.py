@@ -45,6 +45,9 @@ DESIGNS: dict[str, dict[str, Any]] = {
     "local_estimate": {**MEMORY, "features": {"type": "local_estimate", "history": 8}},
     "local_estimate_noise": {**MEMORY, "features": {"type": "local_estimate", "history": 8}, "force_noise_rel": 0.02},
     "local_estimate_shaped": {**MEMORY, "features": {"type": "local_estimate", "history": 8}, "force_shaping": 3.0},
+    # residual PPO on the estimate_line base (configs/agents/ppo_residual.yaml)
+    "local_residual": {**MEMORY, "log_std_init": -1.5, "features": {"type": "local_residual", "history": 8},
+                       "force_shaping": 3.0, "force_noise_rel": [0.0, 0.02]},
 }
 
 
@@ -118,6 +121,8 @@ def main() -> None:
     ap.add_argument("--tests", default="table2;heldout", help="test scenarios separated by ;, table2 and heldout expand")
     ap.add_argument("--set", action="append", default=[], metavar="DESIGN.KEY=JSON",
                     help="override a design's hyperparameter for this run, e.g. local_estimate.learning_rate=0.001")
+    ap.add_argument("--baselines", default="estimate_line",
+                    help="comma-separated scripted controllers evaluated as rows beside the designs (force_feedback always)")
     ap.add_argument("--run", action="append", default=[], metavar="NAME=RUN_DIR",
                     help="evaluate a finished run folder as one more row (e.g. the universal policy); repeatable")
     args = ap.parse_args()
@@ -135,6 +140,8 @@ def main() -> None:
     results: dict[str, Any] = {}
     cfg = TaskConfig()
     results["force_feedback"] = evaluate(lambda: make_controller("force_feedback", cfg), tests, args.episodes, args.noise)
+    for name in filter(None, args.baselines.split(",")):
+        results[name] = {"scripted": True, "seeds": [evaluate(lambda n=name: make_controller(n, cfg), tests, args.episodes, args.noise)]}
     for item in args.run:
         name, _, run_dir = item.partition("=")
         results[name] = {"run": run_dir, "seeds": [evaluate(lambda d=run_dir: load_policy(d), tests, args.episodes, args.noise)]}

@@ -22,6 +22,7 @@ SPECS = [
     {"type": "local_history", "history": 4},
     {"type": "local_delta", "history": 6, "clock": False},
     {"type": "local_estimate", "history": 8, "round_actions": True},
+    {"type": "local_residual", "history": 8, "freeze_step": 9},
 ]
 
 

@@ -46,7 +46,12 @@ import numpy as np
 from flexdisassembly.physics.force import DEFAULT_CONSTRAINT_FORCE
 from flexdisassembly.rewards import EXTRACTION_DISTANCE
 
-FEATURES = ("paper", "local_history", "local_delta", "local_estimate")
+FEATURES = ("paper", "local_history", "local_delta", "local_estimate", "local_residual")
+
+#: Default probe of :func:`line_pull_action`: three small moves at 1.5 cm from G (door normal, 20 deg to
+#: the side, 45 deg up), readings that fix both the direction and the stiffness for any admitted element.
+DEFAULT_PROBE = ((1.0, 0.0, 0.0), (0.9397, 0.3420, 0.0), (0.7071, 0.0, 0.7071))
+DEFAULT_PROBE_RADIUS = 0.015
 
 
 def rotate_z(v: Any, angle: Any, xp: Any = np) -> Any:
@@ -54,6 +59,37 @@ def rotate_z(v: Any, angle: Any, xp: Any = np) -> Any:
     c, s = xp.cos(angle), xp.sin(angle)
     x, y = v[..., 0], v[..., 1]
     return xp.stack([c * x - s * y, s * x + c * y, v[..., 2]], axis=-1)
+
+
+def line_pull_action(pos: Any, psi: Any, t: Any, max_step: float, extraction_distance: float,
+                     probe: Any = DEFAULT_PROBE, probe_radius: float = DEFAULT_PROBE_RADIUS, xp: Any = np) -> Any:
+    """Normalised action of the estimate-and-pull controller (pure, batched, numpy or jax.numpy).
+
+    For the first ``len(probe)`` steps (``t`` counts the steps since the episode start) move to the
+    probe points ``probe_radius * probe[t]`` near G (the readings the direction estimate needs; at
+    1.5 cm their excess force ``k d sin(theta)`` is small); afterwards move to the point of the
+    **estimated** line (azimuth ``psi``) that is as far out as one step reaches, capped at ``d_s``:
+    back onto the line and outward in the same step, so a wide probe costs no force later.
+
+    Args:
+        pos: current positions relative to G ``(..., 3)`` (m); psi: estimated direction ``(...)`` (rad);
+        t: steps since the episode start ``(...)``; max_step: the task's per-axis step (m).
+    """
+    probe_pts = xp.asarray(np.asarray(probe, dtype=np.float64) * probe_radius, dtype=pos.dtype)  # (P, 3)
+    n_probe = probe_pts.shape[0]
+    idx = xp.clip(t, 0, n_probe - 1).astype(np.int32)
+    probe_target = probe_pts[idx]
+    p = xp.stack([xp.cos(psi), xp.sin(psi), xp.zeros_like(psi)], axis=-1)
+    # farthest s with |s p - pos|_inf <= max_step on the axes p moves along
+    moving = xp.abs(p) > 1e-6
+    safe_p = xp.where(moving, p, 1.0)
+    upper = xp.where(moving, (pos + max_step * xp.sign(safe_p)) / safe_p, xp.inf)
+    s = xp.clip(xp.min(upper, axis=-1), 0.0, extraction_distance)
+    pull_target = s[..., None] * p
+    target = xp.where((t < n_probe)[..., None], probe_target, pull_target)
+    delta = target - pos
+    biggest = xp.max(xp.abs(delta), axis=-1, keepdims=True)
+    return delta / xp.maximum(biggest, max_step)
 
 
 class LocalFrameHistory:
@@ -114,8 +150,9 @@ class LocalFrameHistory:
         flat = local.reshape(local.shape[:-2] + (3 * self.history,))
         return xp.concatenate([flat, ratios, d[..., None]] + self._clock_of(t, xp), axis=-1).astype(xp.float32)
 
-    def world(self, psi: Any, local_action: Any, xp: Any = np) -> Any:
-        """The policy's action turned from the local frame back to the world frame.
+    def world(self, psi: Any, local_action: Any, xp: Any = np, pos: Any = None, t: Any = None) -> Any:
+        """The policy's action turned from the local frame back to the world frame
+        (``pos``, ``t``: the buffers, for features whose action depends on them).
 
         ``round_actions``: the action is first scaled into the unit ball, so a step is at
         most ``max_step`` long in every direction. The env's box lets a diagonal step be
@@ -141,7 +178,7 @@ class LocalFrameHistory:
 
     def to_world(self, local_action: np.ndarray) -> np.ndarray:
         """Turn the policy's action from the local frame back to the world frame."""
-        return self.world(self.psi, np.asarray(local_action, dtype=np.float64))
+        return self.world(self.psi, np.asarray(local_action, dtype=np.float64), np, self.pos, self.t)
 
 
 class LocalFrameDeltas(LocalFrameHistory):
@@ -250,6 +287,81 @@ class LocalFrameEstimate(LocalFrameDeltas):
         return xp.concatenate([base, spread[..., None], used[..., None]], axis=-1).astype(xp.float32)
 
 
+class LocalFrameResidual(LocalFrameEstimate):
+    """``local_residual``: the policy corrects a scripted base instead of acting alone
+    (residual policy learning, Silver et al. 2018; Johannink et al. 2019).
+
+    The base is :func:`line_pull_action`: probe near G, then pull along the estimated line,
+    going back onto it in every step. The policy's action ``a`` (local frame) is added to it,
+    ``world = clip(base + residual_scale * R(psi) a, -1, 1)``, so a policy that outputs 0 is
+    the scripted ``estimate_line`` controller and learning only has to find what lowers the
+    force further (or keeps success with a noisy sensor). The features are
+    :class:`LocalFrameEstimate`'s plus the newest position in the estimate's frame (its
+    ``y`` is the offset from the estimated line) and the clock.
+
+    The estimate stops moving from step ``freeze_step`` on: by then the readings that fix it
+    (the probe and the first pull steps) are in the memory; later ones lie on one line and
+    carry no direction information, so with a noisy sensor the least-spread candidate would
+    only follow the noise.
+
+    Args (besides :class:`LocalFrameEstimate`'s): ``probe`` (unit vectors), ``probe_radius`` (m),
+    ``residual_scale``, ``freeze_step``, and the task's ``max_step`` and ``extraction_distance``
+    (m; checked against the env's where the features are used).
+    """
+
+    def __init__(self, history: int = 8, heading_radius: float = 0.02, horizon: int = 50,
+                 scale: float = EXTRACTION_DISTANCE, clock: bool = True, round_actions: bool = False,
+                 phi_range_deg: tuple[float, float] = (-90.0, 90.0), grid_deg: float = 1.0,
+                 constraint_force: float = DEFAULT_CONSTRAINT_FORCE, probe: Any = DEFAULT_PROBE,
+                 probe_radius: float = DEFAULT_PROBE_RADIUS, residual_scale: float = 0.5, freeze_step: int = 7,
+                 max_step: float = 0.05, extraction_distance: float = EXTRACTION_DISTANCE):
+        if round_actions:
+            raise ValueError("round_actions: not available with local_residual (the base sets the step length)")
+        super().__init__(history, heading_radius, horizon, scale, clock, False, phi_range_deg, grid_deg, constraint_force)
+        probe_arr = np.asarray(probe, dtype=np.float64)
+        if probe_arr.ndim != 2 or probe_arr.shape[1] != 3 or len(probe_arr) < 1:
+            raise ValueError(f"probe: must be a list of 3-vectors, got {probe!r}")
+        if not 0.01 < probe_radius < extraction_distance:
+            raise ValueError(f"probe_radius: must be in (0.01, {extraction_distance:.3g}) m "
+                             f"(readings nearer than 1 cm are not used), got {probe_radius!r}")
+        if not 0 <= residual_scale <= 2:
+            raise ValueError(f"residual_scale: must be in [0, 2], got {residual_scale!r}")
+        if isinstance(freeze_step, bool) or not isinstance(freeze_step, int) or freeze_step < 1:
+            raise ValueError(f"freeze_step: must be an integer >= 1, got {freeze_step!r}")
+        if not max_step > 0 or not extraction_distance > 0:
+            raise ValueError(f"max_step/extraction_distance: must be > 0 m, got {max_step!r}/{extraction_distance!r}")
+        self.probe = probe_arr / np.linalg.norm(probe_arr, axis=-1, keepdims=True)
+        self.probe_radius = float(probe_radius)
+        self.residual_scale = float(residual_scale)
+        self.freeze_step = int(freeze_step)
+        self.max_step = float(max_step)
+        self.extraction_distance = float(extraction_distance)
+
+    @property
+    def dim(self) -> int:
+        return super().dim + 3
+
+    def pushed(self, pos: Any, force: Any, psi: Any, t: Any, obs: Any, xp: Any = np):
+        pos, force, estimate, t = super().pushed(pos, force, psi, t, obs, xp)
+        return pos, force, xp.where(t >= self.freeze_step, psi, estimate), t
+
+    def compute(self, pos: Any, force: Any, psi: Any, t: Any, xp: Any = np) -> Any:
+        base = super().compute(pos, force, psi, t, xp)
+        here = rotate_z(pos[..., 0, :], -psi, xp) / self.scale
+        return xp.concatenate([base, here], axis=-1).astype(xp.float32)
+
+    def base_action(self, pos: Any, psi: Any, t: Any, xp: Any = np) -> Any:
+        """The scripted base's action (world frame) for the newest position."""
+        return line_pull_action(pos[..., 0, :], psi, t, self.max_step, self.extraction_distance,
+                                self.probe, self.probe_radius, xp)
+
+    def world(self, psi: Any, local_action: Any, xp: Any = np, pos: Any = None, t: Any = None) -> Any:
+        if pos is None or t is None:
+            raise ValueError("local_residual: world() needs the position buffer and the step (pos, t)")
+        base = self.base_action(pos, psi, t, xp)
+        residual = rotate_z(local_action, psi, xp) * self.residual_scale
+        return xp.clip(base + residual, -1.0, 1.0).astype(xp.float32)
+
 
 class FeatureWrapper(gym.Wrapper):
     """A single env seen through :class:`LocalFrameHistory` (for training)."""
@@ -275,7 +387,8 @@ def make_features(spec: dict[str, Any] | None, horizon: int = 50) -> LocalFrameH
         return None
     spec = dict(spec)
     kind = spec.pop("type")
-    classes = {"local_history": LocalFrameHistory, "local_delta": LocalFrameDeltas, "local_estimate": LocalFrameEstimate}
+    classes = {"local_history": LocalFrameHistory, "local_delta": LocalFrameDeltas, "local_estimate": LocalFrameEstimate,
+               "local_residual": LocalFrameResidual}
     if kind not in classes:
         raise ValueError(f"features: unknown type {kind!r}; allowed: {', '.join(FEATURES)}")
     return classes[kind](horizon=horizon, **spec)

@@ -9,6 +9,8 @@ env's ``info`` (privileged controllers read the true ``phi_deg`` from it).
   plane (privileged; the paper's "deviated trajectory").
 * ``force_feedback``: finds the low-force direction from the sensed force alone (see
   :class:`ForceFeedbackController`).
+* ``estimate_line``: probes near G, estimates the direction from the force readings and pulls
+  along the estimated line (:mod:`flexdisassembly.baselines.estimate_line`; non-privileged).
 """
 
 from __future__ import annotations
@@ -192,7 +194,7 @@ class ForceFeedbackController:
         return toward(e, self.target, self.config.max_step)
 
 
-CONTROLLERS = ("ideal", "deg45", "force_feedback")
+CONTROLLERS = ("ideal", "deg45", "force_feedback", "estimate_line")
 
 
 def make_controller(name: str, config: TaskConfig, **kwargs: Any):
@@ -203,4 +205,8 @@ def make_controller(name: str, config: TaskConfig, **kwargs: Any):
         return StraightLineController(config, 45.0, "deg45")
     if name == "force_feedback":
         return ForceFeedbackController(config, **kwargs)
+    if name == "estimate_line":
+        from flexdisassembly.baselines.estimate_line import EstimateLineController  # needs the agents' features
+
+        return EstimateLineController(config, **kwargs)
     raise ValueError(f"controller: unknown name {name!r}; allowed: {', '.join(CONTROLLERS)}")

@@ -11,7 +11,10 @@ SB3 path and this one compute the same features (tests/test_jax_features.py).
 Optional training-time sensor noise ``force_noise_rel``: the force reading the agent
 sees is multiplied by ``1 + force_noise_rel * N(0, 1)`` (the env's ``force_noise_std``
 is absolute, in N; a relative noise is what a force sensor's spec sheet gives). The
-reward and the true force are untouched.
+reward and the true force are untouched. A range ``[lo, hi]`` draws the level once per
+episode, uniformly in it, so one policy learns both a clean and a noisy sensor (a policy
+trained on one level sees, on a cleaner sensor, inputs outside its training range:
+docs/generalisation.md).
 
 Optional training-time reward shaping ``force_shaping`` (c): the agent is trained on the
 adaptive reward plus ``-c (F - k d) / (k d_s)`` (clipped to ``[-3c, 0]``), the step's
@@ -35,6 +38,7 @@ class FeatureState(NamedTuple):
     force: jax.Array  # (H,)
     psi: jax.Array  # () heading of the local frame (rad)
     t: jax.Array  # () steps since the episode start
+    sigma: jax.Array  # () this episode's relative force noise level
 
 
 class FeatureEnvState(NamedTuple):
@@ -47,61 +51,87 @@ class FeatureEnv:
 
     action_dim = 3
 
-    def __init__(self, env: JaxExtractionEnv, features: LocalFrameHistory, force_noise_rel: float = 0.0,
+    def __init__(self, env: JaxExtractionEnv, features: LocalFrameHistory, force_noise_rel: Any = 0.0,
                  force_shaping: float = 0.0):
-        if not force_noise_rel >= 0:
-            raise ValueError(f"force_noise_rel: must be >= 0, got {force_noise_rel!r}")
-        if not force_shaping >= 0:
-            raise ValueError(f"force_shaping: must be >= 0, got {force_shaping!r}")
+        self.noise_lo, self.noise_hi = noise_range(force_noise_rel)
+        if isinstance(force_shaping, bool) or not isinstance(force_shaping, (int, float)) or not force_shaping >= 0:
+            raise ValueError(f"force_shaping: must be a number >= 0, got {force_shaping!r}")
         self.force_shaping = float(force_shaping)
         self.env = env
         self.features = features
-        self.force_noise_rel = float(force_noise_rel)
         self.obs_dim = features.dim
+        for key in ("max_step", "extraction_distance"):  # features whose action uses the task's geometry
+            if hasattr(features, key) and abs(getattr(features, key) - getattr(env.config, key)) > 1e-9:
+                raise ValueError(f"features.{key}: {getattr(features, key)!r} differs from the task's "
+                                 f"{getattr(env.config, key)!r}; set it to the task's value")
 
-    def _sensed(self, key: jax.Array, obs: jax.Array) -> jax.Array:
-        if self.force_noise_rel == 0:
+    def _level(self, key: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """An episode's noise level, uniform in ``[noise_lo, noise_hi]``, and the key left for
+        the rest (a fixed level takes no key: the random streams stay those of a run without a range)."""
+        if self.noise_lo == self.noise_hi:
+            return jnp.asarray(self.noise_lo, jnp.float32), key
+        key, k_level = jax.random.split(key)
+        return self.noise_lo + (self.noise_hi - self.noise_lo) * jax.random.uniform(k_level, (), jnp.float32), key
+
+    def _sensed(self, key: jax.Array, obs: jax.Array, sigma: jax.Array) -> jax.Array:
+        if self.noise_hi == 0:
             return obs
-        f = obs[3] * (1.0 + self.force_noise_rel * jax.random.normal(key, (), jnp.float32))
+        f = obs[3] * (1.0 + sigma * jax.random.normal(key, (), jnp.float32))
         return obs.at[3].set(jnp.maximum(f, 0.0))
 
-    def _start(self, obs: jax.Array) -> FeatureState:
-        return FeatureState(*self.features.initial(obs, jnp))
+    def _start(self, obs: jax.Array, sigma: Any = 0.0) -> FeatureState:
+        return FeatureState(*self.features.initial(obs, jnp), jnp.asarray(sigma, jnp.float32))
 
     def _push(self, fs: FeatureState, obs: jax.Array) -> FeatureState:
-        return FeatureState(*self.features.pushed(fs.pos, fs.force, fs.psi, fs.t, obs, jnp))
+        return FeatureState(*self.features.pushed(fs.pos, fs.force, fs.psi, fs.t, obs, jnp), fs.sigma)
 
     def observe(self, fs: FeatureState) -> jax.Array:
         return self.features.compute(fs.pos, fs.force, fs.psi, fs.t, jnp)
 
     def reset(self, key: jax.Array) -> tuple[jax.Array, FeatureEnvState]:
+        sigma, key = self._level(key)
         k_env, k_noise = jax.random.split(key)
         obs, es = self.env.reset(k_env)
-        fs = self._start(self._sensed(k_noise, obs))
+        fs = self._start(self._sensed(k_noise, obs, sigma), sigma)
         return self.observe(fs), FeatureEnvState(es, fs)
 
     def step_autoreset(self, key: jax.Array, state: FeatureEnvState, action: jax.Array):
         """As :meth:`JaxExtractionEnv.step_autoreset`, with observations replaced by features."""
+        sigma, key = self._level(key)
         k_env, k_last, k_new = jax.random.split(key, 3)
-        world = self.features.world(state.feat.psi, jnp.asarray(action, jnp.float32), jnp)
+        fs0 = state.feat
+        world = self.features.world(fs0.psi, jnp.asarray(action, jnp.float32), jnp, fs0.pos, fs0.t)
         obs, es, reward, terminated, truncated, info, last_obs = self.env.step_autoreset(k_env, state.env, world)
         if self.force_shaping:
             k, d_s = state.env.k, self.env.config.extraction_distance
             excess = (info.force - k * info.distance) / (k * d_s)
             reward = reward - self.force_shaping * jnp.clip(excess, 0.0, 3.0)
-        last = self._push(state.feat, self._sensed(k_last, last_obs))
-        fresh = self._start(self._sensed(k_new, obs))
+        last = self._push(state.feat, self._sensed(k_last, last_obs, state.feat.sigma))
+        fresh = self._start(self._sensed(k_new, obs, sigma), sigma)
         fs = jax.tree_util.tree_map(lambda a, b: jnp.where(info.done, a, b), fresh, last)
         return self.observe(fs), FeatureEnvState(es, fs), reward, terminated, truncated, info, self.observe(last)
+
+
+def noise_range(value: Any) -> tuple[float, float]:
+    """``force_noise_rel`` as ``(lo, hi)``: a number ``s >= 0`` is ``(s, s)``; ``[lo, hi]`` with
+    ``0 <= lo <= hi <= 1`` draws each episode's level uniformly in it."""
+    def number(x: Any) -> bool:
+        return not isinstance(x, bool) and isinstance(x, (int, float)) and 0 <= x <= 1
+    if number(value):
+        return float(value), float(value)
+    if isinstance(value, (list, tuple)) and len(value) == 2 and all(number(x) for x in value) and value[0] <= value[1]:
+        return float(value[0]), float(value[1])
+    raise ValueError(f"force_noise_rel: must be a number in [0, 1] or a range [lo, hi] with 0 <= lo <= hi <= 1, "
+                     f"got {value!r}")
 
 
 def wrap_env(env: JaxExtractionEnv, hp: dict[str, Any]) -> Any:
     """``env`` seen through the agent config's ``features`` (itself for the paper observation)."""
     features = make_features(hp.get("features"), env.config.horizon)
-    noise = float(hp.get("force_noise_rel", 0.0))
-    shaping = float(hp.get("force_shaping", 0.0))
+    noise = hp.get("force_noise_rel", 0.0)
+    shaping = hp.get("force_shaping", 0.0)
     if features is None:
-        for key, value in (("force_noise_rel", noise), ("force_shaping", shaping)):
+        for key, value in (("force_noise_rel", noise_range(noise)[1]), ("force_shaping", shaping)):
             if value:
                 raise ValueError(f"{key}: needs agent-side features (features: {{type: local_delta, ...}})")
         return env
