@@ -3,7 +3,8 @@
 For each element, the excess ``sum(F - k d) / sum(k d)`` over the steps up to
 extraction (the quantity ``force/ideal - 1`` of docs/evaluation.md), split into the
 steps nearer than ``--split`` (probing) and the rest (pulling), and the mean angle to
-``p`` during the pull, for a run folder and for ``force_feedback`` on the same episodes.
+``p`` during the pull, for a run folder and for ``force_feedback`` and ``estimate_line``
+on the same episodes.
 
     python experiments/force_breakdown.py RUN_DIR --tests "SS;OU;k=300,phi=-90"
 """
@@ -50,7 +51,8 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for test in args.tests.split(";"):
         for name, make in (("agent", lambda: load_policy(args.run_dir)),
-                           ("force_feedback", lambda: make_controller("force_feedback", TaskConfig()))):
+                           ("force_feedback", lambda: make_controller("force_feedback", TaskConfig())),
+                           ("estimate_line", lambda: make_controller("estimate_line", TaskConfig()))):
             near, far, theta = breakdown(make(), test, args.episodes, args.split)
             print(f"| {test} | {name} | {near:.3f} | {far:.3f} | {theta:.1f} |")
 

@@ -1,8 +1,8 @@
 """Learned controllers against the scripted ``force_feedback``: memory designs side by side.
 
 Trains every design (PPO, JAX backend, all seeds of a design in one program) on one
-scenario, then evaluates each seed's policy and ``force_feedback`` on the same test
-episodes (same seeds) of the Table 2 scenarios and the held-out elements, with and
+scenario, then evaluates each seed's policy, ``force_feedback`` and the scripted
+``--baselines`` (``estimate_line`` by default) on the same test episodes (same seeds) of the Table 2 scenarios and the held-out elements, with and
 without a force-sensor noise of ``--noise`` (relative: the reading is
 ``F (1 + noise N(0, 1))``; the env's ``force_noise_std`` is absolute, in N).
 
@@ -46,8 +46,8 @@ DESIGNS: dict[str, dict[str, Any]] = {
     "local_estimate_noise": {**MEMORY, "features": {"type": "local_estimate", "history": 8}, "force_noise_rel": 0.02},
     "local_estimate_shaped": {**MEMORY, "features": {"type": "local_estimate", "history": 8}, "force_shaping": 3.0},
     # residual PPO on the estimate_line base (configs/agents/ppo_residual.yaml)
-    "local_residual": {**MEMORY, "log_std_init": -1.5, "features": {"type": "local_residual", "history": 8},
-                       "force_shaping": 3.0, "force_noise_rel": [0.0, 0.02]},
+    "local_residual": {**MEMORY, "features": {"type": "local_residual", "history": 8, "residual_scale": 0.1},
+                       "force_shaping": 10.0, "force_noise_rel": [0.0, 0.02]},
 }
 
 

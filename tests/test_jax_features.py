@@ -23,10 +23,11 @@ SPECS = [
     {"type": "local_delta", "history": 6, "clock": False},
     {"type": "local_estimate", "history": 8, "round_actions": True},
     {"type": "local_residual", "history": 8, "freeze_step": 9},
+    {"type": "local_residual", "history": 6, "freeze_step": 5, "residual_steps": 3, "residual_scale": 1.0},
 ]
 
 
-@pytest.mark.parametrize("spec", SPECS, ids=[s["type"] for s in SPECS])
+@pytest.mark.parametrize("spec", SPECS, ids=[f"{s['type']}-{i}" for i, s in enumerate(SPECS)])
 @pytest.mark.parametrize("k, phi", [(300.0, 20.0), (1200.0, -70.0)])
 def test_jax_features_match_the_sb3_wrapper(spec, k, phi):
     offset = np.array([0.004, -0.003, 0.002])

@@ -53,6 +53,8 @@ def test_zero_residual_is_the_base_and_the_estimate_freezes():
     ({"type": "local_residual", "residual_scale": -1}, "residual_scale: must be in"),
     ({"type": "local_residual", "freeze_step": 0}, "freeze_step: must be an integer"),
     ({"type": "local_residual", "probe": [[1, 0]]}, "probe: must be a list of 3-vectors"),
+    ({"type": "local_residual", "residual_steps": 0}, "residual_steps: must be an integer >= 1 or null"),
+    ({"type": "local_residual", "round_actions": True}, "round_actions: not available with local_residual"),
 ])
 def test_bad_residual_settings_are_named(spec, match):
     with pytest.raises(ValueError, match=match):
@@ -75,3 +77,19 @@ def test_training_noise_range():
     assert levels.min() >= 0 and levels.max() <= 0.02 and levels.std() > 0.003  # one level per episode, spread
     with pytest.raises(ValueError, match="features.max_step: 0.1 differs from the task's 0.05"):
         FeatureEnv(JaxExtractionEnv("S"), make_features({"type": "local_residual", "max_step": 0.1}))
+
+
+def test_shipped_universal_policy_evaluates_loads_and_exports(tmp_path):
+    """pretrained:universal (a local_residual policy) through evaluate, load_policy and ONNX."""
+    import flexdisassembly
+    from flexdisassembly.cli.main import main
+
+    assert main(["evaluate", "pretrained:universal", "--test", "SS", "--test", "k=300,phi=-90", "--episodes", "5"]) == 0
+    policy = flexdisassembly.load_policy("pretrained:universal")
+    metrics, _ = evaluate_policy(policy, "k=300,phi=-90", 10, config=CFG)
+    assert metrics["success_rate"] == 1.0 and metrics["force_ratio_ideal"] < 1.2
+    pytest.importorskip("onnxruntime")
+    out = tmp_path / "universal.onnx"
+    assert main(["export", "pretrained:universal", "--out", str(out)]) == 0
+    onnx_metrics, _ = evaluate_policy(flexdisassembly.load_policy(str(out)), "k=300,phi=-90", 10, config=CFG)
+    assert onnx_metrics["force_ratio_ideal"] == pytest.approx(metrics["force_ratio_ideal"], rel=1e-4)

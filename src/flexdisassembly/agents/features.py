@@ -304,8 +304,11 @@ class LocalFrameResidual(LocalFrameEstimate):
     carry no direction information, so with a noisy sensor the least-spread candidate would
     only follow the noise.
 
+    ``residual_steps``: the residual acts in the first so many steps only (None: in every step);
+    afterwards the base alone pulls.
+
     Args (besides :class:`LocalFrameEstimate`'s): ``probe`` (unit vectors), ``probe_radius`` (m),
-    ``residual_scale``, ``freeze_step``, and the task's ``max_step`` and ``extraction_distance``
+    ``residual_scale``, ``freeze_step``, ``residual_steps``, and the task's ``max_step`` and ``extraction_distance``
     (m; checked against the env's where the features are used).
     """
 
@@ -314,7 +317,8 @@ class LocalFrameResidual(LocalFrameEstimate):
                  phi_range_deg: tuple[float, float] = (-90.0, 90.0), grid_deg: float = 1.0,
                  constraint_force: float = DEFAULT_CONSTRAINT_FORCE, probe: Any = DEFAULT_PROBE,
                  probe_radius: float = DEFAULT_PROBE_RADIUS, residual_scale: float = 0.5, freeze_step: int = 7,
-                 max_step: float = 0.05, extraction_distance: float = EXTRACTION_DISTANCE):
+                 residual_steps: int | None = None, max_step: float = 0.05,
+                 extraction_distance: float = EXTRACTION_DISTANCE):
         if round_actions:
             raise ValueError("round_actions: not available with local_residual (the base sets the step length)")
         super().__init__(history, heading_radius, horizon, scale, clock, False, phi_range_deg, grid_deg, constraint_force)
@@ -328,12 +332,16 @@ class LocalFrameResidual(LocalFrameEstimate):
             raise ValueError(f"residual_scale: must be in [0, 2], got {residual_scale!r}")
         if isinstance(freeze_step, bool) or not isinstance(freeze_step, int) or freeze_step < 1:
             raise ValueError(f"freeze_step: must be an integer >= 1, got {freeze_step!r}")
+        if residual_steps is not None and (isinstance(residual_steps, bool) or not isinstance(residual_steps, int)
+                                           or residual_steps < 1):
+            raise ValueError(f"residual_steps: must be an integer >= 1 or null (every step), got {residual_steps!r}")
         if not max_step > 0 or not extraction_distance > 0:
             raise ValueError(f"max_step/extraction_distance: must be > 0 m, got {max_step!r}/{extraction_distance!r}")
         self.probe = probe_arr / np.linalg.norm(probe_arr, axis=-1, keepdims=True)
         self.probe_radius = float(probe_radius)
         self.residual_scale = float(residual_scale)
         self.freeze_step = int(freeze_step)
+        self.residual_steps = residual_steps
         self.max_step = float(max_step)
         self.extraction_distance = float(extraction_distance)
 
@@ -360,6 +368,8 @@ class LocalFrameResidual(LocalFrameEstimate):
             raise ValueError("local_residual: world() needs the position buffer and the step (pos, t)")
         base = self.base_action(pos, psi, t, xp)
         residual = rotate_z(local_action, psi, xp) * self.residual_scale
+        if self.residual_steps is not None:
+            residual = xp.where((t < self.residual_steps)[..., None], residual, 0.0)
         return xp.clip(base + residual, -1.0, 1.0).astype(xp.float32)
 
 

@@ -21,8 +21,12 @@ hyperparameters:
   - 128
   normalize_observations: true
   log_std_init: -1.0
+  force_shaping: 10
+  force_noise_rel:
+  - 0.0
+  - 0.02
   features:
-    type: local_estimate
+    type: local_residual
     history: 8
-  force_noise_rel: 0.02
+    residual_scale: 0.1
 task: {}
