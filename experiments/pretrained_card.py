@@ -7,7 +7,8 @@ into ``src/flexdisassembly/data/pretrained/NAME/`` and writes ``card.md`` there:
 training command (rebuilt from ``run.yaml``), the seeds, and a table of success, mean
 reward and force / ideal on every Table 2 scenario and every ``heldout`` element, beside
 ``force_feedback`` on the same test episodes, with and without force sensor noise of
-2 % of the force. The card is computed from the copied files, and the folder appears
+2 % of the force, and the force / ideal of the scripted ``estimate_line`` (the residual
+agents' base) on the same episodes. The card is computed from the copied files, and the folder appears
 whole (written beside it, then renamed), so a half-written policy is never shipped.
 
 Sensor noise: :class:`flexdisassembly.evaluation.noise.RelativeForceNoise` (the force
@@ -66,6 +67,8 @@ def evaluate_all(policy_dir: Path, tests: list[scenarios.Scenario], episodes: in
     out: dict[str, dict[str, dict]] = {}
     for scen in tests:
         row = {}
+        row["estimate_line"] = evaluate_policy(make_controller("estimate_line", cfg), scen, episodes, seed=TEST_SEED,
+                                               config=cfg)[0]
         for who in ("agent", "force_feedback"):
             for noisy in (False, True):
                 pol = load_policy(policy_dir) if who == "agent" else make_controller("force_feedback", cfg)
@@ -103,25 +106,28 @@ def card_text(name: str, rc: RunConfig, result: dict, res: dict, sets: dict[str,
              "", "## Evaluation", "",
              f"`{cmd}` ({wall:.0f} s). {episodes} test episodes per scenario, test seeds {TEST_SEED:,} to "
              f"{TEST_SEED + episodes - 1:,} (episode i meets the element a single env draws after reset(seed={TEST_SEED:,} + i)); "
-             "`force_feedback` (the scripted, non-privileged Hooke-Jeeves controller) meets the same elements. "
+             "`force_feedback` (the scripted, non-privileged Hooke-Jeeves controller) and `estimate_line` (the scripted "
+             "probe-estimate-pull controller, the base of the residual agents) meet the same elements. "
              "Reward: the adaptive reward, symmetric R_min; force / ideal: mean force to extraction over the ideal "
              f"straight path's at equal distance. Noise columns: force reading x (1 + {NOISE_REL:g} N(0, 1)) "
              f"(noise seed {NOISE_SEED}).", "",
              "| set | scenario | success | mean reward | force / ideal | `force_feedback` success | `force_feedback` mean reward "
-             f"| `force_feedback` force / ideal | success, {NOISE_REL:.0%} noise | `force_feedback` success, {NOISE_REL:.0%} noise |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             f"| `force_feedback` force / ideal | success, {NOISE_REL:.0%} noise | `force_feedback` success, {NOISE_REL:.0%} noise "
+             "| `estimate_line` success | `estimate_line` force / ideal |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for set_name, tests in sets.items():
         for t in tests:
             a, f, an, fn = (res[t][k] for k in ("agent", "force_feedback", "agent_noise", "force_feedback_noise"))
             lines.append(f"| {set_name} | {t} | {a['success_rate']:.2f} | {a['mean_reward']:.3f} | {a['force_ratio_ideal']:.2f} "
                          f"| {f['success_rate']:.2f} | {f['mean_reward']:.3f} | {f['force_ratio_ideal']:.2f} "
-                         f"| {an['success_rate']:.2f} | {fn['success_rate']:.2f} |")
+                         f"| {an['success_rate']:.2f} | {fn['success_rate']:.2f} "
+                         f"| {res[t]['estimate_line']['success_rate']:.2f} | {res[t]['estimate_line']['force_ratio_ideal']:.2f} |")
     every = [t for ts in sets.values() for t in ts]
     lines.append(f"| all | {NOISE_REL:.0%} force noise, every scenario above: min / mean success | - | - | - | - | - | - "
                  f"| {min(res[t]['agent_noise']['success_rate'] for t in every):.2f} / "
                  f"{np.mean([res[t]['agent_noise']['success_rate'] for t in every]):.2f} "
                  f"| {min(res[t]['force_feedback_noise']['success_rate'] for t in every):.2f} / "
-                 f"{np.mean([res[t]['force_feedback_noise']['success_rate'] for t in every]):.2f} |")
+                 f"{np.mean([res[t]['force_feedback_noise']['success_rate'] for t in every]):.2f} | - | - |")
     return "\n".join(lines) + "\n"
 
 
