@@ -122,7 +122,8 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="DESIGN.KEY=JSON",
                     help="override a design's hyperparameter for this run, e.g. local_estimate.learning_rate=0.001")
     ap.add_argument("--baselines", default="estimate_line",
-                    help="comma-separated scripted controllers evaluated as rows beside the designs (force_feedback always)")
+                    help="scripted controllers evaluated as rows beside the designs (force_feedback always), separated by ;"
+                         " each NAME or LABEL=NAME:JSON_KWARGS, e.g. 'nofreeze=estimate_line:{\"freeze_step\": 51}'")
     ap.add_argument("--run", action="append", default=[], metavar="NAME=RUN_DIR",
                     help="evaluate a finished run folder as one more row (e.g. the universal policy); repeatable")
     args = ap.parse_args()
@@ -140,8 +141,12 @@ def main() -> None:
     results: dict[str, Any] = {}
     cfg = TaskConfig()
     results["force_feedback"] = evaluate(lambda: make_controller("force_feedback", cfg), tests, args.episodes, args.noise)
-    for name in filter(None, args.baselines.split(",")):
-        results[name] = {"scripted": True, "seeds": [evaluate(lambda n=name: make_controller(n, cfg), tests, args.episodes, args.noise)]}
+    for item in filter(None, args.baselines.split(";")):
+        label, _, spec = item.rpartition("=") if "=" in item.split(":")[0] else ("", "", item)
+        name, _, kw = spec.partition(":")
+        kwargs = json.loads(kw) if kw else {}
+        results[label or name] = {"scripted": True, "kwargs": kwargs, "seeds": [
+            evaluate(lambda n=name, k=kwargs: make_controller(n, cfg, **k), tests, args.episodes, args.noise)]}
     for item in args.run:
         name, _, run_dir = item.partition("=")
         results[name] = {"run": run_dir, "seeds": [evaluate(lambda d=run_dir: load_policy(d), tests, args.episodes, args.noise)]}
