@@ -45,7 +45,7 @@ DESIGNS: dict[str, dict[str, Any]] = {
     "local_estimate": {**MEMORY, "features": {"type": "local_estimate", "history": 8}},
     "local_estimate_noise": {**MEMORY, "features": {"type": "local_estimate", "history": 8}, "force_noise_rel": 0.02},
     "local_estimate_shaped": {**MEMORY, "features": {"type": "local_estimate", "history": 8}, "force_shaping": 3.0},
-    # residual PPO on the estimate_line base (configs/agents/ppo_residual.yaml)
+    # residual PPO on the estimate_line base (flexdisassembly/data/agents/ppo_residual.yaml)
     "local_residual": {**MEMORY, "features": {"type": "local_residual", "history": 8, "residual_scale": 0.1},
                        "force_shaping": 10.0, "force_noise_rel": [0.0, 0.02]},
 }
