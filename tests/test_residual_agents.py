@@ -93,3 +93,14 @@ def test_shipped_universal_policy_evaluates_loads_and_exports(tmp_path):
     assert main(["export", "pretrained:universal", "--out", str(out)]) == 0
     onnx_metrics, _ = evaluate_policy(flexdisassembly.load_policy(str(out)), "k=300,phi=-90", 10, config=CFG)
     assert onnx_metrics["force_ratio_ideal"] == pytest.approx(metrics["force_ratio_ideal"], rel=1e-4)
+
+
+def test_sb3_wrapper_refuses_a_base_for_another_task_geometry():
+    from flexdisassembly.agents.features import FeatureWrapper
+    from flexdisassembly.envs import FlexibleExtractionEnv
+
+    with pytest.raises(ValueError, match="features.extraction_distance: 0.5 differs from the task's"):
+        FeatureWrapper(FlexibleExtractionEnv("S"), make_features({"type": "local_residual", "extraction_distance": 0.5}))
+    wrapped = FeatureWrapper(FlexibleExtractionEnv("S"), make_features({"type": "local_residual"}))
+    x, _ = wrapped.reset(seed=0)
+    assert x.shape == (make_features({"type": "local_residual"}).dim,)

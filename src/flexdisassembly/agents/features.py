@@ -27,6 +27,11 @@ search over the admitted directions picks the least-spread one (ties, when the
 readings carry no information, go to the end effector's azimuth), so once the agent
 has probed a little, every element looks like ``phi = 0`` to the policy.
 
+``local_residual``: a residual policy on a scripted base (:func:`line_pull_action`:
+probe 1.5 cm from G, then pull along the estimated line, back onto it in every step);
+the policy's action corrects the base's. The base alone is the ``estimate_line``
+controller of :mod:`flexdisassembly.baselines`.
+
 Each class computes its features with pure functions of its buffers (``xp`` is
 ``numpy`` or ``jax.numpy``): the numpy classes hold the buffers of a batch of
 episodes (SB3 training, evaluation), :mod:`flexdisassembly.agents.jax_backend.features`
@@ -373,11 +378,22 @@ class LocalFrameResidual(LocalFrameEstimate):
         return xp.clip(base + residual, -1.0, 1.0).astype(xp.float32)
 
 
+def check_task_geometry(features: Any, config: Any) -> None:
+    """Refuse features whose base action assumes another step or extraction distance than the task's."""
+    if config is None:
+        return
+    for key in ("max_step", "extraction_distance"):
+        if hasattr(features, key) and abs(getattr(features, key) - getattr(config, key)) > 1e-9:
+            raise ValueError(f"features.{key}: {getattr(features, key)!r} differs from the task's "
+                             f"{getattr(config, key)!r}; set it to the task's value")
+
+
 class FeatureWrapper(gym.Wrapper):
     """A single env seen through :class:`LocalFrameHistory` (for training)."""
 
     def __init__(self, env: gym.Env, features: LocalFrameHistory):
         super().__init__(env)
+        check_task_geometry(features, getattr(env.unwrapped, "config", None))
         self.features = features
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (features.dim,), np.float32)
 

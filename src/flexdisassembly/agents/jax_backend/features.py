@@ -29,7 +29,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from flexdisassembly.agents.features import LocalFrameHistory, make_features
+from flexdisassembly.agents.features import LocalFrameHistory, check_task_geometry, make_features
 from flexdisassembly.envs.jax_env import EnvState, JaxExtractionEnv
 
 
@@ -60,10 +60,7 @@ class FeatureEnv:
         self.env = env
         self.features = features
         self.obs_dim = features.dim
-        for key in ("max_step", "extraction_distance"):  # features whose action uses the task's geometry
-            if hasattr(features, key) and abs(getattr(features, key) - getattr(env.config, key)) > 1e-9:
-                raise ValueError(f"features.{key}: {getattr(features, key)!r} differs from the task's "
-                                 f"{getattr(env.config, key)!r}; set it to the task's value")
+        check_task_geometry(features, env.config)  # features whose action uses the task's geometry
 
     def _level(self, key: jax.Array) -> tuple[jax.Array, jax.Array]:
         """An episode's noise level, uniform in ``[noise_lo, noise_hi]``, and the key left for
