@@ -72,8 +72,9 @@ def test_training_noise_range():
             noise_range(bad)
     with pytest.raises(ValueError, match="force_noise_rel: needs agent-side features"):
         wrap_env(JaxExtractionEnv("S"), {"force_noise_rel": [0.0, 0.02]})
-    env = FeatureEnv(JaxExtractionEnv("S"), make_features({"type": "local_estimate"}), force_noise_rel=[0.0, 0.02])
-    levels = np.array([float(env.reset(jax.random.PRNGKey(i))[1].feat.sigma) for i in range(40)])
+    env = FeatureEnv(JaxExtractionEnv("S"), make_features({"type": "local_delta"}), force_noise_rel=[0.0, 0.02])
+    keys = jax.random.split(jax.random.PRNGKey(0), 40)
+    levels = np.asarray(jax.jit(jax.vmap(env.reset))(keys)[1].feat.sigma)
     assert levels.min() >= 0 and levels.max() <= 0.02 and levels.std() > 0.003  # one level per episode, spread
     with pytest.raises(ValueError, match="features.max_step: 0.1 differs from the task's 0.05"):
         FeatureEnv(JaxExtractionEnv("S"), make_features({"type": "local_residual", "max_step": 0.1}))
