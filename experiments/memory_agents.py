@@ -1,8 +1,8 @@
 """Learned controllers against the scripted ``force_feedback``: memory designs side by side.
 
 Trains every design (PPO, JAX backend, all seeds of a design in one program) on one
-scenario, then evaluates each seed's policy and ``force_feedback`` on the same test
-episodes (same seeds) of the Table 2 scenarios and the held-out elements, with and
+scenario, then evaluates each seed's policy, ``force_feedback`` and the scripted
+``--baselines`` (``estimate_line`` by default) on the same test episodes (same seeds) of the Table 2 scenarios and the held-out elements, with and
 without a force-sensor noise of ``--noise`` (relative: the reading is
 ``F (1 + noise N(0, 1))``; the env's ``force_noise_std`` is absolute, in N).
 
@@ -45,6 +45,9 @@ DESIGNS: dict[str, dict[str, Any]] = {
     "local_estimate": {**MEMORY, "features": {"type": "local_estimate", "history": 8}},
     "local_estimate_noise": {**MEMORY, "features": {"type": "local_estimate", "history": 8}, "force_noise_rel": 0.02},
     "local_estimate_shaped": {**MEMORY, "features": {"type": "local_estimate", "history": 8}, "force_shaping": 3.0},
+    # residual PPO on the estimate_line base (flexdisassembly/data/agents/ppo_residual.yaml)
+    "local_residual": {**MEMORY, "features": {"type": "local_residual", "history": 8, "residual_scale": 0.1},
+                       "force_shaping": 10.0, "force_noise_rel": [0.0, 0.02]},
 }
 
 
@@ -118,6 +121,9 @@ def main() -> None:
     ap.add_argument("--tests", default="table2;heldout", help="test scenarios separated by ;, table2 and heldout expand")
     ap.add_argument("--set", action="append", default=[], metavar="DESIGN.KEY=JSON",
                     help="override a design's hyperparameter for this run, e.g. local_estimate.learning_rate=0.001")
+    ap.add_argument("--baselines", default="estimate_line",
+                    help="scripted controllers evaluated as rows beside the designs (force_feedback always), separated by ;"
+                         " each NAME or LABEL=NAME:JSON_KWARGS, e.g. 'nofreeze=estimate_line:{\"freeze_step\": 51}'")
     ap.add_argument("--run", action="append", default=[], metavar="NAME=RUN_DIR",
                     help="evaluate a finished run folder as one more row (e.g. the universal policy); repeatable")
     args = ap.parse_args()
@@ -135,6 +141,12 @@ def main() -> None:
     results: dict[str, Any] = {}
     cfg = TaskConfig()
     results["force_feedback"] = evaluate(lambda: make_controller("force_feedback", cfg), tests, args.episodes, args.noise)
+    for item in filter(None, args.baselines.split(";")):
+        label, _, spec = item.rpartition("=") if "=" in item.split(":")[0] else ("", "", item)
+        name, _, kw = spec.partition(":")
+        kwargs = json.loads(kw) if kw else {}
+        results[label or name] = {"scripted": True, "kwargs": kwargs, "seeds": [
+            evaluate(lambda n=name, k=kwargs: make_controller(n, cfg, **k), tests, args.episodes, args.noise)]}
     for item in args.run:
         name, _, run_dir = item.partition("=")
         results[name] = {"run": run_dir, "seeds": [evaluate(lambda d=run_dir: load_policy(d), tests, args.episodes, args.noise)]}
