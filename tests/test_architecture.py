@@ -34,7 +34,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("__init__",),
     ("planning", "evaluation", "deployment"),
     ("safety",),
-    ("agents", "baselines"),
+    ("baselines",),  # estimate_line builds on the agents' direction estimate
+    ("agents",),
     ("envs", "extras"),
     ("robot", "figures"),
     ("scenarios",),

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from flexdisassembly.baselines.estimate_line import EstimateLineController
 from flexdisassembly.task import TaskConfig
 
 
@@ -206,7 +207,5 @@ def make_controller(name: str, config: TaskConfig, **kwargs: Any):
     if name == "force_feedback":
         return ForceFeedbackController(config, **kwargs)
     if name == "estimate_line":
-        from flexdisassembly.baselines.estimate_line import EstimateLineController  # needs the agents' features
-
         return EstimateLineController(config, **kwargs)
     raise ValueError(f"controller: unknown name {name!r}; allowed: {', '.join(CONTROLLERS)}")
