@@ -24,13 +24,33 @@ def test_the_table_covers_the_algorithms_and_the_agent_backends():
         assert key.sb3 <= set(ALGOS) and key.jax <= set(ALGOS)
 
 
+#: Shipped configs that use JAX-only training aids (force_shaping, force_noise_rel).
+JAX_ONLY_CONFIGS = {"ppo_residual"}
+
+
 def test_every_shipped_agent_config_is_accepted_by_both_backends():
     paths = sorted(agent_config_dir().glob("*.yaml"))
     assert len(paths) >= 4
     for path in paths:
         algo, hp = path.stem.split("_")[0], yaml.safe_load(path.read_text())
+        if path.stem in JAX_ONLY_CONFIGS:
+            hyperparams.check(algo, hp, "jax")
+            with pytest.raises(ValueError, match="not read by the SB3 backend"):
+                hyperparams.check(algo, hp, "sb3")
+            continue
         for backend in BACKENDS:
             hyperparams.check(algo, hp, backend)
+
+
+@pytest.mark.parametrize("value", [0.02, [0.0, 0.02], [0, 1]])
+def test_force_noise_rel_takes_a_level_or_a_per_episode_range(value):
+    hyperparams.check("ppo", {"force_noise_rel": value, "features": {"type": "local_estimate"}}, "jax")
+
+
+@pytest.mark.parametrize("value", [-0.1, 1.5, [0.02, 0.0], [0, 0.1, 0.2], "x", True])
+def test_force_noise_rel_refuses_a_bad_level_by_name(value):
+    with pytest.raises(ValueError, match="force_noise_rel"):
+        hyperparams.check("ppo", {"force_noise_rel": value, "features": {"type": "local_estimate"}}, "jax")
 
 
 @pytest.mark.parametrize("algo", ALGOS)
@@ -110,7 +130,7 @@ def test_unknown_key_errors_name_the_key_the_algorithm_the_backend_and_the_accep
     ("features", "local_delta", "must be a mapping"),
     ("target_entropy", "low", "must be a number"),
     ("log_std_init", float("nan"), "must be a finite number"),
-    ("force_noise_rel", -0.5, "must be in [0, inf)"),
+    ("force_noise_rel", -0.5, "must be a number in [0, 1] or a range"),
     ("force_shaping", -1, "must be in [0, inf)"),
 ])
 def test_values_outside_the_tables_range_are_refused_naming_the_key(key, bad, message):

@@ -76,6 +76,26 @@ def _integer(lo: int) -> Callable[[str, Any, str], None]:
     return check
 
 
+def noise_range(value: Any) -> tuple[float, float]:
+    """``force_noise_rel`` as ``(lo, hi)``: a number ``s >= 0`` is ``(s, s)``; ``[lo, hi]`` with
+    ``0 <= lo <= hi <= 1`` draws each episode's level uniformly in it."""
+    def number(x: Any) -> bool:
+        return not isinstance(x, bool) and isinstance(x, (int, float)) and 0 <= x <= 1
+    if number(value):
+        return float(value), float(value)
+    if isinstance(value, (list, tuple)) and len(value) == 2 and all(number(x) for x in value) and value[0] <= value[1]:
+        return float(value[0]), float(value[1])
+    raise ValueError(f"force_noise_rel: must be a number in [0, 1] or a range [lo, hi] with 0 <= lo <= hi <= 1, "
+                     f"got {value!r}")
+
+
+def _noise_level(key: str, v: Any, algo: str) -> None:
+    try:
+        noise_range(v)
+    except ValueError as exc:
+        raise ValueError(f"hyperparameters: {exc}") from None
+
+
 def _batch_size(key: str, v: Any, algo: str) -> None:
     # SB3's PPO normalises advantages per minibatch: it needs at least 2 samples
     _int(key, v, 2 if algo == "ppo" else 1)
@@ -201,8 +221,9 @@ KEYS: tuple[HyperparameterKey, ...] = (
     _key("log_std_init", _PPO, _PPO, "float", "any number", "initial log std of the Gaussian policy", _any_number),
     _key("normalize_advantage", _PPO, _PPO, "bool", "true, false", "normalise advantages per minibatch", _boolean),
     # JAX-only training aids (they act on the agent-side features)
-    _key("force_noise_rel", _NONE, _ALL, "float", ">= 0 (needs features)",
-         "relative noise on the force reading the agent sees in training", _interval(0.0, _INF, False, "[0, inf)")),
+    _key("force_noise_rel", _NONE, _ALL, "float or [lo, hi]", "[0, 1], or 0 <= lo <= hi <= 1 (needs features)",
+         "relative noise on the force reading the agent sees in training (a range: drawn per episode)",
+         _noise_level),
     _key("force_shaping", _NONE, _ALL, "float", ">= 0 (needs features)",
          "reward penalty on force above the ideal path, in training", _interval(0.0, _INF, False, "[0, inf)")),
 )  # fmt: skip

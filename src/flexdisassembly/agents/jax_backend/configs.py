@@ -46,8 +46,9 @@ class AgentConfig:
     """Running observation normalisation (SB3's ``VecNormalize``; rewards untouched)."""
     features: dict[str, Any] | None = None
     """Agent-side observation features (:mod:`flexdisassembly.agents.features`); None: the paper's observation."""
-    force_noise_rel: float = 0.0
-    """Training-time relative noise on the force the agent sees, >= 0 (needs ``features``;
+    force_noise_rel: float | tuple[float, float] | list[float] = 0.0
+    """Training-time relative noise on the force the agent sees: a level in [0, 1], or a range
+    ``[lo, hi]`` from which each episode draws its level (needs ``features``;
     applied by :func:`flexdisassembly.agents.jax_backend.features.wrap_env`)."""
     force_shaping: float = 0.0
     """Training-time penalty on force above the ideal path, >= 0 (needs ``features``; ``wrap_env``)."""

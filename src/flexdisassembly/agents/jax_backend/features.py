@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 
 from flexdisassembly.agents.features import LocalFrameHistory, check_task_geometry, make_features
+from flexdisassembly.agents.hyperparams import noise_range
 from flexdisassembly.envs.jax_env import EnvState, JaxExtractionEnv
 
 
@@ -107,19 +108,6 @@ class FeatureEnv:
         fresh = self._start(self._sensed(k_new, obs, sigma), sigma)
         fs = jax.tree_util.tree_map(lambda a, b: jnp.where(info.done, a, b), fresh, last)
         return self.observe(fs), FeatureEnvState(es, fs), reward, terminated, truncated, info, self.observe(last)
-
-
-def noise_range(value: Any) -> tuple[float, float]:
-    """``force_noise_rel`` as ``(lo, hi)``: a number ``s >= 0`` is ``(s, s)``; ``[lo, hi]`` with
-    ``0 <= lo <= hi <= 1`` draws each episode's level uniformly in it."""
-    def number(x: Any) -> bool:
-        return not isinstance(x, bool) and isinstance(x, (int, float)) and 0 <= x <= 1
-    if number(value):
-        return float(value), float(value)
-    if isinstance(value, (list, tuple)) and len(value) == 2 and all(number(x) for x in value) and value[0] <= value[1]:
-        return float(value[0]), float(value[1])
-    raise ValueError(f"force_noise_rel: must be a number in [0, 1] or a range [lo, hi] with 0 <= lo <= hi <= 1, "
-                     f"got {value!r}")
 
 
 def wrap_env(env: JaxExtractionEnv, hp: dict[str, Any]) -> Any:
