@@ -130,9 +130,17 @@ class RewardSpec:
         if not self.constraint_force >= 0:
             raise ValueError(f"constraint_force: must be >= 0, got {self.constraint_force!r}")
 
-    def coefficients(self, k: Any) -> RewardCoefficients:
-        """``(alpha, R_min, R_max)`` for elements of elastic constant ``k``."""
-        k_eff = k if self.mode == "adaptive" else 0.0 * k + self.k_ref
+    def coefficients(self, k: Any, adaptive: Any = None, k_ref: Any = None) -> RewardCoefficients:
+        """``(alpha, R_min, R_max)`` for elements of elastic constant ``k``.
+
+        ``adaptive`` (bool) and ``k_ref`` override the spec's ``mode`` and ``k_ref`` with
+        data (arrays): the JAX trainer passes them as arguments of its compiled program,
+        so one program serves both reward variants and every ``k_ref``."""
+        k_ref = self.k_ref if k_ref is None else k_ref
+        if adaptive is None:
+            k_eff = k if self.mode == "adaptive" else 0.0 * k + k_ref
+        else:
+            k_eff = namespace(adaptive, k, k_ref).where(adaptive, k, 0.0 * k + k_ref)
         return RewardCoefficients(
             alpha(k_eff, self.beta, self.extraction_distance),
             reward_min(

@@ -57,13 +57,20 @@ class Range:
 
     def sample(self, u: Any) -> Any:
         """Map uniforms ``u`` in [0, 1) into the interval."""
-        return self.lo + (self.hi - self.lo) * u
+        return uniform(self.lo, self.hi - self.lo, u)
 
     def contains(self, x: Any) -> Any:
         return (np.asarray(x) >= self.lo) & (np.asarray(x) <= self.hi)
 
     def text(self) -> str:
         return _fmt(self.lo) if self.fixed else f"{_fmt(self.lo)}:{_fmt(self.hi)}"
+
+
+def uniform(lo: Any, span: Any, u: Any) -> Any:
+    """``lo + span u``: uniforms ``u`` in [0, 1) mapped into ``[lo, lo + span]``. One formula
+    for :meth:`Range.sample` and for the JAX env, where ``lo`` and ``span`` are data (so one
+    compiled program serves every scenario)."""
+    return lo + span * u
 
 
 def _fmt(x: float) -> str:

@@ -37,6 +37,31 @@ from flexdisassembly.rewards import RewardCoefficients
 from flexdisassembly.task import TaskConfig, guarded_move, success
 
 
+class EnvParams(NamedTuple):
+    """What differs between training scenarios and reward variants, as data.
+
+    The env's own values come from its scenario and task config (:attr:`JaxExtractionEnv.params`);
+    passing them as arguments instead of closing over them lets one compiled training
+    program serve every scenario, both reward variants and every ``k_ref``
+    (:mod:`flexdisassembly.agents.jax_backend.trainer`). ``span``: ``hi - lo`` of a range,
+    computed in float64 and then rounded, as the closed-over constant was."""
+
+    k_lo: jax.Array  # () N/m
+    k_span: jax.Array  # ()
+    phi_lo: jax.Array  # () deg
+    phi_span: jax.Array  # ()
+    adaptive: jax.Array  # () bool: adaptive reward (else fixed at k_ref)
+    k_ref: jax.Array  # () N/m
+
+
+def env_params(scenario: scenarios.Scenario, config: TaskConfig) -> EnvParams:
+    """The :class:`EnvParams` of a scenario and task config."""
+    f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
+    return EnvParams(f32(scenario.k.lo), f32(scenario.k.hi - scenario.k.lo), f32(scenario.phi_deg.lo),
+                     f32(scenario.phi_deg.hi - scenario.phi_deg.lo), jnp.asarray(config.reward == "adaptive"),
+                     f32(config.k_ref))
+
+
 class EnvState(NamedTuple):
     """One element's episode (batch it with ``vmap``)."""
 
@@ -78,10 +103,18 @@ class JaxExtractionEnv:
         self.config = config if config is not None else TaskConfig.from_kwargs(**task_settings)
         self.reward_spec = self.config.reward_spec()
 
+    @property
+    def params(self) -> EnvParams:
+        """This env's scenario ranges and reward variant as data (the default of every
+        ``params`` argument below)."""
+        return env_params(self.scenario, self.config)
+
     # -- episode starts -------------------------------------------------------------
-    def reset_to(self, k: Any, phi_deg: Any, offset: Any, noise: Any = None) -> tuple[jax.Array, EnvState]:
+    def reset_to(self, k: Any, phi_deg: Any, offset: Any, noise: Any = None,
+                 params: EnvParams | None = None) -> tuple[jax.Array, EnvState]:
         """Start an episode on a given element and start offset (deterministic)."""
         cfg = self.config
+        params = self.params if params is None else params
         k = jnp.asarray(k, jnp.float32)
         phi_deg = jnp.asarray(phi_deg, jnp.float32)
         p = preferred_direction(jnp.deg2rad(phi_deg))
@@ -92,25 +125,29 @@ class JaxExtractionEnv:
             p=p,
             k=k,
             phi_deg=phi_deg,
-            coeffs=RewardCoefficients(*(jnp.asarray(c, jnp.float32) for c in self.reward_spec.coefficients(k))),
+            coeffs=RewardCoefficients(*(jnp.asarray(c, jnp.float32)
+                                        for c in self.reward_spec.coefficients(k, params.adaptive, params.k_ref))),
             noise=jnp.asarray(noise, jnp.float32),
             t=jnp.zeros((), jnp.int32),
         )
         obs, _ = self._observe(state)
         return obs, state
 
-    def reset(self, key: jax.Array) -> tuple[jax.Array, EnvState]:
+    def reset(self, key: jax.Array, params: EnvParams | None = None) -> tuple[jax.Array, EnvState]:
         """Draw an element from the scenario and a start offset, as the numpy env does
-        (``k, phi = scenario.sample(u_k, u_phi)``, offset ``start_offset * (2u - 1)``)."""
+        (``k, phi = scenario.sample(u_k, u_phi)``, offset ``start_offset * (2u - 1)``);
+        ``params``: another scenario / reward variant as data (default: this env's)."""
         cfg = self.config
+        params = self.params if params is None else params
         key_u, key_n = jax.random.split(key)
         u = jax.random.uniform(key_u, (5,), jnp.float32)
-        k, phi_deg = self.scenario.sample(u[0], u[1])
+        k = scenarios.uniform(params.k_lo, params.k_span, u[0])
+        phi_deg = scenarios.uniform(params.phi_lo, params.phi_span, u[1])
         offset = cfg.start_offset * (2.0 * u[2:5] - 1.0)
         noise = None
         if cfg.force_noise_std > 0:
             noise = jax.random.normal(key_n, (cfg.horizon + 1,), jnp.float32)
-        return self.reset_to(k, phi_deg, offset, noise)
+        return self.reset_to(k, phi_deg, offset, noise, params)
 
     # -- dynamics -------------------------------------------------------------------
     def _forces(self, state: EnvState):
@@ -146,7 +183,7 @@ class JaxExtractionEnv:
         info = StepInfo(fs.total, fs.distance, jnp.rad2deg(fs.theta), ok, terminated | truncated)
         return obs, state, reward.astype(jnp.float32), terminated, truncated, info
 
-    def step_autoreset(self, key: jax.Array, state: EnvState, action: jax.Array):
+    def step_autoreset(self, key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams | None = None):
         """Step, and where the episode ended start a new one at once.
 
         Returns ``(obs, state, reward, terminated, truncated, info, last_obs)``: ``obs``
@@ -154,7 +191,7 @@ class JaxExtractionEnv:
         observation after this step (what a replay buffer stores as next observation).
         """
         last_obs, stepped, reward, terminated, truncated, info = self.step(state, action)
-        new_obs, fresh = self.reset(key)
+        new_obs, fresh = self.reset(key, params)
         done = info.done
         obs = jnp.where(done, new_obs, last_obs)
         state = jax.tree_util.tree_map(lambda a, b: jnp.where(done, a, b), fresh, stepped)

@@ -27,7 +27,7 @@ import jax
 import jax.numpy as jnp
 
 from flexdisassembly.agents.features import LocalFrameHistory, make_features
-from flexdisassembly.envs.jax_env import EnvState, JaxExtractionEnv
+from flexdisassembly.envs.jax_env import EnvParams, EnvState, JaxExtractionEnv
 
 
 class FeatureState(NamedTuple):
@@ -74,17 +74,21 @@ class FeatureEnv:
     def observe(self, fs: FeatureState) -> jax.Array:
         return self.features.compute(fs.pos, fs.force, fs.psi, fs.t, jnp)
 
-    def reset(self, key: jax.Array) -> tuple[jax.Array, FeatureEnvState]:
+    @property
+    def params(self) -> EnvParams:
+        return self.env.params
+
+    def reset(self, key: jax.Array, params: EnvParams | None = None) -> tuple[jax.Array, FeatureEnvState]:
         k_env, k_noise = jax.random.split(key)
-        obs, es = self.env.reset(k_env)
+        obs, es = self.env.reset(k_env, params)
         fs = self._start(self._sensed(k_noise, obs))
         return self.observe(fs), FeatureEnvState(es, fs)
 
-    def step_autoreset(self, key: jax.Array, state: FeatureEnvState, action: jax.Array):
+    def step_autoreset(self, key: jax.Array, state: FeatureEnvState, action: jax.Array, params: EnvParams | None = None):
         """As :meth:`JaxExtractionEnv.step_autoreset`, with observations replaced by features."""
         k_env, k_last, k_new = jax.random.split(key, 3)
         world = self.features.world(state.feat.psi, jnp.asarray(action, jnp.float32), jnp)
-        obs, es, reward, terminated, truncated, info, last_obs = self.env.step_autoreset(k_env, state.env, world)
+        obs, es, reward, terminated, truncated, info, last_obs = self.env.step_autoreset(k_env, state.env, world, params)
         if self.force_shaping:
             k, d_s = state.env.k, self.env.config.extraction_distance
             excess = (info.force - k * info.distance) / (k * d_s)

@@ -50,12 +50,16 @@ class JaxAgent(Protocol[State]):
     normalize_obs: bool
     """Whether the saved policy normalises observations (``policy.npz``'s ``normalize_observations``)."""
 
-    def init(self, key: jax.Array) -> State:
-        """The initial state of one seed (networks, optimiser, envs reset, statistics)."""
+    def init(self, key: jax.Array, env_params: Any = None) -> State:
+        """The initial state of one seed (networks, optimiser, envs reset, statistics).
+        ``env_params``: the scenario and reward variant as data
+        (:class:`~flexdisassembly.envs.jax_env.EnvParams`; None: the env's own)."""
         ...
 
-    def iteration(self, state: State, t: jax.Array) -> State:
-        """One training iteration ``t`` (a scalar int32): collect, update. Pure and jittable."""
+    def iteration(self, state: State, t: jax.Array, env_params: Any = None) -> State:
+        """One training iteration ``t`` (a scalar int32): collect, update. Pure and jittable.
+        ``env_params`` as in :meth:`init` (the trainer passes them, so that one compiled
+        program serves every scenario)."""
         ...
 
     def policy(self, state: State) -> dict[str, jax.Array]:

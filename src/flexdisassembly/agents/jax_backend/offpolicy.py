@@ -87,9 +87,9 @@ class OffPolicyAgent(ABC):
         """The deterministic actor's arrays (``actor/<i>/w``, ...) for ``policy.npz``."""
 
     # -- the loop -------------------------------------------------------------------------
-    def init(self, key: jax.Array) -> OffPolicyState:
+    def init(self, key: jax.Array, env_params: Any = None) -> OffPolicyState:
         k_learn, k_env, key = jax.random.split(key, 3)
-        obs, env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.n_envs))
+        obs, env_state = jax.vmap(self.env.reset, in_axes=(0, None))(jax.random.split(k_env, self.n_envs), env_params)
         rms = rms_init(self.env.obs_dim)
         if self.normalize_obs:
             rms = rms_update(rms, obs)
@@ -103,14 +103,14 @@ class OffPolicyAgent(ABC):
             self.learner_init(k_learn),
         )
 
-    def iteration(self, s: OffPolicyState, t: jax.Array) -> OffPolicyState:
+    def iteration(self, s: OffPolicyState, t: jax.Array, env_params: Any = None) -> OffPolicyState:
         key, k_act, k_rand, k_env, k_train = jax.random.split(s.key, 5)
         obs_n = normalize(s.rms, s.obs, self.normalize_obs)
         action = self.explore(s.learner, obs_n, k_act)
         random_action = jax.random.uniform(k_rand, action.shape, jnp.float32, -1.0, 1.0)
         action = jnp.where(t < self.random_until, random_action, action)
-        next_obs, env_state, reward, terminated, truncated, info, last_obs = jax.vmap(self.env.step_autoreset)(
-            jax.random.split(k_env, self.n_envs), s.env_state, action
+        next_obs, env_state, reward, terminated, truncated, info, last_obs = jax.vmap(self.env.step_autoreset, in_axes=(0, 0, 0, None))(
+            jax.random.split(k_env, self.n_envs), s.env_state, action, env_params
         )
         replay = replay_add(s.replay, t, s.obs, action, reward, last_obs, terminated)
         rms = rms_update(s.rms, next_obs) if self.normalize_obs else s.rms

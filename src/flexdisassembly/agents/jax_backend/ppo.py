@@ -139,7 +139,7 @@ class PPO:
 
         return rate
 
-    def init(self, key: jax.Array) -> PPOState:
+    def init(self, key: jax.Array, env_params: Any = None) -> PPOState:
         ka, kc, ke, key = jax.random.split(key, 4)
         od, ad, h = self.env.obs_dim, self.env.action_dim, self.net_arch
         params = {
@@ -147,7 +147,7 @@ class PPO:
             "log_std": jnp.full(ad, self.log_std_init, jnp.float32),
             "critic": mlp_init(kc, [od] + h + [1], "orthogonal", out_gain=1.0),
         }
-        obs, env_state = jax.vmap(self.env.reset)(jax.random.split(ke, self.n_envs))
+        obs, env_state = jax.vmap(self.env.reset, in_axes=(0, None))(jax.random.split(ke, self.n_envs), env_params)
         rms = rms_init(od)
         if self.normalize_obs:
             rms = rms_update(rms, obs)
@@ -159,7 +159,7 @@ class PPO:
     def value(self, params, obs_n):
         return mlp_apply(params["critic"], obs_n, "tanh")[..., 0]
 
-    def iteration(self, s: PPOState, t: jax.Array) -> PPOState:
+    def iteration(self, s: PPOState, t: jax.Array, env_params: Any = None) -> PPOState:
         del t
 
         def env_step(carry, key):
@@ -171,8 +171,8 @@ class PPO:
             action = mean + jnp.exp(log_std) * jax.random.normal(k_a, mean.shape, jnp.float32)
             logp = gaussian_logp(mean, log_std, action)
             value = self.value(s.params, obs_n)
-            next_obs, env_state, reward, terminated, truncated, info, last_obs = jax.vmap(self.env.step_autoreset)(
-                jax.random.split(k_e, self.n_envs), env_state, jnp.clip(action, -1.0, 1.0)
+            next_obs, env_state, reward, terminated, truncated, info, last_obs = jax.vmap(self.env.step_autoreset, in_axes=(0, 0, 0, None))(
+                jax.random.split(k_e, self.n_envs), env_state, jnp.clip(action, -1.0, 1.0), env_params
             )
             stats = stats_update(stats, reward, info.done, info.success)
             rms = rms_update(rms, next_obs) if self.normalize_obs else rms

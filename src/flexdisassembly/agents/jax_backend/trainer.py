@@ -5,7 +5,15 @@
 ``init`` and its training iteration over the seeds, and runs the iterations in chunks
 of one logging interval each: a chunk is a ``jax.lax.scan`` over iterations inside one
 ``jax.jit``-compiled, vmapped function (compiled once; the iteration index is shared by
-all seeds, so warm-up switches are real branches, not masks). Between chunks the
+all seeds, so warm-up switches are real branches, not masks).
+
+Compile once: what differs between the groups of an experiment (the training scenario's
+ranges, the reward variant and ``k_ref``: :class:`~flexdisassembly.envs.jax_env.EnvParams`;
+the seeds) is an *argument* of the compiled programs, never a constant of them, so every
+group whose algorithm, agent config, budget, seed count and remaining task settings agree
+runs the same two executables. This process keeps them (:func:`program_stats` counts
+compilations and reuses); other processes load them from JAX's persistent compilation cache
+(:mod:`.compile_cache`), whose key is the program text, now identical across those groups. Between chunks the
 trainer logs the learning curve and, every ``checkpoint_every_s`` seconds, saves each
 seed's full training state into its run folder so an interrupted run resumes from the
 last checkpoint (``jax_checkpoint.npz``, removed when the run finishes).
@@ -18,10 +26,12 @@ Each seed's run folder follows the contract of :mod:`flexdisassembly.agents.run_
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import math
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any, Callable
 
@@ -51,6 +61,7 @@ from flexdisassembly.agents.run_folder import (
     write_result,
 )
 from flexdisassembly.envs.jax_env import JaxExtractionEnv
+from flexdisassembly.rewards import DEFAULT_K_REF
 from flexdisassembly.io import atomic_write_bytes, atomic_write_text
 from flexdisassembly.progress import Progress, say
 
@@ -64,6 +75,68 @@ POLICY_KIND = {
     "ddpg": ("relu", "tanh"),
     "ppo": ("tanh", "clip"),  # Gaussian mean clipped to the action box
 }
+
+
+#: Compiled (init, chunk) programs of this process, by :func:`program_key`.
+_PROGRAMS: dict[str, tuple[Any, Any]] = {}
+_STATS: dict[str, Counter] = {"compiled": Counter(), "reused": Counter()}
+
+
+def program_key(rc: RunConfig, n_seeds: int, iters_per_chunk: int) -> str:
+    """What the compiled programs of ``rc`` depend on: everything but the seeds, the
+    training scenario and the reward variant / ``k_ref`` (which are their arguments)."""
+    task = dataclasses.replace(rc.task_config, reward="adaptive", k_ref=DEFAULT_K_REF)
+    static = {"algo": rc.algo, "steps": rc.steps, "hyperparameters": rc.hyperparameters,
+              "task": dataclasses.asdict(task), "seeds": n_seeds, "iters_per_chunk": iters_per_chunk}
+    return json.dumps(static, sort_keys=True, default=repr)
+
+
+def program_stats() -> dict[str, dict[str, int]]:
+    """Per algorithm, how many training programs this process compiled (``compiled``) and
+    how many groups reused one already compiled (``reused``)."""
+    return {k: dict(v) for k, v in _STATS.items()}
+
+
+def clear_programs() -> None:
+    """Forget this process's compiled programs and counts (tests; frees memory)."""
+    _PROGRAMS.clear()
+    for c in _STATS.values():
+        c.clear()
+
+
+def _programs(agent: JaxAgent, rc0: RunConfig, n: int, iters_per_chunk: int, seeds, env_params):
+    """The group's compiled ``init(seeds, env_params)`` and ``chunk(state, t0, env_params)``:
+    this process's if it compiled them for an equal :func:`program_key`, else compiled now
+    (the persistent cache may serve XLA's part). Returns ``(init, chunk, reused)``."""
+    key = program_key(rc0, n, iters_per_chunk)
+    if key in _PROGRAMS:
+        _STATS["reused"][rc0.algo] += 1
+        return (*_PROGRAMS[key], True)
+    total_iters = agent.total_iters
+
+    def init_fn(seeds, env_params):
+        return jax.vmap(lambda s: agent.init(jax.random.PRNGKey(s), env_params))(seeds)
+
+    def chunk_fn(state, t0, env_params):
+        state = state._replace(stats=stats_clear(state.stats))
+
+        def body(s, i):
+            t = t0 + i
+            s = jax.lax.cond(t < total_iters, lambda s: agent.iteration(s, t, env_params), lambda s: s, s)
+            return s, None
+
+        state, _ = jax.lax.scan(body, state, jnp.arange(iters_per_chunk, dtype=jnp.int32))
+        return state
+
+    init = jax.jit(init_fn).lower(seeds, env_params).compile()
+    chunk = (
+        jax.jit(jax.vmap(chunk_fn, in_axes=(0, None, None)), donate_argnums=0)
+        .lower(init(seeds, env_params), jnp.asarray(0, jnp.int32), env_params)
+        .compile()
+    )
+    _PROGRAMS[key] = (init, chunk)
+    _STATS["compiled"][rc0.algo] += 1
+    return init, chunk, False
 
 
 def default_log_every(steps: int) -> int:
@@ -224,20 +297,14 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
     n_chunks = math.ceil(agent.total_iters / iters_per_chunk)
     total_iters = agent.total_iters
 
-    def chunk_fn(state, t0):
-        state = state._replace(stats=stats_clear(state.stats))
-
-        def body(s, i):
-            t = t0 + i
-            s = jax.lax.cond(t < total_iters, lambda s: agent.iteration(s, t), lambda s: s, s)
-            return s, None
-
-        state, _ = jax.lax.scan(body, state, jnp.arange(iters_per_chunk, dtype=jnp.int32))
-        return state
-
     t_start = time.perf_counter()
     seeds = jnp.asarray([rc.seed for rc in run_configs], jnp.uint32)
-    state = jax.jit(jax.vmap(lambda s: agent.init(jax.random.PRNGKey(s))))(seeds)
+    env_params = agent.env.params  # the scenario and reward variant: arguments, not constants
+    say(f"{rc0.algo} {rc0.scenario}: compiling the training program for {n} seeds"
+        + (f" (compilation cache: {cache})" if cache else " (compilation cache off)"))
+    init, compiled, reused = _programs(agent, rc0, n, iters_per_chunk, seeds, env_params)
+    state = init(seeds, env_params)
+    compile_s = time.perf_counter() - t_start
 
     curves: list[list[tuple]] = [[] for _ in range(n)]
     chunk_done = 0
@@ -249,15 +316,8 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
         d.mkdir(parents=True, exist_ok=True)
         rc.save(d)
 
-    say(f"{rc0.algo} {rc0.scenario}: compiling the training program for {n} seeds"
-        + (f" (compilation cache: {cache})" if cache else " (compilation cache off)"))
-    compiled = (
-        jax.jit(jax.vmap(chunk_fn, in_axes=(0, None)), donate_argnums=0)
-        .lower(state, jnp.asarray(0, jnp.int32))
-        .compile()
-    )
-    compile_s = time.perf_counter() - t_start
-    say(f"{rc0.algo} {rc0.scenario}: {n} seeds, compiled in {compile_s:.1f} s; {n_chunks} chunks of "
+    say(f"{rc0.algo} {rc0.scenario}: {n} seeds, " + ("program reused from this process" if reused else "compiled")
+        + f" in {compile_s:.1f} s; {n_chunks} chunks of "
         f"{iters_per_chunk * agent.steps_per_iter} steps per seed")
 
     t_train = time.perf_counter()
@@ -269,7 +329,7 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
     next_ckpt_step = (chunk_done * iters_per_chunk * agent.steps_per_iter + checkpoint_every) if checkpoint_every else None
     for c in range(chunk_done, n_chunks):
         t0 = c * iters_per_chunk
-        state = compiled(state, jnp.asarray(t0, jnp.int32))
+        state = compiled(state, jnp.asarray(t0, jnp.int32), env_params)
         st = jax.device_get(state.stats)
         step = min((c + 1) * iters_per_chunk, total_iters) * agent.steps_per_iter
         steps_this_session += (min((c + 1) * iters_per_chunk, total_iters) - t0) * agent.steps_per_iter
