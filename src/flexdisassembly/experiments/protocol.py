@@ -30,6 +30,26 @@ from flexdisassembly.scenarios import TABLE2_TEST, TABLE2_TRAIN
 __all__ = ["BASELINES", "FIG2_TESTS", "FIG2_TRAIN", "TARGETS", "Protocol", "RunSpec"]
 
 
+def _first_of_each_algo_first(jobs: list[TrainJob]) -> list[TrainJob]:
+    """JAX jobs, one of each algorithm in turn (``sac SS, ddpg SS, ppo SS, sac OO, ...``).
+
+    The groups of one algorithm share one compiled program (the scenario and reward
+    variant are its arguments, :mod:`flexdisassembly.agents.jax_backend.trainer`); in this
+    order parallel workers compile different algorithms first, and the later groups find
+    their program compiled (in the worker, or in the persistent compilation cache) instead
+    of two workers compiling the same one at once. Each job's result is independent of the
+    order."""
+    queues: dict[str, list[TrainJob]] = {}
+    for job in jobs:
+        queues.setdefault(job.runs[0][0]["algo"], []).append(job)
+    out: list[TrainJob] = []
+    while any(queues.values()):
+        for q in queues.values():
+            if q:
+                out.append(q.pop(0))
+    return out
+
+
 @dataclass
 class Protocol:
     """The protocol's sizes and where it writes. Defaults are the paper's."""
@@ -96,7 +116,8 @@ class Protocol:
                 jobs.append(TrainJob(tuple(runs)))
             else:
                 jobs.extend(TrainJob((r,)) for r in runs)
-        return [j for j in jobs if not j.finished()]
+        jobs = [j for j in jobs if not j.finished()]
+        return _first_of_each_algo_first(jobs) if self.backend == "jax" else jobs
 
     def eval_job(self, spec: RunSpec, seed: int) -> EvalJob:
         """The evaluation of one run: what the jobs compute and where the tables read it

@@ -30,6 +30,7 @@ import dataclasses
 import io
 import json
 import math
+import os
 import time
 from collections import Counter
 from pathlib import Path
@@ -60,7 +61,7 @@ from flexdisassembly.agents.run_folder import (
     read_result,
     write_result,
 )
-from flexdisassembly.envs.jax_env import JaxExtractionEnv
+from flexdisassembly.envs.jax_env import EnvParams, JaxExtractionEnv
 from flexdisassembly.rewards import DEFAULT_K_REF
 from flexdisassembly.io import atomic_write_bytes, atomic_write_text
 from flexdisassembly.progress import Progress, say
@@ -82,12 +83,51 @@ _PROGRAMS: dict[str, tuple[Any, Any]] = {}
 _STATS: dict[str, Counter] = {"compiled": Counter(), "reused": Counter()}
 
 
-def program_key(rc: RunConfig, n_seeds: int, iters_per_chunk: int) -> str:
+def one_program() -> bool:
+    """``FLEXDIS_JAX_ONE_PROGRAM=1``: every :class:`EnvParams` field is data, also the
+    bounds :func:`baked_constants` would bake in: one program per algorithm, at the price
+    of last-bit differences from a program compiled for one scenario (see there)."""
+    return os.environ.get("FLEXDIS_JAX_ONE_PROGRAM", "0").strip().lower() in ("1", "true", "yes", "on")
+
+
+def baked_constants(params: EnvParams) -> dict[str, float]:
+    """The scenario bounds compiled in as constants instead of passed as data.
+
+    Why any: with a constant, XLA folds and simplifies what follows (a fixed ``phi``
+    folds ``cos``/``sin`` into a constant direction ``p``, after which ``x * 1`` and
+    ``x + 0`` disappear), which changes the program's fusion and with it where LLVM
+    contracts multiply-adds into FMAs (and a folded ``cos`` need not round as the
+    compiled one does); a training run amplifies such last-bit differences into
+    different tables. So that every run stays bit-identical to a program compiled for its
+    scenario alone, these stay constants: a fixed ``phi`` (span 0; the S and U
+    directions), any lower bound of exactly 0 and span of exactly 1, and ``k`` fixed at 1.
+    Everything else is data, also a fixed ``k`` (nothing simplifies around ``k = 200``)
+    and the reward variant and ``k_ref``. :func:`one_program` turns this off."""
+    if one_program():
+        return {}
+    v = {name: float(getattr(params, name)) for name in ("k_lo", "k_span", "phi_lo", "phi_span")}
+    out = {}
+    if v["phi_span"] == 0.0:
+        out.update(phi_lo=v["phi_lo"], phi_span=0.0)
+    if v["k_span"] == 0.0 and v["k_lo"] == 1.0:
+        out.update(k_lo=1.0, k_span=0.0)
+    for name in ("k_lo", "phi_lo"):
+        if v[name] == 0.0:
+            out[name] = 0.0
+    for name in ("k_span", "phi_span"):
+        if v[name] == 1.0:
+            out[name] = 1.0
+    return out
+
+
+def program_key(rc: RunConfig, n_seeds: int, iters_per_chunk: int, baked: dict[str, float] | None = None) -> str:
     """What the compiled programs of ``rc`` depend on: everything but the seeds, the
-    training scenario and the reward variant / ``k_ref`` (which are their arguments)."""
+    training scenario and the reward variant / ``k_ref`` (which are their arguments),
+    save the scenario bounds ``baked`` in as constants (:func:`baked_constants`)."""
     task = dataclasses.replace(rc.task_config, reward="adaptive", k_ref=DEFAULT_K_REF)
     static = {"algo": rc.algo, "steps": rc.steps, "hyperparameters": rc.hyperparameters,
-              "task": dataclasses.asdict(task), "seeds": n_seeds, "iters_per_chunk": iters_per_chunk}
+              "task": dataclasses.asdict(task), "seeds": n_seeds, "iters_per_chunk": iters_per_chunk,
+              "baked": baked or {}}
     return json.dumps(static, sort_keys=True, default=repr)
 
 
@@ -108,16 +148,19 @@ def _programs(agent: JaxAgent, rc0: RunConfig, n: int, iters_per_chunk: int, see
     """The group's compiled ``init(seeds, env_params)`` and ``chunk(state, t0, env_params)``:
     this process's if it compiled them for an equal :func:`program_key`, else compiled now
     (the persistent cache may serve XLA's part). Returns ``(init, chunk, reused)``."""
-    key = program_key(rc0, n, iters_per_chunk)
+    baked = baked_constants(env_params)
+    key = program_key(rc0, n, iters_per_chunk, baked)
     if key in _PROGRAMS:
         _STATS["reused"][rc0.algo] += 1
         return (*_PROGRAMS[key], True)
     total_iters = agent.total_iters
 
     def init_fn(seeds, env_params):
+        env_params = env_params._replace(**baked)
         return jax.vmap(lambda s: agent.init(jax.random.PRNGKey(s), env_params))(seeds)
 
     def chunk_fn(state, t0, env_params):
+        env_params = env_params._replace(**baked)
         state = state._replace(stats=stats_clear(state.stats))
 
         def body(s, i):
