@@ -9,9 +9,10 @@ all seeds, so warm-up switches are real branches, not masks).
 
 Compile once: what differs between the groups of an experiment (the training scenario's
 ranges, the reward variant and ``k_ref``: :class:`~flexdisassembly.envs.jax_env.EnvParams`;
-the seeds) is an *argument* of the compiled programs, never a constant of them, so every
+the seeds) is an *argument* of the compiled programs, not a constant of them, so every
 group whose algorithm, agent config, budget, seed count and remaining task settings agree
-runs the same two executables. This process keeps them (:func:`program_stats` counts
+runs the same two executables; the one exception, a fixed ``phi`` and bounds of 0 or 1,
+stays a constant so that results stay bit-identical (:func:`baked_constants`). This process keeps them (:func:`program_stats` counts
 compilations and reuses); other processes load them from JAX's persistent compilation cache
 (:mod:`.compile_cache`), whose key is the program text, now identical across those groups. Between chunks the
 trainer logs the learning curve and, every ``checkpoint_every_s`` seconds, saves each
