@@ -31,7 +31,7 @@ import jax.numpy as jnp
 
 from flexdisassembly.agents.features import LocalFrameHistory, check_task_geometry, make_features
 from flexdisassembly.agents.hyperparams import noise_range
-from flexdisassembly.envs.jax_env import EnvState, JaxExtractionEnv
+from flexdisassembly.envs.jax_env import EnvParams, EnvState, JaxExtractionEnv
 
 
 class FeatureState(NamedTuple):
@@ -86,20 +86,24 @@ class FeatureEnv:
     def observe(self, fs: FeatureState) -> jax.Array:
         return self.features.compute(fs.pos, fs.force, fs.psi, fs.t, jnp)
 
-    def reset(self, key: jax.Array) -> tuple[jax.Array, FeatureEnvState]:
+    @property
+    def params(self) -> EnvParams:
+        return self.env.params
+
+    def reset(self, key: jax.Array, params: EnvParams | None = None) -> tuple[jax.Array, FeatureEnvState]:
         sigma, key = self._level(key)
         k_env, k_noise = jax.random.split(key)
-        obs, es = self.env.reset(k_env)
+        obs, es = self.env.reset(k_env, params)
         fs = self._start(self._sensed(k_noise, obs, sigma), sigma)
         return self.observe(fs), FeatureEnvState(es, fs)
 
-    def step_autoreset(self, key: jax.Array, state: FeatureEnvState, action: jax.Array):
+    def step_autoreset(self, key: jax.Array, state: FeatureEnvState, action: jax.Array, params: EnvParams | None = None):
         """As :meth:`JaxExtractionEnv.step_autoreset`, with observations replaced by features."""
         sigma, key = self._level(key)
         k_env, k_last, k_new = jax.random.split(key, 3)
         fs0 = state.feat
         world = self.features.world(fs0.psi, jnp.asarray(action, jnp.float32), jnp, fs0.pos, fs0.t)
-        obs, es, reward, terminated, truncated, info, last_obs = self.env.step_autoreset(k_env, state.env, world)
+        obs, es, reward, terminated, truncated, info, last_obs = self.env.step_autoreset(k_env, state.env, world, params)
         if self.force_shaping:
             k, d_s = state.env.k, self.env.config.extraction_distance
             excess = (info.force - k * info.distance) / (k * d_s)

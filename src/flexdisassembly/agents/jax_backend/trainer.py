@@ -5,7 +5,16 @@
 ``init`` and its training iteration over the seeds, and runs the iterations in chunks
 of one logging interval each: a chunk is a ``jax.lax.scan`` over iterations inside one
 ``jax.jit``-compiled, vmapped function (compiled once; the iteration index is shared by
-all seeds, so warm-up switches are real branches, not masks). Between chunks the
+all seeds, so warm-up switches are real branches, not masks).
+
+Compile once: what differs between the groups of an experiment (the training scenario's
+ranges, the reward variant and ``k_ref``: :class:`~flexdisassembly.envs.jax_env.EnvParams`;
+the seeds) is an *argument* of the compiled programs, not a constant of them, so every
+group whose algorithm, agent config, budget, seed count and remaining task settings agree
+runs the same two executables; the one exception, a fixed ``phi`` and bounds of 0 or 1,
+stays a constant so that results stay bit-identical (:func:`baked_constants`). This process keeps them (:func:`program_stats` counts
+compilations and reuses); other processes load them from JAX's persistent compilation cache
+(:mod:`.compile_cache`), whose key is the program text, now identical across those groups. Between chunks the
 trainer logs the learning curve and, every ``checkpoint_every_s`` seconds, saves each
 seed's full training state into its run folder so an interrupted run resumes from the
 last checkpoint (``jax_checkpoint.npz``, removed when the run finishes).
@@ -18,10 +27,13 @@ Each seed's run folder follows the contract of :mod:`flexdisassembly.agents.run_
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import math
+import os
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any, Callable
 
@@ -50,7 +62,8 @@ from flexdisassembly.agents.run_folder import (
     read_result,
     write_result,
 )
-from flexdisassembly.envs.jax_env import JaxExtractionEnv
+from flexdisassembly.envs.jax_env import EnvParams, JaxExtractionEnv
+from flexdisassembly.rewards import DEFAULT_K_REF
 from flexdisassembly.io import atomic_write_bytes, atomic_write_text
 from flexdisassembly.progress import Progress, say
 
@@ -64,6 +77,110 @@ POLICY_KIND = {
     "ddpg": ("relu", "tanh"),
     "ppo": ("tanh", "clip"),  # Gaussian mean clipped to the action box
 }
+
+
+#: Compiled (init, chunk) programs of this process, by :func:`program_key`.
+_PROGRAMS: dict[str, tuple[Any, Any]] = {}
+_STATS: dict[str, Counter] = {"compiled": Counter(), "reused": Counter()}
+
+
+def one_program() -> bool:
+    """``FLEXDIS_JAX_ONE_PROGRAM=1``: every :class:`EnvParams` field is data, also the
+    bounds :func:`baked_constants` would bake in: one program per algorithm, at the price
+    of last-bit differences from a program compiled for one scenario (see there)."""
+    return os.environ.get("FLEXDIS_JAX_ONE_PROGRAM", "0").strip().lower() in ("1", "true", "yes", "on")
+
+
+def baked_constants(params: EnvParams) -> dict[str, float]:
+    """The scenario bounds compiled in as constants instead of passed as data.
+
+    Why any: with a constant, XLA folds and simplifies what follows (a fixed ``phi``
+    folds ``cos``/``sin`` into a constant direction ``p``, after which ``x * 1`` and
+    ``x + 0`` disappear), which changes the program's fusion and with it where LLVM
+    contracts multiply-adds into FMAs (and a folded ``cos`` need not round as the
+    compiled one does); a training run amplifies such last-bit differences into
+    different tables. So that every run stays bit-identical to a program compiled for its
+    scenario alone, these stay constants: a fixed ``phi`` (span 0; the S and U
+    directions), any lower bound of exactly 0 and span of exactly 1, and ``k`` fixed at 1.
+    Everything else is data, also a fixed ``k`` (nothing simplifies around ``k = 200``)
+    and the reward variant and ``k_ref``. :func:`one_program` turns this off."""
+    if one_program():
+        return {}
+    v = {name: float(getattr(params, name)) for name in ("k_lo", "k_span", "phi_lo", "phi_span")}
+    out = {}
+    if v["phi_span"] == 0.0:
+        out.update(phi_lo=v["phi_lo"], phi_span=0.0)
+    if v["k_span"] == 0.0 and v["k_lo"] == 1.0:
+        out.update(k_lo=1.0, k_span=0.0)
+    for name in ("k_lo", "phi_lo"):
+        if v[name] == 0.0:
+            out[name] = 0.0
+    for name in ("k_span", "phi_span"):
+        if v[name] == 1.0:
+            out[name] = 1.0
+    return out
+
+
+def program_key(rc: RunConfig, n_seeds: int, iters_per_chunk: int, baked: dict[str, float] | None = None) -> str:
+    """What the compiled programs of ``rc`` depend on: everything but the seeds, the
+    training scenario and the reward variant / ``k_ref`` (which are their arguments),
+    save the scenario bounds ``baked`` in as constants (:func:`baked_constants`)."""
+    task = dataclasses.replace(rc.task_config, reward="adaptive", k_ref=DEFAULT_K_REF)
+    static = {"algo": rc.algo, "steps": rc.steps, "hyperparameters": rc.hyperparameters,
+              "task": dataclasses.asdict(task), "seeds": n_seeds, "iters_per_chunk": iters_per_chunk,
+              "baked": baked or {}}
+    return json.dumps(static, sort_keys=True, default=repr)
+
+
+def program_stats() -> dict[str, dict[str, int]]:
+    """Per algorithm, how many training programs this process compiled (``compiled``) and
+    how many groups reused one already compiled (``reused``)."""
+    return {k: dict(v) for k, v in _STATS.items()}
+
+
+def clear_programs() -> None:
+    """Forget this process's compiled programs and counts (tests; frees memory)."""
+    _PROGRAMS.clear()
+    for c in _STATS.values():
+        c.clear()
+
+
+def _programs(agent: JaxAgent, rc0: RunConfig, n: int, iters_per_chunk: int, seeds, env_params):
+    """The group's compiled ``init(seeds, env_params)`` and ``chunk(state, t0, env_params)``:
+    this process's if it compiled them for an equal :func:`program_key`, else compiled now
+    (the persistent cache may serve XLA's part). Returns ``(init, chunk, reused)``."""
+    baked = baked_constants(env_params)
+    key = program_key(rc0, n, iters_per_chunk, baked)
+    if key in _PROGRAMS:
+        _STATS["reused"][rc0.algo] += 1
+        return (*_PROGRAMS[key], True)
+    total_iters = agent.total_iters
+
+    def init_fn(seeds, env_params):
+        env_params = env_params._replace(**baked)
+        return jax.vmap(lambda s: agent.init(jax.random.PRNGKey(s), env_params))(seeds)
+
+    def chunk_fn(state, t0, env_params):
+        env_params = env_params._replace(**baked)
+        state = state._replace(stats=stats_clear(state.stats))
+
+        def body(s, i):
+            t = t0 + i
+            s = jax.lax.cond(t < total_iters, lambda s: agent.iteration(s, t, env_params), lambda s: s, s)
+            return s, None
+
+        state, _ = jax.lax.scan(body, state, jnp.arange(iters_per_chunk, dtype=jnp.int32))
+        return state
+
+    init = jax.jit(init_fn).lower(seeds, env_params).compile()
+    chunk = (
+        jax.jit(jax.vmap(chunk_fn, in_axes=(0, None, None)), donate_argnums=0)
+        .lower(init(seeds, env_params), jnp.asarray(0, jnp.int32), env_params)
+        .compile()
+    )
+    _PROGRAMS[key] = (init, chunk)
+    _STATS["compiled"][rc0.algo] += 1
+    return init, chunk, False
 
 
 def default_log_every(steps: int) -> int:
@@ -224,20 +341,14 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
     n_chunks = math.ceil(agent.total_iters / iters_per_chunk)
     total_iters = agent.total_iters
 
-    def chunk_fn(state, t0):
-        state = state._replace(stats=stats_clear(state.stats))
-
-        def body(s, i):
-            t = t0 + i
-            s = jax.lax.cond(t < total_iters, lambda s: agent.iteration(s, t), lambda s: s, s)
-            return s, None
-
-        state, _ = jax.lax.scan(body, state, jnp.arange(iters_per_chunk, dtype=jnp.int32))
-        return state
-
     t_start = time.perf_counter()
     seeds = jnp.asarray([rc.seed for rc in run_configs], jnp.uint32)
-    state = jax.jit(jax.vmap(lambda s: agent.init(jax.random.PRNGKey(s))))(seeds)
+    env_params = agent.env.params  # the scenario and reward variant: arguments, not constants
+    say(f"{rc0.algo} {rc0.scenario}: compiling the training program for {n} seeds"
+        + (f" (compilation cache: {cache})" if cache else " (compilation cache off)"))
+    init, compiled, reused = _programs(agent, rc0, n, iters_per_chunk, seeds, env_params)
+    state = init(seeds, env_params)
+    compile_s = time.perf_counter() - t_start
 
     curves: list[list[tuple]] = [[] for _ in range(n)]
     chunk_done = 0
@@ -249,15 +360,8 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
         d.mkdir(parents=True, exist_ok=True)
         rc.save(d)
 
-    say(f"{rc0.algo} {rc0.scenario}: compiling the training program for {n} seeds"
-        + (f" (compilation cache: {cache})" if cache else " (compilation cache off)"))
-    compiled = (
-        jax.jit(jax.vmap(chunk_fn, in_axes=(0, None)), donate_argnums=0)
-        .lower(state, jnp.asarray(0, jnp.int32))
-        .compile()
-    )
-    compile_s = time.perf_counter() - t_start
-    say(f"{rc0.algo} {rc0.scenario}: {n} seeds, compiled in {compile_s:.1f} s; {n_chunks} chunks of "
+    say(f"{rc0.algo} {rc0.scenario}: {n} seeds, " + ("program reused from this process" if reused else "compiled")
+        + f" in {compile_s:.1f} s; {n_chunks} chunks of "
         f"{iters_per_chunk * agent.steps_per_iter} steps per seed")
 
     t_train = time.perf_counter()
@@ -269,7 +373,7 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
     next_ckpt_step = (chunk_done * iters_per_chunk * agent.steps_per_iter + checkpoint_every) if checkpoint_every else None
     for c in range(chunk_done, n_chunks):
         t0 = c * iters_per_chunk
-        state = compiled(state, jnp.asarray(t0, jnp.int32))
+        state = compiled(state, jnp.asarray(t0, jnp.int32), env_params)
         st = jax.device_get(state.stats)
         step = min((c + 1) * iters_per_chunk, total_iters) * agent.steps_per_iter
         steps_this_session += (min((c + 1) * iters_per_chunk, total_iters) - t0) * agent.steps_per_iter
