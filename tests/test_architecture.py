@@ -51,12 +51,10 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 #: (MuJoCo, JAX, torch, Ray, ...) behind it. The whole package: every top-level name of
 #: :data:`LAYERS` (``__init__`` is the package's own ``__init__.py``).
 LAZY_MUST_SAY_WHY = tuple(name for layer in LAYERS for name in layer)
-#: Temporary: the JAX backend is being rewritten by the performance issue (15) as this rule
-#: lands; drop this exemption once that work is merged. (experiments/, edited by it too, was
-#: checked before and stays checked.)
-LAZY_EXEMPT = ("agents.jax_backend",)
-#: Temporary, as above: where a ``# lazy`` import's target is not yet checked for weight.
-HEAVY_CHECK_EXEMPT = ("agents.jax_backend", "experiments")
+#: Packages exempt from the rule above (none: kept as the place to name one, with its reason).
+LAZY_EXEMPT: tuple[str, ...] = ()
+#: Where a ``# lazy`` import's target is not checked for weight (none).
+HEAVY_CHECK_EXEMPT: tuple[str, ...] = ()
 
 #: Third-party packages too heavy (or too optional) to import at start-up: an internal
 #: import inside a function is justified where its target pulls one of them in at import.

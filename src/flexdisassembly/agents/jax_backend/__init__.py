@@ -19,6 +19,7 @@ from flexdisassembly.agents.jax_backend.policy import JaxPolicy, load_jax_policy
 
 def __getattr__(name: str) -> Any:
     if name == "train_seeds":
+        # lazy: jax (loading a policy must not import it)
         from flexdisassembly.agents.jax_backend.trainer import train_seeds
 
         return train_seeds

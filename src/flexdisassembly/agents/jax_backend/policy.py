@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly.agents.features import make_features
+from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.agents.run_folder import POLICY_FILE
 
 #: Observation normalisation as SB3's ``VecNormalize``: ``clip((obs - mean) / sqrt(var + eps), -10, 10)``.
@@ -110,8 +111,6 @@ def load_jax_policy(run_dir: str | Path, horizon: int | None = None) -> JaxPolic
     if horizon is None:
         horizon = 50
         if (Path(run_dir) / "run.yaml").is_file():
-            from flexdisassembly.agents.run_config import RunConfig
-
             horizon = RunConfig.load(run_dir).task_config.horizon
     try:
         return JaxPolicy(arrays, horizon)

@@ -13,6 +13,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from flexdisassembly.progress import say
+
 TB_DIR = "tb"
 TB_RUN = "run_1"
 
@@ -24,8 +26,6 @@ class ScalarLogs:
         try:
             from tensorboardX import SummaryWriter
         except ImportError:
-            from flexdisassembly.progress import say
-
             say("TensorBoard: no scalars for this JAX run; install tensorboardX (pip install 'flexdisassembly[jax]')")
             self.writers: list[Any] = []
             return

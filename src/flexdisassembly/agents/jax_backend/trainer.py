@@ -34,6 +34,7 @@ import math
 import os
 import time
 from collections import Counter
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any, Callable
 
@@ -63,9 +64,10 @@ from flexdisassembly.agents.run_folder import (
     write_result,
 )
 from flexdisassembly.envs.jax_env import EnvParams, JaxExtractionEnv
-from flexdisassembly.rewards import DEFAULT_K_REF
 from flexdisassembly.io import atomic_write_bytes, atomic_write_text
 from flexdisassembly.progress import Progress, say
+from flexdisassembly.rewards import DEFAULT_K_REF
+from flexdisassembly.runlock import folder_lock
 
 #: The agents, each implementing :class:`~.interface.JaxAgent` and built from its ``Config``.
 AGENTS = {"sac": SAC, "ddpg": DDPG, "ppo": PPO}
@@ -305,10 +307,6 @@ def train_seeds(
     meaning, checked at the end of each chunk); None: every ``checkpoint_every_s`` seconds.
     One writer per run folder (:mod:`flexdisassembly.runlock`).
     """
-    from contextlib import ExitStack
-
-    from flexdisassembly.runlock import folder_lock
-
     run_dirs = [Path(d) for d in run_dirs]
     _check_group(run_configs, run_dirs)
     with ExitStack() as locks:
