@@ -606,7 +606,13 @@ def test_sigterm_of_reproduce_stops_its_pool(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert not any(_alive(w) for w in workers)
+    # The pool's workers are joined before the parent exits; the multiprocessing helpers
+    # among its children (resource tracker) quit on their own once its pipe closes, which
+    # takes a moment on a loaded machine. An orphaned worker would go on training for minutes.
+    deadline = time.monotonic() + 10.0
+    while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not any(_alive(w) for w in workers), [w for w in workers if _alive(w)]
 
 
 def _train_kill_resume(tmp_path, backend: str, steps: int, every: int, marker: str) -> dict:
