@@ -165,6 +165,17 @@ def test_cli_disassemble_prints_tables_and_writes_plain_json(tmp_path, capsys):
     assert data["events"][0]["state"] == "start"
 
 
+def test_cli_disassemble_exits_1_when_points_are_left_and_keeps_the_results(tmp_path, capsys):
+    # deg45 pulls 45 deg off every element's direction: it extracts none of the small door's points
+    out = tmp_path / "door.json"
+    assert cli(["disassemble", "--door", "small", "--local-planner", "deg45", "--json", str(out), "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    n = len(grasp_points(SMALL))
+    data = json.loads(out.read_text())
+    assert f"{n - data['points_removed']} of {n} grasp points not removed" in err
+    assert data["points_removed"] < n
+
+
 def test_cli_disassemble_refuses_bad_input(capsys):
     assert cli(["disassemble", "--door", "small", "--local-planner", "no-such-run"]) == 2
     assert "neither a run folder, pretrained:NAME nor a scripted controller" in capsys.readouterr().err

@@ -141,4 +141,8 @@ def run(args) -> int:
             print(f"wrote {args.frames}")
     finally:
         cell.close()
+    if result.points_removed < n:
+        # The door is not done: a script running this must be able to tell (results above are kept).
+        print(f"flexdis disassemble: {n - result.points_removed} of {n} grasp points not removed", file=sys.stderr)
+        return 1
     return 0
