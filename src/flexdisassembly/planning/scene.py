@@ -11,7 +11,7 @@ import numpy as np
 from flexdisassembly.planning.door_config import SEAL_MODELS, DoorConfig
 from flexdisassembly.planning.grasp import grasp_points, seal_height, seal_vertices
 from flexdisassembly.planning.seal import SEAL_PREFIX, TIE_SOLREF, seal_xml
-from flexdisassembly.robot.model import add_backdrop, robot_spec
+from flexdisassembly.robot.model import add_backdrop, look_at, robot_spec
 
 #: Physics step (s) and integrator: MuJoCo's ``discrete`` integrator is the one that
 #: integrates rod elasticity implicitly; the arm runs on it as well (docs/planning.md).
@@ -70,7 +70,7 @@ def build_spec(config: DoorConfig, seal: str = "analytic", *, robot: bool = True
     look = np.array([0.0, 0.0, z_seal])
     scale = (door.length + 1.2) / 2.7  # frame the door and the stations around it
     eye = np.array([-1.75 * scale, -0.85 * scale, z_seal + 1.75 * scale])
-    world.add_camera(name="overview", pos=eye.tolist(), xyaxes=_look_at(eye, look))
+    world.add_camera(name="overview", pos=eye.tolist(), xyaxes=look_at(eye, look))
     world.add_camera(name="top", pos=[0.0, 0.0, z_seal + 3.2 * scale], xyaxes=[0, 1, 0, -1, 0, 0])
     if seal == "analytic":
         verts, _ = seal_vertices(config)
@@ -135,12 +135,3 @@ def door_mjcf(config: DoorConfig, seal: str = "deformable") -> str:
     spec = build_spec(config, seal)
     spec.compile()
     return spec.to_xml()
-
-
-def _look_at(pos, target) -> list[float]:
-    forward = np.asarray(target, dtype=np.float64) - np.asarray(pos, dtype=np.float64)
-    forward /= np.linalg.norm(forward)
-    right = np.cross(forward, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
-    return [*right.tolist(), *up.tolist()]

@@ -127,14 +127,14 @@ def scene_spec(layout: RobotLayout | None = None, timestep: float = DEFAULT_TIME
     # horizontal plane through G (where the extraction directions lie).
     look = g + np.array([0.0, 0.12, -0.28])
     eye = g + np.array([0.55, -1.0, 0.6])
-    world.add_camera(name="overview", pos=eye.tolist(), xyaxes=_look_at(eye, look))
+    world.add_camera(name="overview", pos=eye.tolist(), xyaxes=look_at(eye, look))
     world.add_camera(name="top", pos=(g + [0.1, 0.1, 1.5]).tolist(), xyaxes=[0, -1, 0, 1, 0, 0])
     frame = world.add_frame(pos=[0, 0, 0])
     spec.attach(robot_spec(), frame=frame, prefix=ROBOT_PREFIX)
     return spec
 
 
-def _look_at(pos, target) -> list[float]:
+def look_at(pos, target) -> list[float]:
     """``xyaxes`` of a camera at ``pos`` looking at ``target`` with the world z up."""
     forward = np.asarray(target, dtype=np.float64) - np.asarray(pos, dtype=np.float64)
     forward /= np.linalg.norm(forward)

@@ -125,32 +125,27 @@ def plot_episodes(plt: Any, data: Fig2Data, algo: str, path: Path) -> Path:
     return save_figure(fig, path)
 
 
-def csv_rows(data: Fig2Data) -> list[dict[str, Any]]:
-    rows = []
+def _measured(data: Fig2Data):
+    """(spec, test, aggregate) for every trained family and Figure 2 test that was evaluated."""
     for spec in data.specs:
         for test in FIG2_TESTS:
             agg = data.table.get((spec.algo, spec.group, test))
-            if agg is None:
-                continue
-            rows.append({"algo": spec.algo, "group": spec.group, "train": spec.scenario, "test_k": stiffness_of(test),
-                         "seeds": agg["seeds"], "success_rate": agg["success_rate"]["mean"],
-                         "success_std": agg["success_rate"]["std"], "mean_reward": agg["mean_reward"]["mean"],
-                         "mean_reward_std": agg["mean_reward"]["std"], "final_distance": agg["final_distance"]["mean"],
-                         "peak_force": agg["peak_force"]["mean"]})
-    return rows
+            if agg is not None:
+                yield spec, test, agg
+
+
+def csv_rows(data: Fig2Data) -> list[dict[str, Any]]:
+    return [{"algo": spec.algo, "group": spec.group, "train": spec.scenario, "test_k": stiffness_of(test),
+             "seeds": agg["seeds"], "success_rate": agg["success_rate"]["mean"],
+             "success_std": agg["success_rate"]["std"], "mean_reward": agg["mean_reward"]["mean"],
+             "mean_reward_std": agg["mean_reward"]["std"], "final_distance": agg["final_distance"]["mean"],
+             "peak_force": agg["peak_force"]["mean"]} for spec, test, agg in _measured(data)]
 
 
 def md_rows(data: Fig2Data) -> list[list[Any]]:
-    rows = []
-    for spec in data.specs:
-        for test in FIG2_TESTS:
-            agg = data.table.get((spec.algo, spec.group, test))
-            if agg is None:
-                continue
-            rows.append([spec.algo.upper(), spec.group.replace("fig2-", ""), stiffness_of(test), agg["seeds"],
-                         pm(agg, "success_rate"), pm(agg, "mean_reward"), fmt(agg["final_distance"]["mean"], 3),
-                         fmt(agg["peak_force"]["mean"], 1)])
-    return rows
+    return [[spec.algo.upper(), spec.group.replace("fig2-", ""), stiffness_of(test), agg["seeds"],
+             pm(agg, "success_rate"), pm(agg, "mean_reward"), fmt(agg["final_distance"]["mean"], 3),
+             fmt(agg["peak_force"]["mean"], 1)] for spec, test, agg in _measured(data)]
 
 
 def write(proto: Any, data: Fig2Data, images: list[Path]) -> str:
