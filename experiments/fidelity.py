@@ -207,7 +207,7 @@ def main() -> None:
     command = (f"python experiments/fidelity.py --runs RUNS --seeds {args.seeds} --steps {args.steps} "
                f"--episodes {args.episodes} --tol {args.tol:g}"
                + (f" --figure {args.figure}" if args.figure else "") + (f" --doc {args.doc}" if args.doc else ""))
-    from flexdisassembly.io import atomic_write_json, atomic_write_text
+    from flexdisassembly.io import atomic_write_json, write_marked_block
 
     atomic_write_json(runs / "fidelity.json", {"windows": WINDOWS.tolist(), "angles": ANGLES.tolist(), "paper": paper,
                                                "read_off": reads, "success_per_seed": per_seed,
@@ -217,12 +217,11 @@ def main() -> None:
         print(f"wrote {args.figure}")
     if args.doc:
         doc = Path(args.doc)
-        text = doc.read_text() if doc.exists() else "# Fidelity: success thresholds\n\n" + BEGIN + "\n" + END + "\n"
-        if BEGIN not in text or END not in text:
-            raise SystemExit(f"--doc: {doc} has no {BEGIN} ... {END} markers")
         new = section(command, args.seeds, args.steps, args.episodes, args.tol, grids, paper, reads, wall)
-        head, rest = text.split(BEGIN, 1)
-        atomic_write_text(doc, head + new + rest.split(END, 1)[1])
+        try:
+            write_marked_block(doc, BEGIN, END, new, new_file="# Fidelity: success thresholds\n\n" + BEGIN + "\n" + END + "\n")
+        except ValueError as exc:
+            raise SystemExit(f"--doc: {exc}") from None
         print(f"wrote {doc}")
 
 

@@ -130,17 +130,16 @@ def main() -> None:
         figure(Path(args.figure), res, noisy, args.noise_rel)
         print(f"wrote {args.figure}")
     if args.doc:
-        from flexdisassembly.io import atomic_write_text
+        from flexdisassembly.io import write_marked_block
 
         doc = Path(args.doc)
-        text = doc.read_text()
-        if BEGIN not in text or END not in text:
-            raise SystemExit(f"--doc: {doc} has no {BEGIN} ... {END} markers")
-        head, rest = text.split(BEGIN, 1)
         script = (f"python experiments/force_feedback_directions.py --json RUNS/ff_directions.json --episodes {args.episodes}"
                   + (f" --noise-rel {args.noise_rel:g}" if noisy else "")
                   + (f" --figure {args.figure}" if args.figure else "") + f" --doc {args.doc}")
-        atomic_write_text(doc, head + section(res, script, command, wall, args.episodes, noisy, args.noise_rel) + rest.split(END, 1)[1])
+        try:
+            write_marked_block(doc, BEGIN, END, section(res, script, command, wall, args.episodes, noisy, args.noise_rel))
+        except ValueError as exc:
+            raise SystemExit(f"--doc: {exc}") from None
         print(f"wrote {doc}")
 
 

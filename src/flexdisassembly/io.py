@@ -76,6 +76,24 @@ def write_markdown_section(path: str | Path, heading: str, section: str) -> Path
     return atomic_write_text(path, text.rstrip("\n") + "\n")
 
 
+def write_marked_block(path: str | Path, begin: str, end: str, block: str, new_file: str | None = None) -> Path:
+    """Replace the text from the marker line ``begin`` to ``end`` (both kept, ``block``
+    starts with ``begin`` and ends with ``end``) in a Markdown file; the rest is kept.
+    A missing file starts as ``new_file`` (None: refused). A file without both markers
+    is refused with a ValueError naming the file and the markers."""
+    path = Path(path)
+    if path.exists():
+        text = path.read_text()
+    elif new_file is not None:
+        text = new_file
+    else:
+        raise ValueError(f"{path}: does not exist")
+    if begin not in text or end not in text:
+        raise ValueError(f"{path} has no {begin} ... {end} markers")
+    head, rest = text.split(begin, 1)
+    return atomic_write_text(path, head + block + rest.split(end, 1)[1])
+
+
 def _jsonable(x: Any) -> Any:
     if isinstance(x, dict):
         return {str(k): _jsonable(v) for k, v in x.items()}
