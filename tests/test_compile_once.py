@@ -12,7 +12,7 @@ pytest.importorskip("jax")
 
 from flexdisassembly.agents import RunConfig  # noqa: E402
 from flexdisassembly.agents.jax_backend import trainer  # noqa: E402
-from flexdisassembly.agents.jax_backend.trainer import baked_constants, clear_programs, program_stats  # noqa: E402
+from flexdisassembly.agents.jax_backend.trainer import clear_programs, compiler_options, program_stats  # noqa: E402
 from flexdisassembly.envs.jax_env import JaxExtractionEnv  # noqa: E402
 from flexdisassembly.task import TaskConfig  # noqa: E402
 
@@ -48,11 +48,10 @@ def test_scenarios_and_reward_variants_share_one_program(tmp_path):
     ss = _train(tmp_path, "ss", "SS")
     k50_fixed = _train(tmp_path, "k50f", "k=50,phi=0", "fixed")
     spread_fixed = _train(tmp_path, "spread", "k=10:200,phi=0", "fixed")
-    assert program_stats() == {"compiled": {"ppo": 1}, "reused": {"ppo": 2}}
     oo = _train(tmp_path, "oo", "OO")
     oo_fixed = _train(tmp_path, "oof", "OO", "fixed")
-    # a fixed phi stays a compile-time constant (bit-identity, see baked_constants): one more program
-    assert program_stats() == {"compiled": {"ppo": 2}, "reused": {"ppo": 3}}
+    # fixed and ranged phi, fixed and ranged k, both reward variants: one program
+    assert program_stats() == {"compiled": {"ppo": 1}, "reused": {"ppo": 4}}
     # the arguments took effect: every group trained something else
     groups = [ss, k50_fixed, spread_fixed, oo, oo_fixed]
     for i, a in enumerate(groups):
@@ -60,27 +59,26 @@ def test_scenarios_and_reward_variants_share_one_program(tmp_path):
             assert not _same(a[0], b[0])
     # a reused program trains bit for bit what a program compiled for the group alone trains
     clear_programs()
-    alone = _train(tmp_path, "oof_alone", "OO", "fixed")
+    alone = _train(tmp_path, "ss_alone", "SS")
     assert program_stats()["compiled"] == {"ppo": 1}
-    assert all(_same(a, b) for a, b in zip(alone, oo_fixed))
+    assert all(_same(a, b) for a, b in zip(alone, ss))
 
 
-def test_one_program_switch_shares_fixed_and_ranged_phi(tmp_path, monkeypatch):
-    monkeypatch.setenv("FLEXDIS_JAX_ONE_PROGRAM", "1")
-    _train(tmp_path, "ss", "SS", seeds=(0,))
-    _train(tmp_path, "oo", "OO", "fixed", seeds=(0,))
-    assert program_stats() == {"compiled": {"ppo": 1}, "reused": {"ppo": 1}}
+def test_another_seed_count_is_another_program(tmp_path):
+    _train(tmp_path, "two", "SS", seeds=(0, 1))
+    _train(tmp_path, "one", "OO", seeds=(0,))
+    assert program_stats() == {"compiled": {"ppo": 2}, "reused": {}}
 
 
-def test_baked_constants_are_the_bounds_xla_would_simplify(monkeypatch):
-    cfg = TaskConfig()
-    assert baked_constants(JaxExtractionEnv("SS", cfg).params) == {"phi_lo": 0.0, "phi_span": 0.0}
-    assert baked_constants(JaxExtractionEnv("OO", cfg).params) == {}
-    assert baked_constants(JaxExtractionEnv("k=200:700,phi=0:30", cfg).params) == {"phi_lo": 0.0}
-    assert baked_constants(JaxExtractionEnv("k=1,phi=-30:-29", cfg).params) == {"k_lo": 1.0, "k_span": 0.0,
-                                                                               "phi_span": 1.0}
-    monkeypatch.setenv("FLEXDIS_JAX_ONE_PROGRAM", "1")
-    assert baked_constants(JaxExtractionEnv("SS", cfg).params) == {}
+def test_cpu_programs_are_compiled_with_cheap_llvm_options():
+    import jax
+
+    if jax.default_backend() != "cpu":
+        pytest.skip("the options are for XLA:CPU")
+    assert compiler_options("init") == {"xla_backend_optimization_level": 0}
+    assert compiler_options("chunk") == {"xla_backend_optimization_level": 1}
+    with pytest.raises(KeyError):
+        compiler_options("evaluate")
 
 
 def test_env_params_are_the_env_s_own_scenario_and_reward():
@@ -97,3 +95,25 @@ def test_env_params_are_the_env_s_own_scenario_and_reward():
     _, own = fixed.reset(key)
     assert 10 <= float(own.k) <= 200 and float(own.phi_deg) == 0.0
     assert float(own.coeffs.r_max) == pytest.approx(80.0**2 / 9, rel=1e-6)  # fixed: at k_ref
+
+
+def test_seed_groups_are_equal_sized_calls():
+    assert trainer.seed_groups(2, 10) == (2, [[0, 1]])
+    assert trainer.seed_groups(50, 10) == (10, [list(range(i, i + 10)) for i in range(0, 50, 10)])
+    assert trainer.seed_groups(13, 10) == (7, [[0, 1, 2, 3, 4, 5, 6], [7, 8, 9, 10, 11, 12, 12]])
+    with pytest.raises(ValueError, match="per_call"):
+        trainer.seed_groups(3, 0)
+
+
+def test_seeds_trained_in_groups_train_what_one_call_trains(tmp_path, monkeypatch):
+    together = _train(tmp_path, "together", "OO", seeds=(0, 1, 2))
+    monkeypatch.setitem(trainer.SEEDS_PER_CALL, "ppo", 2)  # two calls of 2 seeds, the last one padded
+    clear_programs()
+    grouped = _train(tmp_path, "grouped", "OO", seeds=(0, 1, 2))
+    assert program_stats()["compiled"] == {"ppo": 1}
+    assert all(_same(a, b) for a, b in zip(together, grouped))
+    assert not _same(grouped[1], grouped[2])
+    import json
+
+    result = json.loads((tmp_path / "grouped" / "seed_2" / "result.json").read_text())
+    assert result["seeds_in_program"] == 2

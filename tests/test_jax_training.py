@@ -74,7 +74,12 @@ def test_a_seed_trains_the_same_alone_or_with_others(tmp_path):
     np.testing.assert_allclose(a.obs_mean, b.obs_mean, rtol=1e-5)
 
 
-def test_interrupted_group_resumes_from_its_checkpoint(tmp_path):
+@pytest.mark.parametrize("per_call", [None, 1], ids=["one-call", "a-call-per-seed"])
+def test_interrupted_group_resumes_from_its_checkpoint(tmp_path, monkeypatch, per_call):
+    if per_call:  # the seeds run as separate calls of one program; the checkpoint holds them all
+        from flexdisassembly.agents.jax_backend import trainer
+
+        monkeypatch.setitem(trainer.SEEDS_PER_CALL, "ppo", per_call)
     rcs, dirs = _group("ppo", 6_144, [0, 1], tmp_path / "resumed")
     calls = []
 

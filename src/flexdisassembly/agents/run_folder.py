@@ -57,7 +57,7 @@ RESULT_FIELDS: dict[str, str] = {
     "steps_per_s": "env steps trained this session / wall_s",
     "train_s": "this session's training time, compilation excluded",
     "compile_s": "jax: compiling the training program; sb3: null (nothing is compiled)",
-    "seeds_in_program": "seeds trained together in one program (sb3: 1)",
+    "seeds_in_program": "seeds per call of the one compiled training program (sb3: 1)",
     "aggregate_steps_per_s": "env steps of all those seeds this session / train_s",
     "resumed_from": "env steps (per seed) the run resumed from; null if it started afresh",
     "final_training_success_rate": "the last learning-curve row's success rate; null without episodes",

@@ -11,9 +11,9 @@ Compile once: what differs between the groups of an experiment (the training sce
 ranges, the reward variant and ``k_ref``: :class:`~flexdisassembly.envs.jax_env.EnvParams`;
 the seeds) is an *argument* of the compiled programs, not a constant of them, so every
 group whose algorithm, agent config, budget, seed count and remaining task settings agree
-runs the same two executables; the one exception, a fixed ``phi`` and bounds of 0 or 1,
-stays a constant so that results stay bit-identical (:func:`baked_constants`). This process keeps them (:func:`program_stats` counts
-compilations and reuses); other processes load them from JAX's persistent compilation cache
+runs the same two executables (one pair per algorithm in ``flexdis reproduce``), compiled
+with the cheap XLA options of :data:`CPU_COMPILER_OPTIONS`. This process keeps them
+(:func:`program_stats` counts compilations and reuses); other processes load them from JAX's persistent compilation cache
 (:mod:`.compile_cache`), whose key is the program text, now identical across those groups. Between chunks the
 trainer logs the learning curve and, every ``checkpoint_every_s`` seconds, saves each
 seed's full training state into its run folder so an interrupted run resumes from the
@@ -31,7 +31,6 @@ import dataclasses
 import io
 import json
 import math
-import os
 import time
 from collections import Counter
 from contextlib import ExitStack
@@ -86,51 +85,60 @@ _PROGRAMS: dict[str, tuple[Any, Any]] = {}
 _STATS: dict[str, Counter] = {"compiled": Counter(), "reused": Counter()}
 
 
-def one_program() -> bool:
-    """``FLEXDIS_JAX_ONE_PROGRAM=1``: every :class:`EnvParams` field is data, also the
-    bounds :func:`baked_constants` would bake in: one program per algorithm, at the price
-    of last-bit differences from a program compiled for one scenario (see there)."""
-    return os.environ.get("FLEXDIS_JAX_ONE_PROGRAM", "0").strip().lower() in ("1", "true", "yes", "on")
+#: XLA:CPU compiler options of the two programs (measured in docs/benchmarks.md, "Compile
+#: once"). The initialisation runs once, so it is compiled without LLVM's optimisation passes
+#: (level 0: 2.6-3.6 s -> 0.9-1.3 s of XLA time); the training chunk at level 1 compiles in
+#: about half the time of XLA's default level 2 and trains as fast (the matrix products are
+#: library calls either way). Other backends get XLA's defaults.
+CPU_COMPILER_OPTIONS = {
+    "init": {"xla_backend_optimization_level": 0},
+    "chunk": {"xla_backend_optimization_level": 1},
+}
 
 
-def baked_constants(params: EnvParams) -> dict[str, float]:
-    """The scenario bounds compiled in as constants instead of passed as data.
-
-    Why any: with a constant, XLA folds and simplifies what follows (a fixed ``phi``
-    folds ``cos``/``sin`` into a constant direction ``p``, after which ``x * 1`` and
-    ``x + 0`` disappear), which changes the program's fusion and with it where LLVM
-    contracts multiply-adds into FMAs (and a folded ``cos`` need not round as the
-    compiled one does); a training run amplifies such last-bit differences into
-    different tables. So that every run stays bit-identical to a program compiled for its
-    scenario alone, these stay constants: a fixed ``phi`` (span 0; the S and U
-    directions), any lower bound of exactly 0 and span of exactly 1, and ``k`` fixed at 1.
-    Everything else is data, also a fixed ``k`` (nothing simplifies around ``k = 200``)
-    and the reward variant and ``k_ref``. :func:`one_program` turns this off."""
-    if one_program():
-        return {}
-    v = {name: float(getattr(params, name)) for name in ("k_lo", "k_span", "phi_lo", "phi_span")}
-    out = {}
-    if v["phi_span"] == 0.0:
-        out.update(phi_lo=v["phi_lo"], phi_span=0.0)
-    if v["k_span"] == 0.0 and v["k_lo"] == 1.0:
-        out.update(k_lo=1.0, k_span=0.0)
-    for name in ("k_lo", "phi_lo"):
-        if v[name] == 0.0:
-            out[name] = 0.0
-    for name in ("k_span", "phi_span"):
-        if v[name] == 1.0:
-            out[name] = 1.0
-    return out
+#: Seeds per call of the compiled programs, per algorithm (measured in docs/benchmarks.md,
+#: "Seed groups"): SAC and DDPG train 50 seeds 1.15-1.2x faster as 5 calls of 10, whose
+#: ``(seeds, 256, 64)`` activations of the batch-256 updates stay in the core's cache; PPO,
+#: whose minibatches are 64, is fastest with all seeds in one call.
+SEEDS_PER_CALL = {"sac": 10, "ddpg": 10, "ppo": 64}
 
 
-def program_key(rc: RunConfig, n_seeds: int, iters_per_chunk: int, baked: dict[str, float] | None = None) -> str:
+def seed_groups(n: int, per_call: int) -> tuple[int, list[list[int]]]:
+    """``(size, groups)``: seed indices ``0..n-1`` in as few calls of at most ``per_call``
+    as possible, all of one ``size`` (one compiled program); the last group is padded
+    with copies of its last index (trained again, never saved)."""
+    if n < 1 or per_call < 1:
+        raise ValueError(f"seed_groups: n and per_call must be >= 1, got {n} and {per_call}")
+    calls = -(-n // per_call)
+    size = -(-n // calls)
+    idx = list(range(n)) + [n - 1] * (calls * size - n)
+    return size, [idx[i * size:(i + 1) * size] for i in range(calls)]
+
+
+def _merge(states: list[Any], n: int) -> Any:
+    """The groups' states as one state of the ``n`` seeds, in order (padding dropped)."""
+    if len(states) == 1 and jax.tree_util.tree_leaves(states[0])[0].shape[0] == n:
+        return states[0]
+    return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs)[:n], *states)
+
+
+def _split(state: Any, groups: list[list[int]]) -> list[Any]:
+    """Inverse of :func:`_merge`: each group's state (padding copied from its seed)."""
+    return [jax.tree_util.tree_map(lambda x: x[jnp.asarray(g)], state) for g in groups]
+
+
+def compiler_options(program: str) -> dict[str, Any] | None:
+    """XLA options for ``program`` (``init`` or ``chunk``) on this process's backend."""
+    return dict(CPU_COMPILER_OPTIONS[program]) if jax.default_backend() == "cpu" else None
+
+
+def program_key(rc: RunConfig, n_seeds: int, iters_per_chunk: int) -> str:
     """What the compiled programs of ``rc`` depend on: everything but the seeds, the
-    training scenario and the reward variant / ``k_ref`` (which are their arguments),
-    save the scenario bounds ``baked`` in as constants (:func:`baked_constants`)."""
+    training scenario and the reward variant / ``k_ref`` (which are their arguments)."""
     task = dataclasses.replace(rc.task_config, reward="adaptive", k_ref=DEFAULT_K_REF)
     static = {"algo": rc.algo, "steps": rc.steps, "hyperparameters": rc.hyperparameters,
               "task": dataclasses.asdict(task), "seeds": n_seeds, "iters_per_chunk": iters_per_chunk,
-              "baked": baked or {}}
+              "compiler_options": {p: compiler_options(p) for p in CPU_COMPILER_OPTIONS}}
     return json.dumps(static, sort_keys=True, default=repr)
 
 
@@ -151,19 +159,16 @@ def _programs(agent: JaxAgent, rc0: RunConfig, n: int, iters_per_chunk: int, see
     """The group's compiled ``init(seeds, env_params)`` and ``chunk(state, t0, env_params)``:
     this process's if it compiled them for an equal :func:`program_key`, else compiled now
     (the persistent cache may serve XLA's part). Returns ``(init, chunk, reused)``."""
-    baked = baked_constants(env_params)
-    key = program_key(rc0, n, iters_per_chunk, baked)
+    key = program_key(rc0, n, iters_per_chunk)
     if key in _PROGRAMS:
         _STATS["reused"][rc0.algo] += 1
         return (*_PROGRAMS[key], True)
     total_iters = agent.total_iters
 
     def init_fn(seeds, env_params):
-        env_params = env_params._replace(**baked)
         return jax.vmap(lambda s: agent.init(jax.random.PRNGKey(s), env_params))(seeds)
 
     def chunk_fn(state, t0, env_params):
-        env_params = env_params._replace(**baked)
         state = state._replace(stats=stats_clear(state.stats))
 
         def body(s, i):
@@ -174,11 +179,11 @@ def _programs(agent: JaxAgent, rc0: RunConfig, n: int, iters_per_chunk: int, see
         state, _ = jax.lax.scan(body, state, jnp.arange(iters_per_chunk, dtype=jnp.int32))
         return state
 
-    init = jax.jit(init_fn).lower(seeds, env_params).compile()
+    init = jax.jit(init_fn).lower(seeds, env_params).compile(compiler_options("init"))
     chunk = (
         jax.jit(jax.vmap(chunk_fn, in_axes=(0, None, None)), donate_argnums=0)
         .lower(init(seeds, env_params), jnp.asarray(0, jnp.int32), env_params)
-        .compile()
+        .compile(compiler_options("chunk"))
     )
     _PROGRAMS[key] = (init, chunk)
     _STATS["compiled"][rc0.algo] += 1
@@ -340,19 +345,23 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
     total_iters = agent.total_iters
 
     t_start = time.perf_counter()
-    seeds = jnp.asarray([rc.seed for rc in run_configs], jnp.uint32)
+    size, groups = seed_groups(n, SEEDS_PER_CALL.get(rc0.algo, n))
+    all_seeds = [rc.seed for rc in run_configs]
+    group_seeds = [jnp.asarray([all_seeds[i] for i in g], jnp.uint32) for g in groups]
     env_params = agent.env.params  # the scenario and reward variant: arguments, not constants
-    say(f"{rc0.algo} {rc0.scenario}: compiling the training program for {n} seeds"
+    say(f"{rc0.algo} {rc0.scenario}: compiling the training program for {size} seeds"
+        + (f" ({len(groups)} calls per chunk)" if len(groups) > 1 else "")
         + (f" (compilation cache: {cache})" if cache else " (compilation cache off)"))
-    init, compiled, reused = _programs(agent, rc0, n, iters_per_chunk, seeds, env_params)
-    state = init(seeds, env_params)
+    init, compiled, reused = _programs(agent, rc0, size, iters_per_chunk, group_seeds[0], env_params)
+    states = [init(gs, env_params) for gs in group_seeds]
     compile_s = time.perf_counter() - t_start
 
     curves: list[list[tuple]] = [[] for _ in range(n)]
     chunk_done = 0
-    resumed = _load_checkpoint(run_dirs, state, run_configs)
+    resumed = _load_checkpoint(run_dirs, _merge(states, n), run_configs)
     if resumed is not None:
-        state, chunk_done, curves = resumed
+        merged, chunk_done, curves = resumed
+        states = _split(merged, groups)
         say(f"resumed from checkpoint after {chunk_done * iters_per_chunk * agent.steps_per_iter} steps per seed")
     for rc, d in zip(run_configs, run_dirs):
         d.mkdir(parents=True, exist_ok=True)
@@ -371,8 +380,8 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
     next_ckpt_step = (chunk_done * iters_per_chunk * agent.steps_per_iter + checkpoint_every) if checkpoint_every else None
     for c in range(chunk_done, n_chunks):
         t0 = c * iters_per_chunk
-        state = compiled(state, jnp.asarray(t0, jnp.int32), env_params)
-        st = jax.device_get(state.stats)
+        states = [compiled(g, jnp.asarray(t0, jnp.int32), env_params) for g in states]
+        st = jax.device_get(_merge([g.stats for g in states], n))
         step = min((c + 1) * iters_per_chunk, total_iters) * agent.steps_per_iter
         steps_this_session += (min((c + 1) * iters_per_chunk, total_iters) - t0) * agent.steps_per_iter
         for i in range(n):
@@ -386,7 +395,7 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
         else:
             due = checkpoint_every_s is not None and time.perf_counter() - last_ckpt >= checkpoint_every_s
         if due and c + 1 < n_chunks:
-            _save_checkpoint(run_dirs, state, c + 1, curves, run_configs)
+            _save_checkpoint(run_dirs, _merge(states, n), c + 1, curves, run_configs)
             last_ckpt = time.perf_counter()
             if next_ckpt_step is not None:
                 next_ckpt_step = step + checkpoint_every
@@ -396,7 +405,8 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
         tb.add(step, st, steps_this_session / max(elapsed, 1e-9))
         say(f"  {rc0.algo} {rc0.scenario} step {step}/{agent.total_steps} per seed, {n * steps_this_session / max(elapsed, 1e-9):,.0f} "
             f"env steps/s, training success {mean_sr}")
-    jax.block_until_ready(state)
+    jax.block_until_ready(states)
+    state = _merge(states, n)
     bar.close()
     tb.close()
     train_s = time.perf_counter() - t_train
@@ -416,7 +426,7 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
             steps_per_s=steps_this_session / wall_s,  # = total_steps / wall_s unless resumed
             train_s=train_s,
             compile_s=compile_s,
-            seeds_in_program=n,
+            seeds_in_program=size,
             aggregate_steps_per_s=n * steps_this_session / max(train_s, 1e-9),
             resumed_from=chunk_done * iters_per_chunk * agent.steps_per_iter,  # 0: started afresh (null)
             final_training_success_rate=last[3],
