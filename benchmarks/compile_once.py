@@ -68,11 +68,14 @@ def main() -> None:
     here = Path(__file__).resolve().parents[1] / "src"
     sources = {"baseline": (args.baseline / "src").resolve(), "this": here}
     for i in range(args.pairs):
+        walls = {}
         for name, src in sources.items():
             wall, load, log = run(src, root / f"{name}{i}", root / f"cache-{name}{i}")
-            print(f"{name} (pair {i + 1}): {wall:.1f} s wall clock, load average before {load}")
+            walls[name] = wall
+            print(f"{name} (pair {i + 1}): {wall:.1f} s wall clock, load average before {load}", flush=True)
             for algo, row in parse(log).items():
                 print(f"  {algo}: {row}")
+        print(f"pair {i + 1}: this / baseline = {walls['this'] / walls['baseline']:.2f}x", flush=True)
     for t in TABLES:
         same = filecmp.cmp(root / "baseline0" / t, root / "this0" / t, shallow=False)
         print(f"{t}: {'identical' if same else 'DIFFERENT'}")

@@ -15,9 +15,12 @@ one XLA thread:
   product (the core's practical peak).
 
 Prints the ratio ``update time / bound time`` (1.0 = every FLOP at the matrix-product
-rate). Run it on an otherwise idle core (``taskset -c 1``), nothing else training:
+rate). ``--profile`` also traces one timed call with JAX's profiler and prints where
+the update's time goes (matrix products, fused elementwise kernels, the loops of the
+threefry random-number generator, copies). Run it on an otherwise idle core
+(``taskset -c 1``), nothing else training:
 
-    taskset -c 1 python benchmarks/sac_updates.py [--seeds 50] [--iters 300] [--json out.json]
+    taskset -c 1 python benchmarks/sac_updates.py [--seeds 10] [--iters 300] [--profile] [--json out.json]
 """
 
 from __future__ import annotations
@@ -64,12 +67,43 @@ def _matmul_rate(batch: int, m: int, k: int, n: int, iters: int) -> float:
     return 2.0 * batch * m * k * n * iters / s / 1e9
 
 
+def _profile(run, *args) -> dict[str, float]:
+    """Share of the traced kernel time per kind of XLA:CPU operation, one call of ``run``."""
+    import collections
+    import glob
+    import gzip
+    import tempfile
+
+    import jax
+
+    with tempfile.TemporaryDirectory() as tmp:
+        with jax.profiler.trace(tmp, create_perfetto_trace=True):
+            jax.block_until_ready(run(*args))
+        trace = json.load(gzip.open(glob.glob(f"{tmp}/**/perfetto_trace.json.gz", recursive=True)[0]))
+    events = trace["traceEvents"] if isinstance(trace, dict) else trace
+    kinds: collections.Counter = collections.Counter()
+    for e in events:
+        name = e.get("name", "")
+        if e.get("ph") != "X" or name.startswith(("ThunkExecutor", "$", "Pjit", "Common", "end:")) or name[:1].isupper():
+            continue
+        kind = ("matrix products" if name.startswith("dot") else "fused elementwise" if "fusion" in name
+                else "loops (threefry RNG)" if name.startswith("while") else "copies" if name.startswith("copy") else "other")
+        kinds[kind] += e.get("dur", 0)
+    total = sum(kinds.values()) or 1
+    return {k: v / total for k, v in kinds.most_common()}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=50)
+    ap.add_argument("--seeds", type=int, default=None, help="seeds per call (default: the trainer's, 10)")
     ap.add_argument("--iters", type=int, default=300, help="updates per timed call (default 300)")
+    ap.add_argument("--profile", action="store_true", help="also print where the update's time goes")
     ap.add_argument("--json", help="also write the figures to this JSON file")
     args = ap.parse_args(argv)
+    if args.seeds is None:
+        from flexdisassembly.agents.jax_backend.trainer import SEEDS_PER_CALL
+
+        args.seeds = SEEDS_PER_CALL["sac"]
     if args.seeds < 1 or args.iters < 1:
         ap.error("--seeds and --iters: must be >= 1")
 
@@ -138,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
         "matmul_shape": [n, bs, h, h], "matmul_shape_gflops": shape_rate, "square_1024_gflops": peak_rate,
         "ratio_to_shape_bound": shape_rate / achieved, "ratio_to_square_peak": peak_rate / achieved,
         "compile_s": compile_s, "load_avg": os.getloadavg()[0],
-        "paper_group_minutes": 50 * 37_500 / (updates_per_s * 50 / n) / 60,
+        "paper_group_minutes": 50 * 37_500 / updates_per_s / 60,
     }
     print(f"SAC update ({n} seeds, batch {bs}, {agent.net_arch}): {flops / 1e6:.1f} MFLOP per update and seed (XLA count)")
     print(f"  measured: {updates_per_s:,.0f} updates/s = {achieved:.1f} GFLOP/s (compiled in {compile_s:.1f} s)")
@@ -147,6 +181,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  context, a 1024^3 product: {peak_rate:.1f} GFLOP/s ({out['ratio_to_square_peak']:.2f}x)")
     print(f"  a paper-size SAC group (50 seeds x 37,500 updates) at this rate: {out['paper_group_minutes']:.1f} min "
           f"of updates; load average {out['load_avg']:.2f}")
+    if args.profile:
+        out["profile"] = _profile(run, state, keys)
+        print("  where the time goes (traced kernels): " + ", ".join(f"{k} {100 * v:.0f} %" for k, v in out["profile"].items()))
     if args.json:
         from flexdisassembly.io import atomic_write_text
 

@@ -43,11 +43,15 @@ def test_switched_off_by_env(monkeypatch):
 _TRAIN = textwrap.dedent(
     """
     import json, sys
+    import jax.monitoring
+    hits = []
+    jax.monitoring.register_event_listener(
+        lambda event, **kw: hits.append(event) if event == "/jax/compilation_cache/cache_hits" else None)
     from flexdisassembly.agents import RunConfig
     from flexdisassembly.agents.jax_backend import train_seeds
     rc = RunConfig(algo="ppo", scenario="S", steps=2048, seed=0, backend="jax")
     r = train_seeds([rc], [sys.argv[1]])[0]
-    print(json.dumps({"compile_s": r["compile_s"]}))
+    print(json.dumps({"compile_s": r["compile_s"], "hits": len(hits)}))
     """
 )
 
@@ -57,13 +61,16 @@ def test_second_process_loads_the_compiled_program(tmp_path):
     pytest.importorskip("jax")
     env = dict(os.environ, FLEXDIS_CACHE_DIR=str(tmp_path / "cache"))
     env.pop("JAX_COMPILATION_CACHE_DIR", None)
-    times = []
+    runs = []
     for run in ("a", "b"):
         out = subprocess.run([sys.executable, "-c", _TRAIN, str(tmp_path / run)], env=env, check=True,
                              capture_output=True, text=True, timeout=300)
-        times.append(json.loads(out.stdout.strip().splitlines()[-1])["compile_s"])
+        runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
         assert "cpu_aot_loader" not in out.stderr  # the harmless loader warning is kept quiet
     entries = list((tmp_path / "cache" / "jax").glob("cpu-*/*-cache"))
     assert entries, "nothing was written to the compilation cache"
-    cold, warm = times
-    assert warm < 0.5 * cold, (cold, warm)
+    cold, warm = runs
+    # the first process compiled, the second loaded the training chunk (at least) from disk
+    assert cold["hits"] == 0 and warm["hits"] >= 1, (cold, warm)
+    # what is left of a warm compile is tracing and lowering (the cheap init program may compile again)
+    assert warm["compile_s"] < 0.8 * cold["compile_s"], (cold, warm)

@@ -97,7 +97,7 @@ CPU_COMPILER_OPTIONS = {
 
 
 #: Seeds per call of the compiled programs, per algorithm (measured in docs/benchmarks.md,
-#: "Seed groups"): SAC and DDPG train 50 seeds 1.15-1.2x faster as 5 calls of 10, whose
+#: "Compile once", seed calls): SAC and DDPG train 50 seeds 1.22-1.25x faster as 5 calls of 10, whose
 #: ``(seeds, 256, 64)`` activations of the batch-256 updates stay in the core's cache; PPO,
 #: whose minibatches are 64, is fastest with all seeds in one call.
 SEEDS_PER_CALL = {"sac": 10, "ddpg": 10, "ppo": 64}
