@@ -79,7 +79,8 @@ def _profile(run, *args) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         with jax.profiler.trace(tmp, create_perfetto_trace=True):
             jax.block_until_ready(run(*args))
-        trace = json.load(gzip.open(glob.glob(f"{tmp}/**/perfetto_trace.json.gz", recursive=True)[0]))
+        with gzip.open(glob.glob(f"{tmp}/**/perfetto_trace.json.gz", recursive=True)[0]) as f:
+            trace = json.load(f)
     events = trace["traceEvents"] if isinstance(trace, dict) else trace
     kinds: collections.Counter = collections.Counter()
     for e in events:
@@ -110,8 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     import jax
     import jax.numpy as jnp
 
-    from flexdisassembly.agents.jax_backend.common import normalize
-    from flexdisassembly.agents.jax_backend.replay import replay_add, replay_sample
+    from flexdisassembly.agents.jax_backend.replay import replay_add
     from flexdisassembly.agents.jax_backend.trainer import compiler_options, make_agent
     from flexdisassembly.agents.run_config import RunConfig
 
@@ -138,15 +138,9 @@ def main(argv: list[str] | None = None) -> int:
     state = jax.jit(jax.vmap(filled))(state, jax.random.split(key, n))
     t_last = jnp.asarray(fill - 1, jnp.int32)
 
-    def one_update(learner, replay, rms, k):
-        kb, ku = jax.random.split(k)
-        b = replay_sample(replay, kb, t_last, bs)
-        b = b._replace(obs=normalize(rms, b.obs, agent.normalize_obs), next_obs=normalize(rms, b.next_obs, agent.normalize_obs))
-        return agent.update(learner, b, ku)
-
     def updates(s, k):
         def body(learner, kk):
-            return one_update(learner, s.replay, s.rms, kk), None
+            return agent.replay_update(learner, s.replay, s.rms, t_last, kk), None
 
         return jax.lax.scan(body, s.learner, jax.random.split(k, args.iters))[0]
 
@@ -157,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     secs = _timed(run, state, keys)
     updates_per_s = n * args.iters / secs
 
-    single = jax.jit(jax.vmap(lambda s, k: one_update(s.learner, s.replay, s.rms, k))).lower(state, keys).compile()
+    single = jax.jit(jax.vmap(lambda s, k: agent.replay_update(s.learner, s.replay, s.rms, t_last, k))).lower(state, keys).compile()
     cost = single.cost_analysis()
     cost = cost[0] if isinstance(cost, list) else cost
     flops = float(cost["flops"]) / n

@@ -118,19 +118,24 @@ class OffPolicyAgent(ABC):
 
         def train(learner):
             def one(learner, k):
-                kb, ku = jax.random.split(k)
-                b = replay_sample(replay, kb, t, self.batch_size)
-                b = b._replace(
-                    obs=normalize(rms, b.obs, self.normalize_obs),
-                    next_obs=normalize(rms, b.next_obs, self.normalize_obs),
-                )
-                return self.update(learner, b, ku), None
+                return self.replay_update(learner, replay, rms, t, k), None
 
             learner, _ = jax.lax.scan(one, learner, jax.random.split(k_train, self.gradient_steps))
             return learner
 
         learner = jax.lax.cond(t >= self.train_from, train, lambda learner: learner, s.learner)
         return OffPolicyState(key, env_state, next_obs, rms, replay, stats, learner)
+
+    def replay_update(self, learner: Any, replay: Replay, rms: RunningMeanStd, t: jax.Array, key: jax.Array) -> Any:
+        """One gradient update on a sample of the vector steps ``0..t`` in ``replay``,
+        normalised with ``rms`` (what each of an iteration's ``gradient_steps`` does)."""
+        kb, ku = jax.random.split(key)
+        b = replay_sample(replay, kb, t, self.batch_size)
+        b = b._replace(
+            obs=normalize(rms, b.obs, self.normalize_obs),
+            next_obs=normalize(rms, b.next_obs, self.normalize_obs),
+        )
+        return self.update(learner, b, ku)
 
     def policy(self, s: OffPolicyState) -> dict[str, Any]:
         """Arrays of ``policy.npz`` (without the kind): actor layers and obs statistics."""

@@ -62,7 +62,7 @@ from flexdisassembly.agents.run_folder import (
     read_result,
     write_result,
 )
-from flexdisassembly.envs.jax_env import EnvParams, JaxExtractionEnv
+from flexdisassembly.envs.jax_env import JaxExtractionEnv
 from flexdisassembly.io import atomic_write_bytes, atomic_write_text
 from flexdisassembly.progress import Progress, say
 from flexdisassembly.rewards import DEFAULT_K_REF
