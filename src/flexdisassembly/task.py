@@ -12,7 +12,8 @@ from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 from flexdisassembly._array import namespace
-from flexdisassembly.physics.force import DEFAULT_CONSTRAINT_FORCE, force_components
+from flexdisassembly.physics.force import DEFAULT_CONSTRAINT_FORCE
+from flexdisassembly.physics.perturbations import LAW_FIELDS, LEVEL_FIELDS, Levels, element_force
 from flexdisassembly.rewards import (
     DEFAULT_BETA,
     DEFAULT_K_REF,
@@ -37,6 +38,15 @@ class TaskConfig:
         start_offset: reset puts the end effector at G plus U[-offset, offset] per axis (m).
         constraint_force: the constraint constant ``a`` of the gripper reaction (N).
         force_noise_std: Gaussian noise on the sensed force (N); 0 disables it.
+        force_bias_std, force_drift_std, force_lag, force_delay, force_quantum: the sensor's
+            per-episode bias (std, N), random-walk drift (N per step), first-order lag
+            coefficient in [0, 1), delay (whole steps) and quantum (N);
+            :mod:`flexdisassembly.physics.perturbations`.
+        friction_force, stiffness_hardening, hysteresis: the force law's Coulomb friction
+            (N), stiffness change ``k (1 + h d / d_s)`` and unloading loss in [0, 1).
+        tracking_gain: the executed move is this times the commanded one.
+            Every perturbation (``force_noise_std`` too) is a level or a range ``[lo, hi]``
+            from which each episode draws its level uniformly (for robust training).
         extraction_distance: ``d_s``, where extraction happens (m).
         success_distance_tol: success needs ``|d - d_s| <=`` this at the end (m).
         success_angle_deg: success needs ``theta <=`` this at the end (deg).
@@ -53,7 +63,7 @@ class TaskConfig:
     workspace_radius: float = DEFAULT_WORKSPACE_RADIUS
     start_offset: float = 0.005
     constraint_force: float = DEFAULT_CONSTRAINT_FORCE
-    force_noise_std: float = 0.0
+    force_noise_std: float | tuple[float, float] = 0.0
     extraction_distance: float = EXTRACTION_DISTANCE
     success_distance_tol: float = 0.10
     success_angle_deg: float = 15.0
@@ -63,14 +73,24 @@ class TaskConfig:
     r_min: str = "symmetric"
     beta: float = DEFAULT_BETA
     k_ref: float = DEFAULT_K_REF
+    force_bias_std: float | tuple[float, float] = 0.0
+    force_drift_std: float | tuple[float, float] = 0.0
+    force_lag: float | tuple[float, float] = 0.0
+    force_delay: int | tuple[int, int] = 0
+    force_quantum: float | tuple[float, float] = 0.0
+    friction_force: float | tuple[float, float] = 0.0
+    stiffness_hardening: float | tuple[float, float] = 0.0
+    hysteresis: float | tuple[float, float] = 0.0
+    tracking_gain: float | tuple[float, float] = 1.0
 
     def __post_init__(self) -> None:
         _check_int("horizon", self.horizon, 1)
+        for name in LEVEL_FIELDS:
+            object.__setattr__(self, name, _check_level(name, getattr(self, name), self._bounds(name)))
         _check_positive("max_step", self.max_step)
         _check_positive("workspace_radius", self.workspace_radius)
         _check_nonnegative("start_offset", self.start_offset)
         _check_nonnegative("constraint_force", self.constraint_force)
-        _check_nonnegative("force_noise_std", self.force_noise_std)
         _check_positive("extraction_distance", self.extraction_distance)
         _check_positive("success_distance_tol", self.success_distance_tol)
         if not (isinstance(self.success_angle_deg, (int, float)) and 0 < self.success_angle_deg <= 180):
@@ -98,6 +118,40 @@ class TaskConfig:
                 raise TypeError(f"{key}: not a task setting; allowed: {', '.join(sorted(known))}")
         return cls(**kwargs)
 
+    def _bounds(self, name: str) -> tuple[float, bool, float, bool]:
+        """``(lo, lo_open, hi, hi_open)`` of a perturbation setting."""
+        if name == "force_delay":
+            return 0, False, self.horizon, False
+        if name == "stiffness_hardening":  # k_eff > 0 everywhere in the workspace
+            return -self.extraction_distance / self.workspace_radius, True, 10.0, False
+        if name in ("force_lag", "hysteresis"):
+            return 0.0, False, 1.0, True
+        if name == "tracking_gain":
+            return 0.0, True, 2.0, False
+        return 0.0, False, math.inf, True
+
+    def level_range(self, name: str) -> tuple[float, float]:
+        """``(lo, hi)`` of a perturbation setting (``(v, v)`` for a fixed level ``v``)."""
+        value = getattr(self, name)
+        return tuple(value) if isinstance(value, tuple) else (value, value)
+
+    @property
+    def perturbed(self) -> bool:
+        """True where a setting beyond the plain fixed ``force_noise_std`` is on: the envs
+        then run :mod:`flexdisassembly.physics.perturbations` (else the paper's path, unchanged)."""
+        return isinstance(self.force_noise_std, tuple) or any(
+            getattr(self, n) != _DEFAULTS[n] for n in LEVEL_FIELDS if n != "force_noise_std")
+
+    @property
+    def law_perturbed(self) -> bool:
+        """True where the force law or the actuator differs from the paper's."""
+        return any(getattr(self, n) != _DEFAULTS[n] for n in LAW_FIELDS + ("tracking_gain",))
+
+    @property
+    def noise_max(self) -> float:
+        """The largest white-noise level an episode can draw (N)."""
+        return self.level_range("force_noise_std")[1]
+
     @property
     def cos_success_angle(self) -> float:
         return math.cos(math.radians(self.success_angle_deg))
@@ -114,7 +168,41 @@ class TaskConfig:
         )
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """Every setting, ranges as lists; a perturbation only where it is set (so the
+        config, run folders and evaluation cache keys of an unperturbed task stay as they were)."""
+        out = asdict(self)
+        for name in LEVEL_FIELDS:
+            if name != "force_noise_std" and out[name] == _DEFAULTS[name]:
+                del out[name]
+            elif isinstance(out[name], tuple):
+                out[name] = list(out[name])
+        return out
+
+
+_DEFAULTS = {f.name: f.default for f in fields(TaskConfig)}
+
+
+def _check_level(name: str, value: Any, bounds: tuple[float, bool, float, bool]) -> Any:
+    """A perturbation setting: a number, or ``[lo, hi]`` with ``lo <= hi``, inside ``bounds``;
+    returned as the number or the tuple ``(lo, hi)``."""
+    lo, lo_open, hi, hi_open = bounds
+    integer = name == "force_delay"
+    allowed = f"{'(' if lo_open else '['}{lo:.4g}, {hi:.4g}{')' if hi_open else ']'}"
+    kind = "an integer" if integer else "a number"
+    error = ValueError(f"{name}: must be {kind} in {allowed} or a range [lo, hi] with lo <= hi inside it, got {value!r}")
+
+    def ok(v: Any) -> bool:
+        if isinstance(v, bool) or not isinstance(v, int if integer else (int, float)) or not math.isfinite(v):
+            return False
+        return (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
+
+    if isinstance(value, (list, tuple)):
+        if len(value) != 2 or not all(ok(v) for v in value) or value[0] > value[1]:
+            raise error
+        return (int(value[0]), int(value[1])) if integer else (float(value[0]), float(value[1]))
+    if not ok(value):
+        raise error
+    return value
 
 
 def _check_positive(name: str, value: Any) -> None:
@@ -158,7 +246,7 @@ LIMIT_TICKS = 10
 
 
 def guarded_move(ex: Any, ey: Any, ez: Any, ax: Any, ay: Any, az: Any, config: "TaskConfig",
-                 px: Any, py: Any, pz: Any, k: Any) -> tuple[Any, Any, Any]:
+                 px: Any, py: Any, pz: Any, k: Any, levels: Levels | None = None) -> tuple[Any, Any, Any]:
     """:func:`move`, checked against ``config.force_limit`` before it is carried out.
 
     Without a limit this is :func:`move`. With one, the straight path from the current
@@ -166,20 +254,25 @@ def guarded_move(ex: Any, ey: Any, ez: Any, ax: Any, ay: Any, az: Any, config: "
     stops at the first tick whose force exceeds the limit (the damage termination then
     ends the episode there): the force overshoots the limit by at most one tick's
     growth, instead of by the whole step's. Pure and batched like :func:`move`.
+    ``levels``: the episodes' perturbations (the move is scaled by their tracking gain,
+    the limit checked on their force law), None for the paper's task.
     """
-    nx, ny, nz = move(ex, ey, ez, ax, ay, az, config.max_step, config.workspace_radius)
+    max_step = config.max_step if levels is None else config.max_step * levels.gain
+    nx, ny, nz = move(ex, ey, ez, ax, ay, az, max_step, config.workspace_radius)
     limit = config.force_limit
     if limit is None:
         return nx, ny, nz
 
     xp = namespace(ex, ey, ez, nx, ny, nz, k)
+    d0 = xp.sqrt(ex * ex + ey * ey + ez * ez)
     cx, cy, cz = ex, ey, ez
     stopped: Any = False
     for i in range(1, LIMIT_TICKS + 1):
         s = i / LIMIT_TICKS
         tx, ty, tz = (nx, ny, nz) if i == LIMIT_TICKS else (ex + s * (nx - ex), ey + s * (ny - ey), ez + s * (nz - ez))
         cx, cy, cz = xp.where(stopped, cx, tx), xp.where(stopped, cy, ty), xp.where(stopped, cz, tz)
-        force = force_components(cx, cy, cz, px, py, pz, k, config.constraint_force).total
+        force = element_force(cx, cy, cz, px, py, pz, k, config.constraint_force, levels, d0,
+                              config.extraction_distance).total
         stopped = stopped | (force > limit)
     return cx, cy, cz
 

@@ -10,9 +10,10 @@ import numpy as np
 from gymnasium import spaces
 
 from flexdisassembly import scenarios
+from flexdisassembly.envs.perturbed import EpisodePerturbations
 from flexdisassembly.envs.sampling import EpisodeSampler
 from flexdisassembly.figures.topview import render_top_view
-from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
+from flexdisassembly.physics.force import ForceState, force_components, preferred_direction, sensed_force
 from flexdisassembly.scenarios import Scenario
 from flexdisassembly.task import TaskConfig, guarded_move, step_outcome
 from flexdisassembly.validation import finite_actions
@@ -22,10 +23,11 @@ def observation_space(config: TaskConfig, scenario: Scenario) -> spaces.Box:
     """``[ex, ey, ez, F_ee, d]``: positions within the workspace, force up to its bound.
 
     The force bound is the model's largest value in the workspace (constrained zone at
-    the workspace radius, largest k of the scenario); with sensor noise it is open.
+    the workspace radius, largest k of the scenario); with sensor noise or any other
+    perturbation it is open.
     """
     r = config.workspace_radius
-    f_max = np.inf if config.force_noise_std > 0 else config.constraint_force + 2.0 * scenario.k_max * r
+    f_max = np.inf if config.noise_max > 0 or config.perturbed else config.constraint_force + 2.0 * scenario.k_max * r
     low = np.array([-r, -r, -r, 0.0, 0.0], dtype=np.float32)
     high = np.array([r, r, r, f_max, r], dtype=np.float32)
     return spaces.Box(low=low, high=high, dtype=np.float32)
@@ -101,6 +103,7 @@ class FlexibleExtractionEnv(gym.Env):
         self.action_space = action_space()
         self.observation_space = observation_space(self.config, self.scenario)
         self._sampler: EpisodeSampler | None = None
+        self._pert = EpisodePerturbations(1, self.config) if self.config.perturbed else None
         self._cos_tol = self.config.cos_success_angle
         self._trace: list[tuple[float, float, float]] = []
         self._t = 0
@@ -121,6 +124,8 @@ class FlexibleExtractionEnv(gym.Env):
         self._phi_deg = phi_deg
         self._coeffs = self.reward_spec.coefficients(k)
         self._noise = None if draws.noise is None else [float(x) for x in draws.noise[0]]
+        if self._pert is not None:
+            self._pert.start(np.zeros(1, dtype=np.int64), draws)
         self._e = (float(offset[0]), float(offset[1]), float(offset[2]))
         self._t = 0
         self._trace = [self._e]
@@ -130,7 +135,14 @@ class FlexibleExtractionEnv(gym.Env):
     def step(self, action: Any):
         a = finite_actions(action, (3,)).tolist()
         cfg = self.config
-        self._e = guarded_move(*self._e, a[0], a[1], a[2], cfg, *self._p, self._k)
+        if self._pert is None:
+            self._e = guarded_move(*self._e, a[0], a[1], a[2], cfg, *self._p, self._k)
+        else:  # the perturbed path runs on one-element arrays
+            e = [np.array([v]) for v in self._e]
+            self._pert.before_move(*e)
+            moved = guarded_move(*e, *(np.array([v]) for v in a), cfg, *(np.array([v]) for v in self._p),
+                                 np.array([self._k]), self._pert.levels)
+            self._e = tuple(float(v[0]) for v in moved)
         self._t += 1
         if self.render_mode is not None:
             self._trace.append(self._e)
@@ -142,9 +154,16 @@ class FlexibleExtractionEnv(gym.Env):
 
     def _observe(self):
         ex, ey, ez = self._e
-        state = force_components(ex, ey, ez, *self._p, self._k, self.config.constraint_force)
+        if self._pert is None:
+            state = force_components(ex, ey, ez, *self._p, self._k, self.config.constraint_force)
+        else:
+            st = self._pert.force(*(np.array([v]) for v in (ex, ey, ez, *self._p, self._k)))
+            state = ForceState(*(float(np.asarray(v).reshape(-1)[0]) for v in st))
         sensed = state.total
-        if self._noise is not None:
+        if self._pert is not None:
+            noise = None if self._noise is None else np.asarray([self._noise])
+            sensed = float(self._pert.read(np.zeros(1, np.int64), np.array([state.total]), np.array([self._t]), noise)[0])
+        elif self._noise is not None:
             sensed = sensed_force(state.total, self.config.force_noise_std, self._noise[self._t])
         obs = np.array((ex, ey, ez, sensed, state.distance), dtype=np.float32)
         info = {

@@ -33,6 +33,8 @@ import jax.numpy as jnp
 
 from flexdisassembly import scenarios
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
+from flexdisassembly.physics.perturbations import LEVEL_FIELDS, Levels, SensorState, draw_levels, element_force, \
+    sensor_start, sensor_step
 from flexdisassembly.rewards import RewardCoefficients
 from flexdisassembly.task import TaskConfig, guarded_move, success
 
@@ -72,6 +74,11 @@ class EnvState(NamedTuple):
     coeffs: RewardCoefficients  # alpha, R_min, R_max of this element
     noise: jax.Array  # (horizon + 1,) standard normals of the force sensor (zeros without noise)
     t: jax.Array  # () int32 steps taken
+    # perturbed tasks only (None otherwise, so the paper's task carries nothing more):
+    pert: Levels | None = None  # this episode's perturbation levels
+    sensor: SensorState | None = None  # the sensor's memory
+    drift: jax.Array | None = None  # (horizon + 1,) standard normals of the sensor drift
+    d_prev: jax.Array | None = None  # () distance before the last step (m)
 
 
 class StepInfo(NamedTuple):
@@ -111,8 +118,11 @@ class JaxExtractionEnv:
 
     # -- episode starts -------------------------------------------------------------
     def reset_to(self, k: Any, phi_deg: Any, offset: Any, noise: Any = None,
-                 params: EnvParams | None = None) -> tuple[jax.Array, EnvState]:
-        """Start an episode on a given element and start offset (deterministic)."""
+                 params: EnvParams | None = None, levels: Levels | None = None,
+                 drift: Any = None) -> tuple[jax.Array, EnvState]:
+        """Start an episode on a given element and start offset (deterministic); a
+        perturbed task also takes the episode's ``levels`` and drift normals (default:
+        every range's low end, no bias, no drift)."""
         cfg = self.config
         params = self.params if params is None else params
         k = jnp.asarray(k, jnp.float32)
@@ -130,7 +140,14 @@ class JaxExtractionEnv:
             noise=jnp.asarray(noise, jnp.float32),
             t=jnp.zeros((), jnp.int32),
         )
-        obs, _ = self._observe(state)
+        if cfg.perturbed:
+            if levels is None:
+                levels = draw_levels(self._ranges, jnp.zeros(len(LEVEL_FIELDS), jnp.float32), jnp.zeros((), jnp.float32))
+            drift = jnp.zeros(cfg.horizon + 1, jnp.float32) if drift is None else jnp.asarray(drift, jnp.float32)
+            levels = Levels(*(jnp.asarray(v, jnp.int32 if i == 4 else jnp.float32) for i, v in enumerate(levels)))
+            state = state._replace(pert=levels, sensor=sensor_start((), self._depth, jnp), drift=drift,
+                                   d_prev=jnp.zeros((), jnp.float32))
+        obs, _, state = self._observe(state)
         return obs, state
 
     def reset(self, key: jax.Array, params: EnvParams | None = None) -> tuple[jax.Array, EnvState]:
@@ -144,32 +161,54 @@ class JaxExtractionEnv:
         k = scenarios.uniform(params.k_lo, params.k_span, u[0])
         phi_deg = scenarios.uniform(params.phi_lo, params.phi_span, u[1])
         offset = cfg.start_offset * (2.0 * u[2:5] - 1.0)
-        noise = None
-        if cfg.force_noise_std > 0:
+        noise = levels = drift = None
+        if cfg.noise_max > 0:
             noise = jax.random.normal(key_n, (cfg.horizon + 1,), jnp.float32)
-        return self.reset_to(k, phi_deg, offset, noise, params)
+        if cfg.perturbed:  # its own key: elements, starts and noise stay those of the clean task
+            key_l, key_d = jax.random.split(jax.random.fold_in(key, 1))
+            normals = jax.random.normal(key_d, (cfg.horizon + 2,), jnp.float32)
+            levels = draw_levels(self._ranges, jax.random.uniform(key_l, (len(LEVEL_FIELDS),), jnp.float32), normals[0])
+            drift = normals[1:]
+        return self.reset_to(k, phi_deg, offset, noise, params, levels, drift)
 
     # -- dynamics -------------------------------------------------------------------
+    @property
+    def _ranges(self) -> dict[str, tuple[float, float]]:
+        return {name: self.config.level_range(name) for name in LEVEL_FIELDS}
+
+    @property
+    def _depth(self) -> int:
+        return self.config.level_range("force_delay")[1] + 1
+
     def _forces(self, state: EnvState):
-        e, p = state.e, state.p
-        return force_components(e[0], e[1], e[2], p[0], p[1], p[2], state.k, self.config.constraint_force)
+        e, p, cfg = state.e, state.p, self.config
+        if state.pert is not None:
+            return element_force(e[0], e[1], e[2], p[0], p[1], p[2], state.k, cfg.constraint_force, state.pert,
+                                 state.d_prev, cfg.extraction_distance)
+        return force_components(e[0], e[1], e[2], p[0], p[1], p[2], state.k, cfg.constraint_force)
 
     def _observe(self, state: EnvState):
+        """Observation, true force state, and the state with the sensor advanced by this reading."""
         fs = self._forces(state)
         sensed = fs.total
-        if self.config.force_noise_std > 0:
+        if state.pert is not None:
+            sensed, sensor = sensor_step(state.sensor, fs.total, state.pert, state.noise[state.t], state.drift[state.t])
+            state = state._replace(sensor=sensor)
+        elif self.config.force_noise_std > 0:
             sensed = sensed_force(fs.total, self.config.force_noise_std, state.noise[state.t])
         obs = jnp.stack([state.e[0], state.e[1], state.e[2], sensed, fs.distance]).astype(jnp.float32)
-        return obs, fs
+        return obs, fs, state
 
     def step(self, state: EnvState, action: jax.Array):
         """One step: ``(obs, state, reward, terminated, truncated, info)``; no autoreset."""
         cfg = self.config
         a = jnp.asarray(action, jnp.float32)
         ex, ey, ez = guarded_move(state.e[0], state.e[1], state.e[2], a[0], a[1], a[2], cfg,
-                                  state.p[0], state.p[1], state.p[2], state.k)
+                                  state.p[0], state.p[1], state.p[2], state.k, state.pert)
+        if state.pert is not None:
+            state = state._replace(d_prev=jnp.sqrt(jnp.sum(state.e * state.e)))
         state = state._replace(e=jnp.stack([ex, ey, ez]), t=state.t + 1)
-        obs, fs = self._observe(state)
+        obs, fs, state = self._observe(state)
         reward = self.reward_spec(fs.distance, fs.total, state.coeffs)
         ok = success(fs.distance, fs.along, cfg)
         terminated = jnp.zeros((), bool)

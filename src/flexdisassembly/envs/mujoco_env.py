@@ -11,6 +11,7 @@ import numpy as np
 
 from flexdisassembly import scenarios
 from flexdisassembly.envs.extraction import _apply_overrides, action_space, observation_space
+from flexdisassembly.envs.perturbed import EpisodePerturbations
 from flexdisassembly.envs.sampling import EpisodeSampler
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.robot.controller import solve_ik
@@ -168,6 +169,10 @@ class FlexibleExtractionMujocoEnv(gym.Env):
         task_settings = {k: v for k, v in settings.items() if k not in robot_names}
         self.scenario = scenarios.parse(scenario)
         self.config = TaskConfig.from_kwargs(**task_settings)
+        if self.config.law_perturbed:
+            raise ValueError("friction_force, stiffness_hardening, hysteresis, tracking_gain: not on the MuJoCo "
+                             "robot (its element and arm are its own); allowed there: the sensor perturbations")
+        self._pert = EpisodePerturbations(1, self.config) if self.config.perturbed else None
         self.robot = RobotConfig(**robot_settings)
         self.reward_spec = self.config.reward_spec()
         self.render_mode = render_mode
@@ -214,6 +219,8 @@ class FlexibleExtractionMujocoEnv(gym.Env):
         self.arm.element = ElementPull(origin=(self._Gx, self._Gy, self._Gz), p=self._p, k=k, a=self._a)
         self._coeffs = self.reward_spec.coefficients(k)
         self._noise = None if draws.noise is None else [float(x) for x in draws.noise[0]]
+        if self._pert is not None:
+            self._pert.start(np.zeros(1, dtype=np.int64), draws)
         self._t = 0
 
         mj, m, d = self._mj, self.model, self.data
@@ -278,7 +285,10 @@ class FlexibleExtractionMujocoEnv(gym.Env):
         ex, ey, ez = float(x[0]) - self._Gx, float(x[1]) - self._Gy, float(x[2]) - self._Gz
         state = force_components(ex, ey, ez, *self._p, self._k, self._a)
         sensed = self.arm.sensed_force()
-        if self._noise is not None:
+        if self._pert is not None:  # the sensor perturbations on the arm's F/T reading
+            noise = None if self._noise is None else np.asarray([self._noise])
+            sensed = float(self._pert.read(np.zeros(1, np.int64), np.array([sensed]), np.array([self._t]), noise)[0])
+        elif self._noise is not None:
             sensed = float(sensed_force(sensed, self.config.force_noise_std, self._noise[self._t]))
         raw = np.array((ex, ey, ez, sensed, state.distance))
         obs = np.minimum(np.maximum(raw, self._obs_low), self._obs_high).astype(np.float32)

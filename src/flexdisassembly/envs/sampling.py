@@ -5,7 +5,9 @@ sub-env ``i`` of a vector env seeded with ``s`` gets the generator of seed ``s +
 as Gymnasium's ``SyncVectorEnv`` does). Draws are taken in blocks of
 :data:`EPISODES_PER_BLOCK` episodes with one generator call per block, so a vector env
 of 65,536 elements resets without a Python loop per episode, and a single env with the
-same seed consumes exactly the same numbers.
+same seed consumes exactly the same numbers. A perturbed task
+(:attr:`~flexdisassembly.task.TaskConfig.perturbed`) draws its levels after the other
+draws of a block, so its elements, starts and noise are those of the clean task.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from flexdisassembly.physics.perturbations import LEVEL_FIELDS, Levels, draw_levels
 from flexdisassembly.scenarios import Scenario
 from flexdisassembly.task import TaskConfig
 
@@ -35,6 +38,10 @@ class EpisodeDraws(NamedTuple):
     """Start positions relative to G (m), shape ``(n, 3)``."""
     noise: np.ndarray | None
     """Standard normals for the force sensor, ``(n, horizon + 1)``; None without noise."""
+    levels: Levels | None = None
+    """The episodes' perturbation levels, shape ``(n,)`` each; None for the paper's task."""
+    drift: np.ndarray | None = None
+    """Standard normals of the sensor drift, ``(n, horizon + 1)``; None for the paper's task."""
 
 
 class EpisodeSampler:
@@ -46,8 +53,13 @@ class EpisodeSampler:
         self.generators = list(generators)
         n = len(self.generators)
         self._uniform = np.zeros((n, EPISODES_PER_BLOCK, UNIFORMS_PER_EPISODE))
-        self._with_noise = config.force_noise_std > 0
+        self._with_noise = config.noise_max > 0
         self._normal = np.zeros((n, EPISODES_PER_BLOCK, config.horizon + 1)) if self._with_noise else None
+        self._perturbed = config.perturbed
+        self._ranges = {name: config.level_range(name) for name in LEVEL_FIELDS}
+        if self._perturbed:  # level uniforms; bias normal + drift normals
+            self._level_u = np.zeros((n, EPISODES_PER_BLOCK, len(LEVEL_FIELDS)))
+            self._level_n = np.zeros((n, EPISODES_PER_BLOCK, config.horizon + 2))
         self._next = np.full(n, EPISODES_PER_BLOCK, dtype=np.int64)
 
     def set_generator(self, i: int, generator: np.random.Generator) -> None:
@@ -63,6 +75,9 @@ class EpisodeSampler:
             self._uniform[i] = gen.random((EPISODES_PER_BLOCK, UNIFORMS_PER_EPISODE))
             if self._with_noise:
                 self._normal[i] = gen.standard_normal((EPISODES_PER_BLOCK, self.config.horizon + 1))
+            if self._perturbed:
+                self._level_u[i] = gen.random((EPISODES_PER_BLOCK, len(LEVEL_FIELDS)))
+                self._level_n[i] = gen.standard_normal((EPISODES_PER_BLOCK, self.config.horizon + 2))
             self._next[i] = 0
         slot = self._next[idx]
         u = self._uniform[idx, slot]
@@ -70,4 +85,9 @@ class EpisodeSampler:
         k, phi = self.scenario.sample(u[:, 0], u[:, 1])
         offset = self.config.start_offset * (2.0 * u[:, 2:5] - 1.0)
         noise = self._normal[idx, slot] if self._with_noise else None
-        return EpisodeDraws(np.asarray(k, dtype=np.float64), np.asarray(phi, dtype=np.float64), offset, noise)
+        levels = drift = None
+        if self._perturbed:
+            normals = self._level_n[idx, slot]
+            levels, drift = draw_levels(self._ranges, self._level_u[idx, slot], normals[:, 0]), normals[:, 1:]
+        return EpisodeDraws(np.asarray(k, dtype=np.float64), np.asarray(phi, dtype=np.float64), offset, noise,
+                            levels, drift)

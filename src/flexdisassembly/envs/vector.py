@@ -11,6 +11,7 @@ from gymnasium.vector.utils import batch_space
 
 from flexdisassembly import scenarios
 from flexdisassembly.envs.extraction import action_space, observation_space
+from flexdisassembly.envs.perturbed import EpisodePerturbations
 from flexdisassembly.envs.sampling import EpisodeSampler
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.rewards import RewardCoefficients
@@ -57,6 +58,7 @@ class FlexibleExtractionVectorEnv(VectorEnv):
         self._phi_deg = np.zeros(n)
         self._alpha, self._r_min, self._r_max = np.zeros(n), -np.ones(n), np.ones(n)
         self._noise: np.ndarray | None = None
+        self._pert = EpisodePerturbations(n, self.config) if self.config.perturbed else None
         self._t = np.zeros(n, dtype=np.int64)
         self._autoreset = np.zeros(n, dtype=bool)
         self._obs = np.zeros((n, 5), dtype=np.float32)
@@ -98,6 +100,8 @@ class FlexibleExtractionVectorEnv(VectorEnv):
             if self._noise is None:
                 self._noise = np.zeros((self.num_envs, self.config.horizon + 1))
             self._noise[idx] = draws.noise
+        if self._pert is not None:
+            self._pert.start(idx, draws)
         self._t[idx] = 0
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
@@ -114,20 +118,26 @@ class FlexibleExtractionVectorEnv(VectorEnv):
         self._start(idx, options)
         self._autoreset[idx] = False
         state = self._state()
-        obs, info = self._observe(state)
+        obs, info = self._observe(state, idx)
         if mask is not None:
             info = _masked(info, mask)
         return obs.copy(), info
 
     # -- stepping -----------------------------------------------------------------------
     def _state(self):
+        if self._pert is not None:
+            return self._pert.force(self._ex, self._ey, self._ez, self._px, self._py, self._pz, self._k)
         return force_components(
             self._ex, self._ey, self._ez, self._px, self._py, self._pz, self._k, self.config.constraint_force
         )
 
-    def _observe(self, state) -> tuple[np.ndarray, dict[str, Any]]:
+    def _observe(self, state, rows: np.ndarray | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Observation and info now; ``rows``: the sensors that take a reading (default all)."""
         sensed = state.total
-        if self._noise is not None:
+        if self._pert is not None:
+            rows = self._arange if rows is None else rows
+            sensed = self._pert.read(rows, state.total[rows], self._t[rows], self._noise).copy()
+        elif self._noise is not None:
             sensed = sensed_force(state.total, self.config.force_noise_std, self._noise[self._arange, self._t])
         obs = self._obs
         obs[:, 0], obs[:, 1], obs[:, 2], obs[:, 3], obs[:, 4] = self._ex, self._ey, self._ez, sensed, state.distance
@@ -150,8 +160,12 @@ class FlexibleExtractionVectorEnv(VectorEnv):
         if a.shape != (self.num_envs, 3):
             raise ValueError(f"actions: expected shape ({self.num_envs}, 3), got {a.shape}")
         finite_actions(a)  # NaN / inf refused: they would poison the state
+        levels = None
+        if self._pert is not None:
+            self._pert.before_move(self._ex, self._ey, self._ez)
+            levels = self._pert.levels
         self._ex, self._ey, self._ez = guarded_move(
-            self._ex, self._ey, self._ez, a[:, 0], a[:, 1], a[:, 2], cfg, self._px, self._py, self._pz, self._k
+            self._ex, self._ey, self._ez, a[:, 0], a[:, 1], a[:, 2], cfg, self._px, self._py, self._pz, self._k, levels
         )
         self._t += 1
         restart = self._autoreset
