@@ -247,3 +247,22 @@ def test_mujoco_sensor_delay_and_refused_force_law():
         sensed.append(row)
         env.close()
     assert sensed[1] == pytest.approx([0.0] + sensed[0][:-1], abs=1e-9)
+
+
+def test_evaluate_takes_the_task_options(tmp_path, capsys):
+    import json
+
+    from flexdisassembly.cli.main import main
+
+    out = {}
+    for name, extra in (("clean", []), ("lagged", ["--force-lag", "0.6", "--force-noise", "0:2"])):
+        path = tmp_path / f"{name}.json"
+        assert main(["evaluate", "pretrained:universal", "--test", "k=100,phi=30", "--episodes", "20",
+                     "--json", str(path)] + extra) == 0
+        out[name] = json.loads(path.read_text())
+    assert out["lagged"]["task"] == {"force_lag": 0.6, "force_noise_std": [0.0, 2.0]}
+    metrics = [next(iter(next(iter(o["runs"].values())).values())) for o in (out["clean"], out["lagged"])]
+    assert metrics[0]["mean_reward"] != metrics[1]["mean_reward"]  # the settings took effect
+    with pytest.raises(SystemExit):
+        main(["evaluate", "pretrained:universal", "--force-lag", "1.5"])
+    assert "force_lag: must be a number in [0, 1)" in capsys.readouterr().err

@@ -7,7 +7,15 @@ from pathlib import Path
 
 from flexdisassembly.agents.pretrained import resolve_run_dir
 from flexdisassembly.agents.run_config import RunConfig
-from flexdisassembly.cli.common import nonnegative_int, positive_int, print_table, scenario_arg, scenarios_arg
+from flexdisassembly.cli.common import (
+    add_task_options,
+    nonnegative_int,
+    positive_int,
+    print_table,
+    scenario_arg,
+    scenarios_arg,
+    task_settings,
+)
 from flexdisassembly.cli.shield import add_shield_option, evaluate_shielded
 from flexdisassembly.envs.simulators import add_simulator_option
 from flexdisassembly.evaluation.evaluate import TEST_SEED
@@ -25,10 +33,9 @@ def register(sub) -> None:
     p.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="test episodes per run (100)")
     p.add_argument("--seed", type=nonnegative_int("--seed"), default=TEST_SEED, help=f"seed of the first test episode ({TEST_SEED})")
     add_simulator_option(p)
-    p.add_argument("--reward", choices=("adaptive", "fixed"), default="adaptive", help="reward used to score (adaptive)")
     p.add_argument("--json", default=None, help="write per-run and aggregated metrics here")
     add_shield_option(p)
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    add_task_options(p)  # over each run's own settings; --reward: the reward used to score (adaptive)
     p.set_defaults(func=run)
 
 
@@ -80,6 +87,8 @@ def run(args) -> int:
         require("mujoco", "--sim mujoco")
     for backend in sorted({RunConfig.load(d).backend for d in runs} - {"jax"}):
         require(backend, f"evaluating {backend} run folders")
+    task = task_settings(args)
+    args.reward = task.pop("reward", "adaptive")
     tests = args.test or [scenario_arg("SS")]
     per_run: dict[str, dict[str, dict]] = defaultdict(dict)
     groups: dict[tuple[str, str], dict[int, list[dict]]] = defaultdict(lambda: defaultdict(list))
@@ -87,10 +96,10 @@ def run(args) -> int:
         rc = RunConfig.load(run_dir)
         for test in tests:
             if args.shield is None:
-                m = evaluate_run(run_dir, test, args.episodes, seed=args.seed, env=args.sim, reward=args.reward)
+                m = evaluate_run(run_dir, test, args.episodes, seed=args.seed, env=args.sim, reward=args.reward, task=task)
             else:
                 m = evaluate_shielded(run_dir, test, args.episodes, limit=args.shield, seed=args.seed, env=args.sim,
-                                      reward=args.reward)
+                                      reward=args.reward, task=task)
             per_run[str(run_dir)][test.name] = m
             groups[(group_name(rc), test.name)][rc.seed].append(m)
     # runs trained with the same seed are one sample, not several: averaged into one per seed
@@ -106,12 +115,13 @@ def run(args) -> int:
                      f"{r['mean']:.3f} ± {r['std']:.3f}", agg["force_ratio_ideal"]["mean"], agg["force_ratio_deg45"]["mean"],
                      agg["steps_to_extraction"]["mean"]])
     shield = "" if args.shield is None else f", shield {args.shield:g} N"
+    shield += "".join(f", {k}={v}" for k, v in task.items())
     print_table(f"evaluation, {args.episodes} episodes per run, simulator {args.sim}{shield}", cols, rows)
     curve_cols = ["runs | test"] + [f"≤{t}°" for t in THRESHOLDS_DEG]
     print_table("success against the direction threshold (mean over seeds)", curve_cols,
                 [[name] + [agg["success_vs_threshold"][str(t)] for t in THRESHOLDS_DEG] for name, agg in summary.items()])
     if args.json:
         atomic_write_json(args.json, {"shield": args.shield, "episodes": args.episodes, "seed": args.seed, "env": args.sim, "reward": args.reward,
-                                      "runs": per_run, "summary": summary})
+                                      "task": task, "runs": per_run, "summary": summary})
         print(f"wrote {args.json}")
     return 0

@@ -21,6 +21,9 @@ def run(args) -> int:
         raise ValueError(f"--k: {args.k} is out of range; allowed: > 0 N/m")
     if not -180 <= args.phi <= 180:
         raise ValueError(f"--phi: {args.phi} is out of range; allowed: [-180, 180] deg")
-    for path in plot_fields(args.out, args.k, args.phi, TaskConfig(**task_settings(args))):
+    cfg = TaskConfig(**task_settings(args))
+    if cfg.perturbed or cfg.noise_max > 0:
+        raise ValueError("--force-noise, --friction, ...: the fields are the paper's force model; perturbations are not plotted")
+    for path in plot_fields(args.out, args.k, args.phi, cfg):
         print(path)
     return 0

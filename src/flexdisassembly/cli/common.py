@@ -10,6 +10,7 @@ from flexdisassembly import scenarios
 from flexdisassembly.agents import hyperparams
 from flexdisassembly.agents.run_config import ALGOS, agent_config_path
 from flexdisassembly.experiments.executors import EXECUTORS, make_executor
+from flexdisassembly.task import TaskConfig
 from flexdisassembly.validation import load_yaml
 
 
@@ -94,11 +95,44 @@ def agent_config_arg(text: str) -> tuple[str, dict[str, Any]]:
     return algo, data
 
 
+#: The perturbation options: (flag, task setting, help); each takes a level or LO:HI.
+PERTURBATION_OPTIONS = (
+    ("--force-noise", "force_noise_std", "force sensor noise sigma, N (0)"),
+    ("--force-bias", "force_bias_std", "sensor bias drawn per episode, its sigma, N (0)"),
+    ("--force-drift", "force_drift_std", "sensor random-walk drift, N per step (0)"),
+    ("--force-lag", "force_lag", "sensor first-order lag coefficient in [0, 1) (0)"),
+    ("--force-delay", "force_delay", "sensor delay, whole steps (0)"),
+    ("--force-quantum", "force_quantum", "sensor quantum, N (0)"),
+    ("--friction", "friction_force", "Coulomb friction of the element, N (0)"),
+    ("--hardening", "stiffness_hardening", "stiffness k (1 + h d / d_s), h (0; < 0 softens)"),
+    ("--hysteresis", "hysteresis", "elastic loss when unloading, in [0, 1) (0)"),
+    ("--tracking-gain", "tracking_gain", "executed / commanded move (1)"),
+)
+
+
+def level_arg(flag: str, setting: str):
+    """argparse type: a perturbation level ``X`` or a per-episode range ``LO:HI``, checked
+    by :class:`~flexdisassembly.task.TaskConfig` (one line naming the flag and the range)."""
+    def parse(text: str):
+        parts = text.split(":")
+        try:
+            values = [int(p) if setting == "force_delay" else float(p) for p in parts]
+            value = values[0] if len(values) == 1 else values
+            TaskConfig(**{setting: value})
+        except ValueError as exc:
+            detail = str(exc) if "must be" in str(exc) else f"{text!r} is not a level or LO:HI"
+            raise argparse.ArgumentTypeError(detail) from None
+        return value
+
+    return parse
+
+
 def add_task_options(parser: argparse.ArgumentParser) -> None:
     """Task settings that commands expose (the rest keep SPEC.md defaults)."""
     g = parser.add_argument_group("task settings")
     g.add_argument("--horizon", type=positive_int("--horizon"), default=None, help="steps per episode (50)")
-    g.add_argument("--force-noise", type=float, default=None, dest="force_noise_std", help="force sensor noise sigma, N (0)")
+    for flag, setting, text in PERTURBATION_OPTIONS:
+        g.add_argument(flag, type=level_arg(flag, setting), default=None, dest=setting, metavar="X|LO:HI", help=text)
     g.add_argument("--reward", choices=("adaptive", "fixed"), default=None, help="reward (adaptive)")
     g.add_argument("--r-min", choices=("symmetric", "zero", "workspace"), default=None, dest="r_min", help="R_min strategy")
     g.add_argument("--force-limit", type=float, default=None, dest="force_limit", help="damage termination above this force, N")
@@ -106,7 +140,7 @@ def add_task_options(parser: argparse.ArgumentParser) -> None:
 
 
 def task_settings(args: argparse.Namespace) -> dict[str, Any]:
-    keys = ("horizon", "force_noise_std", "reward", "r_min", "force_limit")
+    keys = ("horizon", "reward", "r_min", "force_limit") + tuple(setting for _, setting, _ in PERTURBATION_OPTIONS)
     return {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
 
 

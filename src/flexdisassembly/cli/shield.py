@@ -38,10 +38,10 @@ def apply_shield(policy: Any, args: argparse.Namespace, config: Any = None) -> A
 
 
 def evaluate_shielded(run_dir: Any, test: Any, episodes: int, *, limit: float, seed: int, env: str,
-                      reward: str) -> dict[str, Any]:
+                      reward: str, task: dict[str, Any] | None = None) -> dict[str, Any]:
     """``evaluate_run``'s metrics for the shielded policy (not cached: the cache keys
     plain runs), plus the largest force of any step (``max_force``)."""
-    cfg = evaluation_config(RunConfig.load(run_dir), reward)
+    cfg = evaluation_config(RunConfig.load(run_dir), reward, task=task)
     policy = ForceShield(load_policy(run_dir), limit, cfg)
     metrics, ro = evaluate_policy(policy, test, episodes, seed=seed, config=cfg, make_env=simulator_factory(env))
     metrics["max_force"] = float(ro.force.max())

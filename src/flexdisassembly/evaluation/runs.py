@@ -31,13 +31,16 @@ from flexdisassembly.io import atomic_write_json
 from flexdisassembly.task import TaskConfig
 
 
-def evaluation_config(rc: RunConfig, reward: str = "adaptive", r_min: str | None = None) -> TaskConfig:
-    """The run's task settings with the evaluation's reward."""
-    task = dict(rc.task)
-    task["reward"] = reward
+def evaluation_config(rc: RunConfig, reward: str = "adaptive", r_min: str | None = None,
+                      task: dict[str, Any] | None = None) -> TaskConfig:
+    """The run's task settings with the evaluation's reward (and its ``task`` settings,
+    e.g. the sim-gap perturbations, over the run's)."""
+    settings = dict(rc.task)
+    settings["reward"] = reward
     if r_min is not None:
-        task["r_min"] = r_min
-    return TaskConfig.from_kwargs(**task)
+        settings["r_min"] = r_min
+    settings.update(task or {})
+    return TaskConfig.from_kwargs(**settings)
 
 
 def _settings(run_dir: Path, test: str, episodes: int, seed: int, env: str, cfg: TaskConfig) -> dict[str, Any]:
@@ -73,14 +76,16 @@ def evaluate_run(
     r_min: str | None = None,
     keep_rollout: bool = False,
     policy: Any = None,
+    task: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Metrics of one finished run (or ``pretrained:NAME``) on one test scenario (cached,
     except for shipped policies). ``env``: the simulator, ``analytic`` or ``mujoco``
-    (:mod:`flexdisassembly.envs.simulators`), whatever agent backend trained the run."""
+    (:mod:`flexdisassembly.envs.simulators`), whatever agent backend trained the run;
+    ``task``: task settings over the run's (the cache key holds the resulting config)."""
     run_dir = resolve_run_dir(run_dir)
     rc = RunConfig.load(run_dir)
     scen = scenarios.parse(test)
-    cfg = evaluation_config(rc, reward, r_min)
+    cfg = evaluation_config(rc, reward, r_min, task)
     own = policy is None
     policy = policy or load_policy(run_dir)  # first: a missing or broken policy is an error, never a cache hit
     if is_packaged(run_dir):
