@@ -23,6 +23,7 @@ COMMANDS = (
     "cmd_fields",
     "cmd_train",
     "cmd_evaluate",
+    "cmd_simgap",
     "cmd_reproduce",
     "cmd_render",
     "cmd_tune",
