@@ -25,7 +25,7 @@ def test_the_table_covers_the_algorithms_and_the_agent_backends():
 
 
 #: Shipped configs that use JAX-only training aids (force_shaping, force_noise_rel).
-JAX_ONLY_CONFIGS = {"ppo_residual"}
+JAX_ONLY_CONFIGS = {"ppo_residual", "ppo_robust"}
 
 
 def test_every_shipped_agent_config_is_accepted_by_both_backends():
@@ -33,6 +33,11 @@ def test_every_shipped_agent_config_is_accepted_by_both_backends():
     assert len(paths) >= 4
     for path in paths:
         algo, hp = path.stem.split("_")[0], yaml.safe_load(path.read_text())
+        if "algo" in hp:  # a whole run config (ppo_robust: its task too); RunConfig checks it
+            from flexdisassembly.agents.run_config import RunConfig
+
+            assert RunConfig.load(path).algo == algo
+            hp = hp["hyperparameters"]
         if path.stem in JAX_ONLY_CONFIGS:
             hyperparams.check(algo, hp, "jax")
             with pytest.raises(ValueError, match="not read by the SB3 backend"):
