@@ -58,3 +58,13 @@ def test_suite_robot_column():
     assert got["clean"]["success_rate"] == 1.0
     assert got["robot"]["mean_force"] != got["clean"]["mean_force"]  # the arm's own force, not the model's
     assert np.isfinite(got["robot"]["force_ratio_ideal"])
+
+
+def test_a_robust_runs_training_ranges_are_not_its_test_task(tmp_path):
+    from flexdisassembly.agents.run_config import RunConfig
+    from flexdisassembly.evaluation.runs import evaluation_config
+
+    rc = RunConfig(algo="ppo", task={"force_noise_std": [0.0, 2.0], "force_lag": 0.2, "horizon": 40})
+    cfg = evaluation_config(rc)
+    assert (cfg.force_noise_std, cfg.force_lag, cfg.horizon) == (0.0, 0.2, 40)
+    assert evaluation_config(rc, task={"force_bias_std": 1.0}).force_bias_std == 1.0

@@ -28,14 +28,17 @@ from flexdisassembly.evaluation import cache as eval_cache
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
 from flexdisassembly.evaluation.intervals import bootstrap_ci, iqm, rate_interval
 from flexdisassembly.io import atomic_write_json
+from flexdisassembly.physics.perturbations import LEVEL_FIELDS
 from flexdisassembly.task import TaskConfig
 
 
 def evaluation_config(rc: RunConfig, reward: str = "adaptive", r_min: str | None = None,
                       task: dict[str, Any] | None = None) -> TaskConfig:
     """The run's task settings with the evaluation's reward (and its ``task`` settings,
-    e.g. the sim-gap perturbations, over the run's)."""
-    settings = dict(rc.task)
+    e.g. the sim-gap perturbations, over the run's). A perturbation the run drew per
+    episode from a range (robust training) is left out: the test's task is the clean one
+    unless ``task`` says otherwise."""
+    settings = {key: value for key, value in rc.task.items() if not (key in LEVEL_FIELDS and isinstance(value, list))}
     settings["reward"] = reward
     if r_min is not None:
         settings["r_min"] = r_min

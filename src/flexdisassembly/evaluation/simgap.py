@@ -20,6 +20,7 @@ from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
 from flexdisassembly.envs.simulators import simulator_factory
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
 from flexdisassembly.evaluation.runs import evaluation_config
+from flexdisassembly.physics.perturbations import LEVEL_FIELDS
 from flexdisassembly.task import TaskConfig
 
 #: The named perturbations: task setting and default levels (units of the setting).
@@ -75,7 +76,8 @@ def parse_cells(text: str) -> list[Cell]:
 
 def controller_factory(spec: str) -> Callable[[dict[str, Any]], tuple[Any, TaskConfig]]:
     """``make(task) -> (policy, config)`` for a scripted controller's name, ``pretrained:NAME``
-    or a run folder; a run keeps its own task settings under the cell's."""
+    or a run folder; a run keeps its own task settings (horizon, ...) except its
+    perturbations: every controller meets the cell's."""
     if spec in CONTROLLERS:
         def scripted(task: dict[str, Any]):
             cfg = TaskConfig(**task)
@@ -84,7 +86,8 @@ def controller_factory(spec: str) -> Callable[[dict[str, Any]], tuple[Any, TaskC
     run_dir = resolve_run_dir(spec)
     rc = RunConfig.load(run_dir)
     policy = load_policy(run_dir)
-    return lambda task: (policy, evaluation_config(rc, task=task))
+    clean = {name: getattr(TaskConfig(), name) for name in LEVEL_FIELDS}
+    return lambda task: (policy, evaluation_config(rc, task={**clean, **task}))
 
 
 def run_suite(controllers: list[str], cells: list[Cell], elements: list[Any], episodes: int, *,
