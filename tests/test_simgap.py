@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from flexdisassembly.evaluation.evaluate import evaluate_policy
 from flexdisassembly.baselines.controllers import make_controller
+from flexdisassembly.evaluation.evaluate import evaluate_policy
 from flexdisassembly.evaluation.simgap import parse_cells, run_suite, table_rows
 from flexdisassembly.task import TaskConfig
 
@@ -41,14 +41,16 @@ def test_suite_numbers_are_the_evaluations():
 def test_simgap_command(tmp_path):
     from flexdisassembly.cli.main import main
 
-    out, fig = tmp_path / "s.json", tmp_path / "s.png"
+    out, fig, md = tmp_path / "s.json", tmp_path / "s.png", tmp_path / "s.md"
     assert main(["simgap", "--controller", "force_feedback", "--controller", "pretrained:universal", "--perturb", "clean",
                  "--perturb", "lag=0.5", "--elements", "k=300,phi=-45", "--episodes", "4", "--json", str(out),
-                 "--figure", str(fig), "--quiet"]) == 0
+                 "--figure", str(fig), "--markdown", str(md), "--quiet"]) == 0
     data = json.loads(out.read_text())
     assert set(data["results"]) == {"force_feedback", "pretrained:universal"}
     assert data["cells"][1]["task"] == {"force_lag": 0.5}
     assert fig.stat().st_size > 10_000
+    lines = md.read_text().splitlines()
+    assert lines[0] == "| controller | element | clean | lag 0.5 |" and lines[2].startswith("| force_feedback | mean | 1.00 / ")
 
 
 def test_suite_robot_column():

@@ -7,9 +7,10 @@ import sys
 from flexdisassembly.cli.common import add_quiet_option, nonnegative_int, positive_int, print_table, scenarios_arg
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.evaluation.simgap import DEFAULT_CELLS, PERTURBATIONS, parse_cells, run_suite, table_rows
+from flexdisassembly.experiments.tables import md_table
 from flexdisassembly.extras import require
 from flexdisassembly.figures.simgap import plot_suite
-from flexdisassembly.io import atomic_write_json
+from flexdisassembly.io import atomic_write_json, atomic_write_text
 
 DEFAULT_CONTROLLERS = ("force_feedback", "estimate_line", "pretrained:universal")
 
@@ -28,6 +29,7 @@ def register(sub) -> None:
     p.add_argument("--seed", type=nonnegative_int("--seed"), default=TEST_SEED, help=f"seed of the first episode ({TEST_SEED})")
     p.add_argument("--json", default=None, help="write the results here")
     p.add_argument("--figure", default=None, help="write the figure here (.png)")
+    p.add_argument("--markdown", default=None, help="write the table here as Markdown (the means over elements first)")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     add_quiet_option(p)
     p.set_defaults(func=run)
@@ -45,6 +47,10 @@ def run(args) -> int:
     if args.json:
         atomic_write_json(args.json, result)
         print(f"wrote {args.json}")
+    if args.markdown:
+        means = [row for row in rows if row[0].endswith(" | mean")]
+        atomic_write_text(args.markdown, md_table(cols, means) + "\n\n" + md_table(cols, rows) + "\n")
+        print(f"wrote {args.markdown}")
     if args.figure:
         print(f"wrote {plot_suite(result, args.figure)}")
     return 0
