@@ -266,3 +266,24 @@ def test_evaluate_takes_the_task_options(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["evaluate", "pretrained:universal", "--force-lag", "1.5"])
     assert "force_lag: must be a number in [0, 1)" in capsys.readouterr().err
+
+
+def test_robust_training_on_the_jax_backend(tmp_path):
+    """The shipped ppo_robust run config trains on the compiled path (tiny budget); its
+    training env draws the perturbations, its evaluation task is the clean one."""
+    pytest.importorskip("jax")
+    import dataclasses
+
+    from flexdisassembly.agents import RunConfig, load_policy
+    from flexdisassembly.agents.jax_backend import train_seeds
+    from flexdisassembly.agents.jax_backend.trainer import make_agent
+    from flexdisassembly.agents.run_config import agent_config_path
+    from flexdisassembly.evaluation.runs import evaluation_config
+
+    rc = dataclasses.replace(RunConfig.load(agent_config_path("ppo_robust")), steps=2_048)
+    assert rc.task_config.level_range("force_lag") == (0.0, 0.5)
+    env = make_agent(rc).env.env  # the JAX env under the agent's features
+    assert env.config.perturbed and env.config.noise_max == 2.0
+    train_seeds([rc], [tmp_path / "robust"])
+    assert load_policy(tmp_path / "robust") is not None
+    assert not evaluation_config(RunConfig.load(tmp_path / "robust")).perturbed
