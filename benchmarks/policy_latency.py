@@ -2,15 +2,17 @@
 
     python benchmarks/policy_latency.py [--calls 5000] [--json benchmarks/results/policy_latency.json]
 
-For each policy (a PPO actor of the shipped size with the paper's observation, and one
-with the local_delta features; random weights: latency does not depend on the values),
+For each policy (a PPO actor of the shipped size with the paper's observation, one with
+the local_delta features, and one of the shipped ``universal`` policy's design, the
+local_residual features with their direction estimate; random weights: latency does not
+depend on the values),
 times ``act(obs)`` for ONE observation, the call a robot's control loop makes, through
 
 * ``numpy``: :class:`flexdisassembly.deployment.npz_policy.NpzPolicy` (the project's
   numpy policy, float64);
 * ``onnxruntime``: :class:`flexdisassembly.deployment.onnx_policy.OnnxPolicy` on the
-  exported graph (one intra-op thread), features computed by the same numpy classes;
-* ``onnxruntime graph only``: ``session.run`` alone on a prepared input.
+  exported graph (one intra-op thread), which holds the whole policy, features and state;
+* ``onnxruntime graph only``: ``session.run`` alone on prepared inputs (observation and state).
 
 The process is pinned to one core (``sched_setaffinity``). Prints p50/p99/max in
 microseconds; the ratio column is numpy's p50 over onnxruntime's, measured in the same run.
@@ -62,6 +64,9 @@ def main() -> int:
         "ppo [128, 128], local_delta (history 4)": dict(
             in_dim=make_features({"type": "local_delta", "history": 4, "clock": False}).dim, hidden=(128, 128),
             features={"type": "local_delta", "history": 4, "clock": False}),
+        "ppo [128, 128], local_residual (history 8)": dict(
+            in_dim=make_features({"type": "local_residual", "history": 8}).dim, hidden=(128, 128),
+            features={"type": "local_residual", "history": 8, "residual_scale": 0.1}),
     }
     obs = np.array([0.12, 0.05, 0.0, 80.0, 0.13], np.float32)
     rows = []
@@ -75,9 +80,10 @@ def main() -> int:
                 p = load_policy(path)
                 p.reset(1)
                 row[runtime] = timings(lambda: p.act(obs), args.calls)
-            sess = load_policy(onnx_file).batched
-            x = np.zeros((1, sess.input_dim), np.float32)
-            row["onnxruntime graph only"] = timings(lambda: sess.net(x), args.calls)
+            graph = load_policy(onnx_file).batched
+            graph.reset(1)
+            feeds = {"obs": obs[None], **graph.state}
+            row["onnxruntime graph only"] = timings(lambda: graph.session.run(None, feeds), args.calls)
             rows.append(row)
     result = {"calls": args.calls, "cpu": os.uname().machine, "results": []}
     print(f"one act(obs) call, one core, {args.calls} calls (microseconds)")

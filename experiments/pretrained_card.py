@@ -1,6 +1,7 @@
 """Ship a finished JAX run folder as a pretrained policy, with its evaluation card.
 
     python experiments/pretrained_card.py --run RUN_DIR --name NAME [--episodes 100] [--note TEXT]
+    python experiments/pretrained_card.py --header-only --name NAME
 
 Copies the run folder's ``run.yaml``, ``result.json`` and ``policy.npz`` (nothing else)
 into ``src/flexdisassembly/data/pretrained/NAME/`` and writes ``card.md`` there: the
@@ -20,6 +21,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import os
+import re
 import shutil
 import sys
 import time
@@ -32,6 +34,7 @@ from flexdisassembly import scenarios
 from flexdisassembly.agents import RunConfig, default_hyperparameters, is_finished, load_policy
 from flexdisassembly.agents.pretrained import CARD_FILE, pretrained_root
 from flexdisassembly.baselines.controllers import make_controller
+from flexdisassembly.envs import ENV_ID
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
 from flexdisassembly.evaluation.noise import RelativeForceNoise
 from flexdisassembly.evaluation.runs import evaluation_config
@@ -77,6 +80,48 @@ def evaluate_all(policy_dir: Path, tests: list[scenarios.Scenario], episodes: in
                 row[who + ("_noise" if noisy else "")] = evaluate_policy(pol, scen, episodes, seed=TEST_SEED, config=cfg)[0]
         out[scen.name] = row
     return out
+
+
+#: The policy's columns of the card's table: (model-index metric type, name, column title, decimals).
+HEADER_METRICS = (("success_rate", "success", "success", 2), ("mean_reward", "mean reward", "mean reward", 3),
+                  ("force_ratio_ideal", "force / ideal", "force / ideal", 2),
+                  ("success_rate_noise", f"success, {NOISE_REL:.0%} force noise", f"success, {NOISE_REL:.0%} noise", 2))
+
+
+def card_header(name: str, rc: RunConfig, rows: list[tuple[str, str, dict[str, float]]], episodes: int) -> str:
+    """The card's YAML metadata header: ``rows`` are ``(set, scenario, {metric type: value})``, as tabulated."""
+    results = [{"task": {"type": "reinforcement-learning", "name": "flexible element extraction"},
+                "dataset": {"type": ENV_ID, "name": f"{ENV_ID} {set_name}", "config": scenario,
+                            "split": f"{episodes} test episodes, seeds from {TEST_SEED}"},
+                "metrics": [{"type": key, "name": title, "value": float(values[key])}
+                            for key, title, _, _ in HEADER_METRICS]}
+               for set_name, scenario, values in rows]
+    meta = {"library_name": "flexdisassembly", "pipeline_tag": "reinforcement-learning",
+            "tags": ["reinforcement-learning", "robotics", "disassembly", "force-control", ENV_ID, rc.algo, rc.backend],
+            "env_id": ENV_ID, "model-index": [{"name": f"pretrained:{name}", "results": results}]}
+    return "---\n" + yaml.safe_dump(meta, sort_keys=False, width=10_000, allow_unicode=True) + "---\n"
+
+
+def table_rows(body: str) -> list[tuple[str, str, dict[str, float]]]:
+    """``(set, scenario, metrics)`` of every per-scenario row of a card's table, read back from its text."""
+    lines = [line for line in body.splitlines() if line.startswith("| ")]
+    titles = [c.strip() for c in lines[0].strip("|").split("|")]
+    col = {key: titles.index(title) for key, _, title, _ in HEADER_METRICS}
+    rows = []
+    for line in lines[1:]:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if cells[0] in ("all", "---") or cells[0].startswith("-"):
+            continue
+        rows.append((cells[0], cells[1], {key: float(cells[i]) for key, i in col.items()}))
+    return rows
+
+
+def split_card(text: str) -> tuple[str, str]:
+    """``(header, body)`` of a card (header "" when it has none)."""
+    if text.startswith("---\n"):
+        end = text.index("\n---\n", 4) + len("\n---\n")
+        return text[:end], text[end:]
+    return "", text
 
 
 def card_text(name: str, rc: RunConfig, result: dict, res: dict, sets: dict[str, list[str]], episodes: int,
@@ -128,20 +173,45 @@ def card_text(name: str, rc: RunConfig, result: dict, res: dict, sets: dict[str,
                  f"{np.mean([res[t]['agent_noise']['success_rate'] for t in every]):.2f} "
                  f"| {min(res[t]['force_feedback_noise']['success_rate'] for t in every):.2f} / "
                  f"{np.mean([res[t]['force_feedback_noise']['success_rate'] for t in every]):.2f} | - | - |")
-    return "\n".join(lines) + "\n"
+    body = "\n".join(lines) + "\n"
+    return card_header(name, rc, table_rows(body), episodes) + "\n" + body
+
+
+def refresh_header(root: Path, name: str) -> str:
+    """Rewrite the header of the shipped card ``root/name/card.md`` from its own table (the rest unchanged)."""
+    path = root / name / CARD_FILE
+    if not path.is_file():
+        raise SystemExit(f"--name: {str(path)!r} does not exist (no shipped card to refresh)")
+    _, body = split_card(path.read_text())
+    found = re.search(r"(\d+) test episodes per scenario", body)
+    if not found:
+        raise SystemExit(f"{str(path)!r}: no 'N test episodes per scenario' line; regenerate the card with --run")
+    body = body.lstrip("\n")
+    text = card_header(name, RunConfig.load(root / name), table_rows(body), int(found.group(1))) + "\n" + body
+    atomic_write_text(path, text)
+    os.chmod(path, 0o644)
+    return text
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--run", required=True, help="a finished JAX run folder")
+    ap.add_argument("--run", default=None, help="a finished JAX run folder (required unless --header-only)")
     ap.add_argument("--name", required=True, help="the policy's name (pretrained:NAME)")
     ap.add_argument("--episodes", type=int, default=100, help="test episodes per scenario (100)")
     ap.add_argument("--note", default="", help="one sentence for the card's summary line (what the policy is for)")
+    ap.add_argument("--header-only", action="store_true",
+                    help="rewrite the metadata header of the shipped card NAME from its table; nothing is evaluated")
     ap.add_argument("--dest", default=None, help=argparse.SUPPRESS)  # tests: ship elsewhere than the package
     args = ap.parse_args()
-    run = Path(args.run)
     if not args.name or not args.name.replace("_", "").replace("-", "").isalnum():
         raise SystemExit(f"--name: {args.name!r} must be letters, digits, '_' or '-'")
+    if args.header_only:
+        refresh_header(Path(args.dest) if args.dest else pretrained_root(), args.name)
+        print(f"rewrote the header of pretrained:{args.name}'s card", file=sys.stderr)
+        return 0
+    if args.run is None:
+        raise SystemExit("--run: required (a finished JAX run folder), unless --header-only")
+    run = Path(args.run)
     if not (run / "run.yaml").is_file() or not is_finished(run):
         raise SystemExit(f"--run: {str(run)!r} is not a finished run folder (run.yaml and result.json)")
     rc = RunConfig.load(run)

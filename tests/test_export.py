@@ -59,14 +59,14 @@ def test_trained_jax_run_exports_and_onnxruntime_alone_reproduces_it(tmp_path):
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 @pytest.mark.parametrize("features", [None, {"type": "local_delta", "history": 4, "clock": False},
                                       {"type": "local_history", "history": 3, "clock": True}])
-def test_features_runtime_matches_the_numpy_policy_composed_by_hand(tmp_path, algo, features):
+def test_graph_with_features_matches_the_numpy_policy_composed_by_hand(tmp_path, algo, features):
     dim = 5 if features is None else make_features(features).dim
     arrays = random_policy_arrays(seed=7, in_dim=dim, hidden=(32, 32), algo=algo, features=features)
     npz = write_npz(tmp_path / "policy.npz", arrays)
     out = tmp_path / "p.onnx"
     assert main(["export", str(npz), "--out", str(out)]) == 0
     onnx_policy = OnnxPolicy(out)
-    assert onnx_policy.input_dim == dim and onnx_policy.spec == features
+    assert onnx_policy.input_dim == 5 and onnx_policy.spec == features  # the raw observation: features in the graph
     obs = recorded_observations(NpzPolicy.from_file(npz), "UO", 12)
 
     class ByHand:  # JaxPolicy + the feature classes, composed as training composes them

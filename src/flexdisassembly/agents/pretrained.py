@@ -68,11 +68,14 @@ def is_packaged(run_dir: str | Path) -> bool:
 
 
 def card_summary(name: str) -> str:
-    """The one-line summary of a shipped policy's card (its first paragraph line)."""
+    """The one-line summary of a shipped policy's card (its first paragraph line after the YAML header)."""
     card = pretrained_path(name) / CARD_FILE
     if not card.is_file():
         return "(no card)"
-    for line in card.read_text().splitlines():
+    text = card.read_text()
+    if text.startswith("---\n") and "\n---\n" in text[3:]:
+        text = text[text.index("\n---\n", 3) + 5:]  # the metadata header (experiments/pretrained_card.py)
+    for line in text.splitlines():
         line = line.strip()
         if line and not line.startswith(("#", "<!--")):
             return line

@@ -8,6 +8,7 @@ from pathlib import Path
 from flexdisassembly.agents.pretrained import resolve_run_dir
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.cli.common import nonnegative_int, positive_int, print_table, scenario_arg, scenarios_arg
+from flexdisassembly.cli.policy_file import evaluate_file, file_group, split_policy_files
 from flexdisassembly.cli.shield import add_shield_option, evaluate_shielded
 from flexdisassembly.envs.simulators import add_simulator_option
 from flexdisassembly.evaluation.evaluate import TEST_SEED
@@ -19,7 +20,8 @@ from flexdisassembly.io import atomic_write_json
 
 def register(sub) -> None:
     p = sub.add_parser("evaluate", help="evaluate trained run folders on test scenarios")
-    p.add_argument("runs", nargs="+", help="run folders (or folders holding run folders, or pretrained:NAME)")
+    p.add_argument("runs", nargs="+", help="run folders (or folders holding run folders, pretrained:NAME, or an "
+                                           "exported .onnx file)")
     p.add_argument("--test", type=scenarios_arg, action="extend", default=None,
                    help="test scenario or set name (table2, heldout; repeatable; default SS)")
     p.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="test episodes per run (100)")
@@ -36,7 +38,7 @@ def find_runs(paths: list[str]) -> list[Path]:
     runs: list[Path] = []
     for p in map(resolve_run_dir, paths):
         if p.is_file():
-            raise NotADirectoryError(f"runs: {str(p)!r} is a file; give run folders (or folders holding them)")
+            raise NotADirectoryError(f"runs: {str(p)!r} is a file; give run folders (or folders holding them) or an exported .onnx file")
         if (p / "run.yaml").is_file():
             runs.append(p)
         elif p.is_dir():
@@ -74,12 +76,12 @@ def mean_metrics(ms: list[dict]) -> dict:
 
 
 def run(args) -> int:
-    runs = find_runs(args.runs)
+    files, folders = split_policy_files(args.runs)
+    runs = find_runs(folders) if folders else []
 
     if args.sim == "mujoco":
         require("mujoco", "--sim mujoco")
-    for backend in sorted({RunConfig.load(d).backend for d in runs} - {"jax"}):
-        require(backend, f"evaluating {backend} run folders")
+    # either backend's run is evaluated from its policy.npz with numpy: no torch, no JAX
     tests = args.test or [scenario_arg("SS")]
     per_run: dict[str, dict[str, dict]] = defaultdict(dict)
     groups: dict[tuple[str, str], dict[int, list[dict]]] = defaultdict(lambda: defaultdict(list))
@@ -93,6 +95,12 @@ def run(args) -> int:
                                       reward=args.reward)
             per_run[str(run_dir)][test.name] = m
             groups[(group_name(rc), test.name)][rc.seed].append(m)
+    for path in files:  # exported policies: scored on their run's task (metadata), not cached
+        for test in tests:
+            m = evaluate_file(path, test, args.episodes, seed=args.seed, env=args.sim, reward=args.reward,
+                              shield=args.shield)
+            per_run[str(path)][test.name] = m
+            groups[(file_group(path), test.name)][0].append(m)
     # runs trained with the same seed are one sample, not several: averaged into one per seed
     summary = {f"{g} | test {t}": aggregate([mean_metrics(ms) for ms in by_seed.values()])
                for (g, t), by_seed in groups.items()}

@@ -16,9 +16,9 @@ def register(sub) -> None:
 def run(args) -> int:
     info = export_onnx(args.run, args.out)  # a missing onnx: one line, from flexdis's MissingPiece handler
     if info["features"] is None:
-        inputs = "input obs [N, 5] = [ex, ey, ez, F, d]"
+        inputs = "input obs [N, 5] = [ex, ey, ez, F, d] -> output action [N, 3] in [-1, 1]"
     else:
-        inputs = (f"input obs [N, {info['input_dim']}] = the {info['features']['type']} features "
-                  "(the numpy runtime flexdisassembly.deployment.OnnxPolicy computes them)")
-    print(f"wrote {info['out']} ({info['bytes']:,} bytes, {info['algo']}): {inputs} -> output action [N, 3] in [-1, 1]")
+        inputs = (f"inputs obs [N, 5] and the {info['features']['type']} features' state ({', '.join(info['inputs'][1:])}; "
+                  "initial: zeros, state_t = -1) -> outputs action [N, 3] in [-1, 1] and next_state_*")
+    print(f"wrote {info['out']} ({info['bytes']:,} bytes, {info['algo']}): {inputs}")
     return 0

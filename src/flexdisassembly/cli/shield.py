@@ -42,8 +42,14 @@ def evaluate_shielded(run_dir: Any, test: Any, episodes: int, *, limit: float, s
     """``evaluate_run``'s metrics for the shielded policy (not cached: the cache keys
     plain runs), plus the largest force of any step (``max_force``)."""
     cfg = evaluation_config(RunConfig.load(run_dir), reward)
-    policy = ForceShield(load_policy(run_dir), limit, cfg)
-    metrics, ro = evaluate_policy(policy, test, episodes, seed=seed, config=cfg, make_env=simulator_factory(env))
+    return shielded_metrics(load_policy(run_dir), cfg, test, episodes, limit=limit, seed=seed, env=env)
+
+
+def shielded_metrics(policy: Any, cfg: Any, test: Any, episodes: int, *, limit: float, seed: int,
+                     env: str) -> dict[str, Any]:
+    """The metrics of ``policy`` behind the shield on task ``cfg``, with ``max_force`` and ``shield_limit``."""
+    metrics, ro = evaluate_policy(ForceShield(policy, limit, cfg), test, episodes, seed=seed, config=cfg,
+                                  make_env=simulator_factory(env))
     metrics["max_force"] = float(ro.force.max())
     metrics["shield_limit"] = float(limit)
     return metrics

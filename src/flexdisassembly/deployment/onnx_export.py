@@ -1,20 +1,25 @@
 """Export a policy as a self-contained ONNX graph (``flexdis export``).
 
 Reads ``policy.npz`` only (both backends write it; docs/deployment.md, "Policy file"),
-so exporting needs numpy and the ``onnx`` package, no torch and no JAX. The graph is
-built node by node with ``onnx.helper``:
+so exporting needs numpy and the ``onnx`` package, no torch and no JAX. The graph is the
+whole policy, for every feature design, so a controller in any language runs it with an
+ONNX runtime alone:
 
-``obs [N, D] float32`` -> ``(obs - mean) * (1 / sqrt(var + 1e-8))`` -> clip to [-10, 10]
--> ``MatMul + Add`` and ``Tanh``/``Relu`` per hidden layer -> output layer -> ``Tanh``
-(SAC, DDPG) or ``Clip(-1, 1)`` (PPO) -> ``action [N, 3]``.
+* the paper's observation: ``obs [N, 5] float32`` -> normalisation (folded in as
+  constants) -> the actor MLP -> ``Tanh`` (SAC, DDPG) or ``Clip(-1, 1)`` (PPO) ->
+  ``action [N, 3]``;
+* a policy with features (history, direction estimate, residual base): inputs ``obs``
+  and the previous state ``state_pos [N, H, 3]``, ``state_force [N, H]``, ``state_psi [N]``,
+  ``state_t [N]`` (float64; :data:`STATE`); outputs ``action`` and ``next_state_*``, fed back
+  at the next call. The initial state is zeros with ``state_t = -1``: such a row starts an
+  episode (its history filled with the first observation), so rows may restart independently.
+  The layout is in the model's metadata (``flexdisassembly.state``, JSON).
 
-The observation normalisation is folded in as constants. ``D`` is 5 (the raw
-observation ``[ex, ey, ez, F, d]``) for the paper's observation; for a policy with
-features it is the feature vector's length, and the features' spec and the episode
-horizon are stored in the model's metadata (``flexdisassembly.features``,
-``flexdisassembly.horizon``), from which
-:class:`~flexdisassembly.deployment.onnx_policy.OnnxPolicy` rebuilds the numpy runtime
-that keeps the history and turns the action back to the world frame.
+The features are not re-written for ONNX: their own pure formulas
+(:mod:`flexdisassembly.agents.features`) are traced with
+:class:`~flexdisassembly.deployment.onnx_trace.OnnxNumpy`, an array module that records
+``onnx.helper`` nodes, in float64 as the numpy runtime computes them; the actor runs in
+float32.
 """
 
 from __future__ import annotations
@@ -25,12 +30,15 @@ from typing import Any
 
 import numpy as np
 
+from flexdisassembly.agents.features import make_features
 from flexdisassembly.agents.jax_backend.policy import CLIP_OBS, NORM_EPS, POLICY_FILE
 from flexdisassembly.agents.pretrained import resolve_run_dir
 from flexdisassembly.agents.run_config import RunConfig, is_finished
 from flexdisassembly.deployment.npz_policy import features_spec, read_arrays
+from flexdisassembly.deployment.onnx_trace import Graph, OnnxNumpy
 from flexdisassembly.extras import require
 from flexdisassembly.io import atomic_write_bytes
+from flexdisassembly.task import TaskConfig
 
 OPSET = 17
 IR_VERSION = 8  # onnxruntime >= 1.10 reads it
@@ -38,13 +46,15 @@ META_FEATURES = "flexdisassembly.features"
 META_HORIZON = "flexdisassembly.horizon"
 META_ALGO = "flexdisassembly.algo"
 META_SOURCE = "flexdisassembly.source"
+META_STATE = "flexdisassembly.state"
+META_TASK = "flexdisassembly.task"
 
 
-def policy_source(source: str | Path) -> tuple[dict[str, np.ndarray], int, str]:
-    """``policy.npz``'s arrays, the episode horizon and a name for a run folder,
-    ``pretrained:NAME`` or a ``policy.npz`` file."""
+def policy_source(source: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any], str]:
+    """``policy.npz``'s arrays, the run's task settings (those that differ from the defaults;
+    none for a bare ``policy.npz``) and a name, for a run folder, ``pretrained:NAME`` or a
+    ``policy.npz`` file."""
     text = str(source)
-    horizon = 50
     path = resolve_run_dir(text)  # pretrained:NAME or a path
     if path.is_dir():
         if not (path / "run.yaml").is_file():
@@ -53,7 +63,6 @@ def policy_source(source: str | Path) -> tuple[dict[str, np.ndarray], int, str]:
         rc = RunConfig.load(path)
         if not is_finished(path):
             raise FileNotFoundError(f"export: {str(path)!r} is not finished (no result.json); rerun its train command")
-        horizon = rc.task_config.horizon
         npz = path / POLICY_FILE
         if not npz.is_file():
             raise FileNotFoundError(f"export: {str(path)!r} has no {POLICY_FILE} (an SB3 run from before policy.npz was "
@@ -62,18 +71,43 @@ def policy_source(source: str | Path) -> tuple[dict[str, np.ndarray], int, str]:
         spec = rc.hyperparameters.get("features")
         if "features" not in arrays and spec and spec.get("type", "paper") != "paper":
             arrays["features"] = np.asarray(json.dumps(spec))
-        return arrays, horizon, path.name
+        return arrays, dict(rc.task), path.name
     if path.suffix == ".npz":
-        return read_arrays(path), horizon, path.name
+        return read_arrays(path), {}, path.name
     raise FileNotFoundError(f"export: {text!r} is neither a run folder, pretrained:NAME nor a policy.npz file")
 
 
-def build_model(arrays: dict[str, np.ndarray], horizon: int = 50, name: str = "policy") -> Any:
-    """The ONNX ``ModelProto`` of a ``policy.npz``'s arrays (checked with onnx.checker)."""
-    require("onnx")
-    import onnx
-    from onnx import TensorProto, helper, numpy_helper
+#: The feature state a graph with features carries between calls: name -> shape after the
+#: batch axis (``H``: the features' history length), all float64.
+STATE = (("pos", ("H", 3), "last H positions [ex, ey, ez] relative to G (m), newest first"),
+         ("force", ("H",), "last H sensed forces F (N), newest first"),
+         ("psi", (), "heading of the features' local frame (rad)"),
+         ("t", (), "steps since the episode start; < 0: a new episode (the initial state)"))
 
+
+def state_layout(features: Any) -> list[dict[str, Any]]:
+    """The state tensors of ``features``' graph: name, shape, dtype, initial value, meaning
+    (also the model's ``flexdisassembly.state`` metadata, JSON)."""
+    return [{"input": f"state_{name}", "output": f"next_state_{name}",
+             "shape": ["N"] + [features.history if d == "H" else d for d in dims], "dtype": "float64",
+             "initial": -1.0 if name == "t" else 0.0, "meaning": meaning} for name, dims, meaning in STATE]
+
+
+def _actor(xp: Any, x: Any, arrays: dict[str, np.ndarray]) -> Any:
+    """The deterministic actor of ``policy.npz`` on the traced input ``x`` (float32), normalisation folded in."""
+    stack = actor_layers(arrays)
+    if bool(arrays["normalize_observations"]):
+        inv_std = 1.0 / np.sqrt(np.asarray(arrays["obs_var"], np.float64) + NORM_EPS)
+        x = xp.clip((x - xp.asarray(arrays["obs_mean"], np.float32)) * xp.asarray(inv_std, np.float32), -CLIP_OBS, CLIP_OBS)
+    for i, layer in enumerate(stack):
+        x = x @ xp.asarray(layer["w"], np.float32) + xp.asarray(layer["b"], np.float32)
+        if i < len(stack) - 1:
+            x = xp.tanh(x) if str(arrays["activation"]) == "tanh" else x.unary("Relu")
+    return xp.tanh(x) if str(arrays["squash"]) == "tanh" else xp.clip(x, -1.0, 1.0)
+
+
+def actor_layers(arrays: dict[str, np.ndarray]) -> list[dict[str, np.ndarray]]:
+    """The actor's ``[{w, b}, ...]`` in order (the policy file's reader has checked them)."""
     layers: dict[int, dict[str, np.ndarray]] = {}
     for key, value in arrays.items():
         if key.startswith("actor/"):
@@ -81,62 +115,71 @@ def build_model(arrays: dict[str, np.ndarray], horizon: int = 50, name: str = "p
             layers.setdefault(int(idx), {})[part] = np.asarray(value, np.float32)
     if not layers:
         raise ValueError("policy.npz: no actor/<i>/w, actor/<i>/b arrays")
-    stack = [layers[i] for i in sorted(layers)]
-    in_dim = int(stack[0]["w"].shape[0])
+    return [layers[i] for i in sorted(layers)]
+
+
+def _trace(graph: Any, arrays: dict[str, np.ndarray], features: Any) -> list[Any]:
+    """Record the whole policy in ``graph``; returns the graph's outputs (action, then the next state)."""
+    xp = OnnxNumpy(graph)
+    obs = graph.input("obs", np.float32, (None, 5), "observation [ex, ey, ez, F, d] (m, N), float32")
+    action_doc = "normalised action in [-1, 1]^3 (x max_step = displacement, m), world frame, float32"
+    if features is None:
+        return [graph.output(_actor(xp, obs, arrays), "action", action_doc)]
+    layout = state_layout(features)
+    state = [graph.input(s["input"], np.float64, tuple(None if d == "N" else d for d in s["shape"]),
+                         f"{s['meaning']}; initial value {s['initial']:g}") for s in layout]
+    o = obs.astype(np.float64)  # the numpy features compute in float64
+    first = features.initial(o, xp)
+    later = features.pushed(*state, o, xp)
+    fresh = state[-1] < 0
+    state = [xp.where(fresh[(slice(None),) + (None,) * (a.ndim - 1)], a, b) for a, b in zip(first, later)]
+    local = _actor(xp, features.compute(*state, xp), arrays)
+    action = features.world(state[2], local.astype(np.float64), xp, state[0], state[3]).astype(np.float32)
+    outputs = [graph.output(action, "action", action_doc)]
+    return outputs + [graph.output(sym, s["output"], s["meaning"]) for sym, s in zip(state, layout)]
+
+
+def build_model(arrays: dict[str, np.ndarray], task: dict[str, Any] | None = None, name: str = "policy") -> Any:
+    """The ONNX ``ModelProto`` of a ``policy.npz``'s arrays, features and all (checked with onnx.checker).
+
+    ``task``: the run's task settings (kept in the metadata, ``flexdisassembly.task``, so
+    ``flexdis evaluate`` scores the file on its run's task; the horizon sets a features clock)."""
+    require("onnx")
+    import onnx
+    from onnx import helper
+
+    check_policy_arrays(arrays)
+    spec = features_spec(arrays)
+    task = dict(task or {})
+    horizon = TaskConfig.from_kwargs(**task).horizon  # checked: a misspelt setting is one line
+    features = make_features(spec, horizon)
+    graph = Graph()
+    outputs = _trace(graph, arrays, features)
+    proto = helper.make_graph(graph.nodes, f"flexdisassembly_{name}", graph.inputs, outputs,
+                              initializer=graph.initializers)
+    model = helper.make_model(proto, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="flexdisassembly")
+    model.ir_version = IR_VERSION
+    meta = {META_FEATURES: "" if spec is None else json.dumps(spec, sort_keys=True), META_HORIZON: str(int(horizon)),
+            META_ALGO: str(arrays["algo"]), META_SOURCE: name,
+            META_STATE: json.dumps([] if features is None else state_layout(features)),
+            META_TASK: json.dumps(task, sort_keys=True)}
+    for key, value in meta.items():
+        entry = model.metadata_props.add()
+        entry.key, entry.value = key, value
+    onnx.checker.check_model(model, full_check=True)
+    return model
+
+
+def check_policy_arrays(arrays: dict[str, np.ndarray]) -> None:
+    """The one checked policy-file reader's checks (finite values, shapes, activation) before export.
+
+    The single call site for the trust part's checked reader; until it lands, the
+    activation and squash (the two values the graph is built from by name) are refused here."""
     activation, squash = str(arrays["activation"]), str(arrays["squash"])
     if activation not in ("relu", "tanh"):
         raise ValueError(f"policy.npz: activation {activation!r}; allowed: relu, tanh")
     if squash not in ("tanh", "clip"):
         raise ValueError(f"policy.npz: squash {squash!r}; allowed: tanh, clip")
-
-    inits, nodes = [], []
-
-    def const(cname: str, value: np.ndarray) -> str:
-        inits.append(numpy_helper.from_array(np.asarray(value, np.float32), cname))
-        return cname
-
-    x = "obs"
-    if bool(arrays["normalize_observations"]):
-        mean = np.asarray(arrays["obs_mean"], np.float64)
-        inv_std = 1.0 / np.sqrt(np.asarray(arrays["obs_var"], np.float64) + NORM_EPS)
-        nodes.append(helper.make_node("Sub", [x, const("obs_mean", mean)], ["centred"]))
-        nodes.append(helper.make_node("Mul", ["centred", const("obs_inv_std", inv_std)], ["scaled"]))
-        nodes.append(helper.make_node("Clip", ["scaled", const("clip_lo", np.float32(-CLIP_OBS)),
-                                               const("clip_hi", np.float32(CLIP_OBS))], ["normalised"]))
-        x = "normalised"
-    act_op = "Relu" if activation == "relu" else "Tanh"
-    for i, layer in enumerate(stack):
-        nodes.append(helper.make_node("MatMul", [x, const(f"w{i}", layer["w"])], [f"mm{i}"]))
-        nodes.append(helper.make_node("Add", [f"mm{i}", const(f"b{i}", layer["b"])], [f"z{i}"]))
-        x = f"z{i}"
-        if i < len(stack) - 1:
-            nodes.append(helper.make_node(act_op, [x], [f"h{i}"]))
-            x = f"h{i}"
-    if squash == "tanh":
-        nodes.append(helper.make_node("Tanh", [x], ["action"]))
-    else:
-        nodes.append(helper.make_node("Clip", [x, const("act_lo", np.float32(-1.0)), const("act_hi", np.float32(1.0))],
-                                      ["action"]))
-    spec = features_spec(arrays)
-    what = "[ex, ey, ez, F, d] (m, N)" if spec is None else f"the {spec['type']} feature vector ({in_dim} values)"
-    graph = helper.make_graph(
-        nodes, f"flexdisassembly_{name}",
-        [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["N", in_dim])],
-        [helper.make_tensor_value_info("action", TensorProto.FLOAT, ["N", 3])],
-        initializer=inits,
-    )
-    graph.input[0].doc_string = f"observation: {what}, float32"
-    graph.output[0].doc_string = "normalised action in [-1, 1]^3 (x max_step = displacement, m)" + (
-        "" if spec is None else ", in the features' local frame")
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="flexdisassembly")
-    model.ir_version = IR_VERSION
-    meta = {META_FEATURES: "" if spec is None else json.dumps(spec, sort_keys=True), META_HORIZON: str(int(horizon)),
-            META_ALGO: str(arrays["algo"]), META_SOURCE: name}
-    for key, value in meta.items():
-        entry = model.metadata_props.add()
-        entry.key, entry.value = key, value
-    onnx.checker.check_model(model)
-    return model
 
 
 def export_onnx(source: str | Path, out: str | Path) -> dict[str, Any]:
@@ -145,9 +188,9 @@ def export_onnx(source: str | Path, out: str | Path) -> dict[str, Any]:
     out = Path(out)
     if out.suffix != ".onnx":
         raise ValueError(f"--out: {str(out)!r} must end in .onnx")
-    arrays, horizon, name = policy_source(source)
-    model = build_model(arrays, horizon, name)
+    arrays, task, name = policy_source(source)
+    model = build_model(arrays, task, name)
     atomic_write_bytes(out, model.SerializeToString())
     spec = features_spec(arrays)
-    return {"out": str(out), "input_dim": int(model.graph.input[0].type.tensor_type.shape.dim[1].dim_value),
-            "features": spec, "algo": str(arrays["algo"]), "bytes": out.stat().st_size}
+    return {"out": str(out), "inputs": [i.name for i in model.graph.input], "features": spec,
+            "algo": str(arrays["algo"]), "bytes": out.stat().st_size}

@@ -1,11 +1,10 @@
-"""An exported ``.onnx`` policy as a batched policy: onnxruntime plus the small numpy
-runtime that features need.
+"""An exported ``.onnx`` policy as a batched policy: onnxruntime and the graph's state.
 
-A memoryless graph maps the raw observation to the action and nothing else runs. A
-graph with features (metadata ``flexdisassembly.features``) takes the feature vector;
-this class keeps the feature state (:mod:`flexdisassembly.agents.features`: the last
-positions and forces, the heading) between calls, feeds the graph and turns its action
-back to the world frame. ``reset(n)`` starts new episodes.
+The graph is the whole policy (:mod:`flexdisassembly.deployment.onnx_export`): a
+memoryless one maps ``obs`` to ``action``; one with features also takes its previous
+state tensors and returns the next ones, which this class keeps between calls, as any
+controller running the file would. ``reset(n)`` sets the state to its initial value (the
+model's ``flexdisassembly.state`` metadata) for ``n`` new episodes.
 """
 
 from __future__ import annotations
@@ -16,8 +15,14 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.agents.features import make_features
+from flexdisassembly.deployment.onnx_export import META_FEATURES, META_HORIZON, META_STATE, META_TASK
 from flexdisassembly.extras import require
+
+
+def initial_state(layout: list[dict[str, Any]], n: int) -> dict[str, np.ndarray]:
+    """The state inputs of ``layout`` (the ``flexdisassembly.state`` metadata) for ``n`` new episodes."""
+    return {s["input"]: np.full([n if d == "N" else int(d) for d in s["shape"]], float(s["initial"]), s["dtype"])
+            for s in layout}
 
 
 class OnnxPolicy:
@@ -40,25 +45,29 @@ class OnnxPolicy:
         opts.inter_op_num_threads = 1
         self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
         meta = self.session.get_modelmeta().custom_metadata_map
-        spec_text = meta.get("flexdisassembly.features", "")
-        self.spec = json.loads(spec_text) if spec_text else None
-        self.features = make_features(self.spec, int(meta.get("flexdisassembly.horizon", "50")))
-        self.input = self.session.get_inputs()[0].name
-        self.input_dim = int(self.session.get_inputs()[0].shape[1])
+        self.spec = json.loads(meta[META_FEATURES]) if meta.get(META_FEATURES) else None
+        self.horizon = int(meta.get(META_HORIZON, "50"))
+        self.layout = json.loads(meta.get(META_STATE, "[]"))
+        self.task = json.loads(meta.get(META_TASK, "{}"))  # the run's task settings (those not default)
+        inputs = self.session.get_inputs()
+        if inputs[0].name != "obs" or inputs[0].shape[1] != 5 or len(inputs) != 1 + len(self.layout):
+            raise ValueError(f"policy: {path.name} takes {[(i.name, i.shape) for i in inputs]}, not obs [N, 5] and "
+                             f"its state: exported by an older flexdisassembly (features outside the graph); "
+                             f"export it again with flexdis export")
+        self.input_dim = 5
         self.name = path.name
-        self._fresh = True
+        self.state: dict[str, np.ndarray] = {}
 
     def reset(self, n: int) -> None:
-        self._fresh = True
-
-    def net(self, x: np.ndarray) -> np.ndarray:
-        """The graph alone: inputs ``(n, input_dim)`` -> actions ``(n, 3)``."""
-        return self.session.run(None, {self.input: np.ascontiguousarray(x, dtype=np.float32)})[0]
+        self.state = initial_state(self.layout, int(n))
 
     def __call__(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
-        obs = np.asarray(obs, dtype=np.float32)
-        if self.features is None:
-            return self.net(obs)
-        x = self.features.reset(obs) if self._fresh else self.features.push(obs)
-        self._fresh = False
-        return self.features.to_world(self.net(x))
+        obs = np.ascontiguousarray(obs, dtype=np.float32)
+        if self.layout and not self.state:
+            self.reset(len(obs))
+        elif self.layout and len(self.state["state_t"]) != len(obs):
+            raise ValueError(f"obs: a batch of {len(obs)} rows, but the state holds {len(self.state['state_t'])}; "
+                             f"call reset({len(obs)}) first")
+        action, *next_state = self.session.run(None, {"obs": obs, **self.state})
+        self.state = {s["input"]: value for s, value in zip(self.layout, next_state)}
+        return action

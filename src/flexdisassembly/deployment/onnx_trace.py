@@ -1,0 +1,335 @@
+"""numpy's array functions over ONNX nodes: the feature formulas traced into a graph.
+
+The agents' observation features (:mod:`flexdisassembly.agents.features`) are pure
+functions of an array module ``xp`` (numpy for evaluation, jax.numpy inside the jitted
+rollout). :class:`OnnxNumpy` is a third such module: called with it, the same functions
+record ``onnx.helper`` nodes instead of computing, so an exported graph runs the
+features' own formulas, never a hand-made copy of them. Only the subset of numpy the
+features and the actor use is here (a missing one is an ``AttributeError`` at export,
+never a silent difference), with numpy's dtype promotion and broadcasting; the batch
+axis, the first, is the one dynamic dimension (``None`` in a shape).
+
+One function has no ONNX operator of the same precision: ``arctan2``. ONNX has no Atan2,
+and onnxruntime's Atan has no float64 kernel; it is built from the float32 Atan with the
+quadrant fix-up, refined by one Newton step in float64 (error below 1e-15 rad).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+_N = 1_000_003  # stands for the batch axis while numpy works out a broadcast shape
+
+
+def _broadcast(*shapes: tuple) -> tuple:
+    out = np.broadcast_shapes(*(tuple(_N if d is None else d for d in s) for s in shapes))
+    return tuple(None if d == _N else d for d in out)
+
+
+class Graph:
+    """The nodes and constants of one graph being traced."""
+
+    def __init__(self) -> None:
+        from onnx import helper, numpy_helper
+
+        self.helper, self.numpy_helper = helper, numpy_helper
+        self.nodes: list[Any] = []
+        self.initializers: list[Any] = []
+        self.inputs: list[Any] = []
+        self.batch: str | None = None  # int64 [1]: the batch size, from the first input
+        self._count = 0
+
+    def fresh(self, stem: str) -> str:
+        self._count += 1
+        return f"{stem}_{self._count}"
+
+    def node(self, op: str, inputs: Sequence[str], **attrs: Any) -> str:
+        out = self.fresh(op.lower())
+        self.nodes.append(self.helper.make_node(op, list(inputs), [out], **attrs))
+        return out
+
+    def const(self, value: Any, dtype: Any = None) -> Sym:
+        array = np.asarray(value, dtype=dtype)
+        name = self.fresh("c")
+        self.initializers.append(self.numpy_helper.from_array(array, name))
+        return Sym(self, name, array.shape, array.dtype)
+
+    def ints(self, values: Sequence[int]) -> str:
+        return self.const(np.asarray(values, np.int64)).name
+
+    def input(self, name: str, dtype: Any, shape: tuple, doc: str = "") -> Sym:
+        """A graph input (``None`` in ``shape``: the batch axis, named ``N``)."""
+        dtype = np.dtype(dtype)
+        info = self.helper.make_tensor_value_info(name, self.helper.np_dtype_to_tensor_dtype(dtype),
+                                                  ["N" if d is None else d for d in shape])
+        info.doc_string = doc
+        self.inputs.append(info)
+        sym = Sym(self, name, tuple(shape), dtype)
+        if self.batch is None and shape and shape[0] is None:
+            self.batch = self.node("Slice", [self.node("Shape", [name]), self.ints([0]), self.ints([1])])
+        return sym
+
+    def output(self, sym: Sym, name: str, doc: str = "") -> Any:
+        """``sym`` as the graph output ``name`` (an Identity node names it)."""
+        self.nodes.append(self.helper.make_node("Identity", [sym.name], [name]))
+        info = self.helper.make_tensor_value_info(name, self.helper.np_dtype_to_tensor_dtype(sym.dtype),
+                                                  ["N" if d is None else d for d in sym.shape])
+        info.doc_string = doc
+        return info
+
+
+class Sym:
+    """A traced array: a tensor of the graph with a static shape (batch axis ``None``) and a numpy dtype."""
+
+    __array_priority__ = 1000  # numpy scalars and arrays on the left defer to Sym's operators
+
+    def __init__(self, graph: Graph, name: str, shape: tuple, dtype: Any):
+        self.g, self.name, self.shape, self.dtype = graph, name, tuple(shape), np.dtype(dtype)
+
+    @property
+    def ndim(self) -> int:
+        return len(self.shape)
+
+    def __bool__(self) -> bool:
+        raise TypeError("a traced array has no truth value (the formula branches on data: use xp.where)")
+
+    def _new(self, op: str, inputs: Sequence[str], shape: tuple, dtype: Any, **attrs: Any) -> Sym:
+        return Sym(self.g, self.g.node(op, inputs, **attrs), shape, dtype)
+
+    def astype(self, dtype: Any) -> Sym:
+        dtype = np.dtype(dtype)
+        if dtype == self.dtype:
+            return self
+        return self._new("Cast", [self.name], self.shape, dtype, to=self.g.helper.np_dtype_to_tensor_dtype(dtype))
+
+    def reshape(self, *shape: Any) -> Sym:
+        shape = tuple(shape[0]) if len(shape) == 1 and isinstance(shape[0], (tuple, list)) else tuple(shape)
+        if sum(d is None for d in shape) > 1:
+            raise ValueError(f"reshape: at most one batch axis, got {shape}")
+        return self._new("Reshape", [self.name, self.g.ints([-1 if d is None else d for d in shape])], shape, self.dtype)
+
+    def unary(self, op: str) -> Sym:
+        return self._new(op, [self.name], self.shape, self.dtype)
+
+    def __neg__(self) -> Sym:
+        return self.unary("Neg")
+
+    def __getitem__(self, key: Any) -> Sym:
+        if isinstance(key, Sym):  # integer-array indexing of the first axis
+            return self._new("Gather", [self.name, key.name], key.shape + self.shape[1:], self.dtype, axis=0)
+        return _basic_index(self, key if isinstance(key, tuple) else (key,))
+
+    # arithmetic and comparisons, with numpy's promotion and broadcasting
+    def __add__(self, o): return binary("Add", self, o)
+    def __radd__(self, o): return binary("Add", o, self)
+    def __sub__(self, o): return binary("Sub", self, o)
+    def __rsub__(self, o): return binary("Sub", o, self)
+    def __mul__(self, o): return binary("Mul", self, o)
+    def __rmul__(self, o): return binary("Mul", o, self)
+    def __truediv__(self, o): return binary("Div", self, o)
+    def __rtruediv__(self, o): return binary("Div", o, self)
+    def __matmul__(self, o): return binary("MatMul", self, o)
+    def __lt__(self, o): return binary("Less", self, o, boolean=True)
+    def __le__(self, o): return binary("LessOrEqual", self, o, boolean=True)
+    def __gt__(self, o): return binary("Greater", self, o, boolean=True)
+    def __ge__(self, o): return binary("GreaterOrEqual", self, o, boolean=True)
+    def __and__(self, o): return binary("And", self, o, boolean=True)
+    def __or__(self, o): return binary("Or", self, o, boolean=True)
+
+    def __pow__(self, power: Any) -> Sym:
+        if power != 2:
+            raise NotImplementedError(f"power: only ** 2 is traced, got ** {power!r}")
+        return self * self
+
+
+def lift(graph: Graph, value: Any, like: Any = None) -> Sym:
+    """``value`` as a traced array: a Python scalar takes ``like``'s dtype as numpy would (weak scalars)."""
+    if isinstance(value, Sym):
+        return value
+    if isinstance(value, (bool, int, float)) and isinstance(like, Sym):
+        return graph.const(value, np.result_type(like.dtype, value))
+    return graph.const(value)
+
+
+def promote(*syms: Sym) -> list[Sym]:
+    """``syms`` cast to their common numpy dtype."""
+    dtype = np.result_type(*(s.dtype for s in syms))
+    return [s.astype(dtype) for s in syms]
+
+
+def binary(op: str, a: Any, b: Any, boolean: bool = False) -> Sym:
+    graph = a.g if isinstance(a, Sym) else b.g
+    a, b = lift(graph, a, b), lift(graph, b, a)
+    if op in ("And", "Or"):
+        a, b = a.astype(bool), b.astype(bool)
+    else:
+        a, b = promote(a, b)
+    if op == "MatMul":
+        shape = a.shape[:-1] + b.shape[-1:]
+    else:
+        shape = _broadcast(a.shape, b.shape)
+    return Sym(graph, graph.node(op, [a.name, b.name]), shape, np.dtype(bool) if boolean else a.dtype)
+
+
+def _basic_index(x: Sym, key: tuple) -> Sym:
+    """``x[key]`` for ints, slices of step 1, ``None`` and one ``...``: Slice, Squeeze, Unsqueeze."""
+    real = sum(k is not None and k is not Ellipsis for k in key)
+    if key.count(Ellipsis) > 1 or real > x.ndim:
+        raise IndexError(f"index {key!r} does not fit a {x.ndim}-d array")
+    at = key.index(Ellipsis) if Ellipsis in key else len(key)
+    key = key[:at] + (slice(None),) * (x.ndim - real) + key[at + 1:]
+    starts, ends, axes, squeeze, unsqueeze, shape = [], [], [], [], [], []
+    axis = 0
+    for k in key:
+        if k is None:
+            unsqueeze.append(len(shape))
+            shape.append(1)
+            continue
+        dim = x.shape[axis]
+        if k != slice(None):
+            if dim is None:
+                raise IndexError("the batch axis can only be taken whole (:) or through ...")
+            if isinstance(k, slice):
+                lo, hi, step = k.indices(dim)
+                if step != 1:
+                    raise IndexError(f"slice step {step}: only step 1 is traced")
+                starts.append(lo), ends.append(max(hi, lo)), axes.append(axis)
+                shape.append(max(hi - lo, 0))
+            else:
+                i = int(k) % dim if -dim <= int(k) < dim else None
+                if i is None:
+                    raise IndexError(f"index {k} is out of range for an axis of {dim}")
+                starts.append(i), ends.append(i + 1), axes.append(axis), squeeze.append(axis)
+        else:
+            shape.append(dim)
+        axis += 1
+    g, name = x.g, x.name
+    if axes:
+        name = g.node("Slice", [name, g.ints(starts), g.ints(ends), g.ints(axes)])
+    if squeeze:
+        name = g.node("Squeeze", [name, g.ints(squeeze)])
+    if unsqueeze:
+        name = g.node("Unsqueeze", [name, g.ints(unsqueeze)])
+    return Sym(g, name, tuple(shape), x.dtype)
+
+
+def _axis(axis: int, ndim: int) -> int:
+    if not -ndim <= axis < ndim:
+        raise ValueError(f"axis {axis} is out of range for {ndim} dimensions")
+    return axis % ndim
+
+
+class OnnxNumpy:
+    """The ``xp`` that traces: the numpy functions the features and the actor call."""
+
+    float32, float64, int32, int64 = np.float32, np.float64, np.int32, np.int64
+    inf, pi = np.inf, np.pi
+
+    def __init__(self, graph: Graph):
+        self.g = graph
+
+    def asarray(self, value: Any, dtype: Any = None) -> Sym:
+        if isinstance(value, Sym):
+            return value if dtype is None else value.astype(dtype)
+        return self.g.const(value, dtype)
+
+    # elementwise
+    def cos(self, x): return x.unary("Cos")
+    def sin(self, x): return x.unary("Sin")
+    def sqrt(self, x): return x.unary("Sqrt")
+    def log(self, x): return x.unary("Log")
+    def abs(self, x): return x.unary("Abs")
+    def sign(self, x): return x.unary("Sign")
+    def tanh(self, x): return x.unary("Tanh")
+    def maximum(self, a, b): return binary("Max", a, b)
+    def minimum(self, a, b): return binary("Min", a, b)
+
+    def clip(self, x: Sym, lo: Any, hi: Any) -> Sym:
+        lo_c, hi_c = lift(self.g, lo, x), lift(self.g, hi, x)
+        if lo_c.shape or hi_c.shape:
+            return self.minimum(self.maximum(x, lo_c), hi_c)
+        x, lo_c, hi_c = promote(x, lo_c, hi_c)
+        return x._new("Clip", [x.name, lo_c.name, hi_c.name], x.shape, x.dtype)
+
+    def where(self, cond: Sym, a: Any, b: Any) -> Sym:
+        if not isinstance(a, Sym) and not isinstance(b, Sym):
+            dtype = np.result_type(a, b)
+            a, b = self.g.const(a, dtype), self.g.const(b, dtype)
+        a, b = lift(self.g, a, b), lift(self.g, b, a)
+        a, b = promote(a, b)
+        shape = _broadcast(cond.shape, a.shape, b.shape)
+        return cond._new("Where", [cond.astype(bool).name, a.name, b.name], shape, a.dtype)
+
+    def arctan2(self, y: Sym, x: Sym) -> Sym:
+        """atan2 in float64 (module docstring): float32 Atan with the quadrant fix-up, one Newton step."""
+        y, x = promote(y, x)
+        rough = self.asarray(y / x, np.float32).unary("Atan").astype(y.dtype)  # NaN where x == 0: not selected
+        pi = np.pi
+        axis_value = self.where(y > 0, pi / 2, self.where(y < 0, -pi / 2, 0.0))
+        rough = self.where(x > 0, rough, self.where(x < 0, self.where(y >= 0, rough + pi, rough - pi), axis_value))
+        c, s = self.cos(rough), self.sin(rough)
+        # y cos t - x sin t = r sin(theta - t) and x cos t + y sin t = r cos(theta - t): one Newton step on theta
+        step = (y * c - x * s) / (x * c + y * s)
+        return self.where(self.abs(x) + self.abs(y) > 0, rough + step, 0.0)
+
+    # shapes
+    def stack(self, xs: Sequence[Any], axis: int = 0) -> Sym:
+        xs = promote(*(lift(self.g, x) for x in xs))
+        shape = _broadcast(*(x.shape for x in xs))
+        if any(x.shape != shape for x in xs):
+            raise ValueError(f"stack: shapes differ, {[x.shape for x in xs]}")
+        axis = _axis(axis, len(shape) + 1)
+        parts = [self.g.node("Unsqueeze", [x.name, self.g.ints([axis])]) for x in xs]
+        return Sym(self.g, self.g.node("Concat", parts, axis=axis), shape[:axis] + (len(xs),) + shape[axis:], xs[0].dtype)
+
+    def concatenate(self, xs: Sequence[Any], axis: int = 0) -> Sym:
+        xs = promote(*(lift(self.g, x) for x in xs))
+        axis = _axis(axis, xs[0].ndim)
+        sizes = [x.shape[axis] for x in xs]
+        shape = list(xs[0].shape)
+        shape[axis] = None if None in sizes else sum(sizes)
+        return Sym(self.g, self.g.node("Concat", [x.name for x in xs], axis=axis), tuple(shape), xs[0].dtype)
+
+    def repeat(self, x: Sym, repeats: int, axis: int) -> Sym:
+        axis = _axis(axis, x.ndim)
+        if x.shape[axis] != 1:
+            raise NotImplementedError("repeat: only an axis of length 1 is traced (it is a Tile)")
+        reps = [1] * x.ndim
+        reps[axis] = int(repeats)
+        shape = x.shape[:axis] + (int(repeats),) + x.shape[axis + 1:]
+        return x._new("Tile", [x.name, self.g.ints(reps)], shape, x.dtype)
+
+    def _filled(self, shape_name: str, shape: tuple, dtype: Any) -> Sym:
+        value = self.g.numpy_helper.from_array(np.zeros(1, dtype=dtype))
+        return Sym(self.g, self.g.node("ConstantOfShape", [shape_name], value=value), shape, dtype)
+
+    def zeros(self, shape: Any, dtype: Any = np.float64) -> Sym:
+        shape = tuple(shape) if isinstance(shape, (tuple, list)) else (shape,)
+        if None not in shape:
+            return self.g.const(np.zeros(shape, dtype))
+        if shape.index(None) != 0 or shape.count(None) > 1 or self.g.batch is None:
+            raise ValueError(f"zeros: only the first axis may be the batch axis, got {shape}")
+        name = self.g.node("Concat", [self.g.batch, self.g.ints(shape[1:])], axis=0) if len(shape) > 1 else self.g.batch
+        return self._filled(name, shape, dtype)
+
+    def zeros_like(self, x: Sym) -> Sym:
+        return self._filled(self.g.node("Shape", [x.name]), x.shape, x.dtype)
+
+    # reductions
+    def _reduce(self, op: str, x: Sym, axis: int, keepdims: bool, as_input: bool = False) -> Sym:
+        axis = _axis(axis, x.ndim)
+        shape = x.shape[:axis] + ((1,) if keepdims else ()) + x.shape[axis + 1:]
+        if as_input:  # ReduceSum takes its axes as an input from opset 13, the others from opset 18
+            return x._new(op, [x.name, self.g.ints([axis])], shape, x.dtype, keepdims=int(keepdims))
+        return x._new(op, [x.name], shape, x.dtype, axes=[axis], keepdims=int(keepdims))
+
+    def sum(self, x, axis=-1, keepdims=False): return self._reduce("ReduceSum", x, axis, keepdims, as_input=True)
+    def min(self, x, axis=-1, keepdims=False): return self._reduce("ReduceMin", x, axis, keepdims)
+    def max(self, x, axis=-1, keepdims=False): return self._reduce("ReduceMax", x, axis, keepdims)
+    def mean(self, x, axis=-1, keepdims=False): return self._reduce("ReduceMean", x, axis, keepdims)
+
+    def argmin(self, x: Sym, axis: int = -1) -> Sym:
+        axis = _axis(axis, x.ndim)  # the first minimum, as numpy (select_last_index=0)
+        return x._new("ArgMin", [x.name], x.shape[:axis] + x.shape[axis + 1:], np.int64, axis=axis, keepdims=0)
