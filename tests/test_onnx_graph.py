@@ -133,3 +133,29 @@ def test_an_onnx_file_exported_before_the_state_was_in_the_graph_is_refused_by_n
     onnx.save(model, tmp_path / "old.onnx")
     with pytest.raises(ValueError, match="export it again"):
         load_policy(tmp_path / "old.onnx")
+    (tmp_path / "bad.onnx").write_text("not a model")
+    with pytest.raises(ValueError, match=r"^policy: bad.onnx is not a readable ONNX model \("):
+        load_policy(tmp_path / "bad.onnx")
+
+
+def test_traced_arctan2_matches_numpy_in_every_quadrant_and_on_the_axes():
+    """ONNX has no Atan2 and onnxruntime no float64 Atan: the composed one is as exact as numpy's."""
+    import onnxruntime as ort
+    from onnx import helper
+
+    from flexdisassembly.deployment.onnx_trace import Graph, OnnxNumpy
+
+    g = Graph()
+    xp = OnnxNumpy(g)
+    y, x = g.input("y", np.float64, (None,)), g.input("x", np.float64, (None,))
+    model = helper.make_model(helper.make_graph(g.nodes, "atan2", g.inputs, [g.output(xp.arctan2(y, x), "angle")],
+                                                initializer=g.initializers),
+                              opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    rng = np.random.default_rng(0)
+    ys = np.concatenate([rng.normal(0, 1, 2000), [0.0, 1.0, -1.0, 0.0, 0.0, 1e-12, -3.0], rng.normal(0, 1e-3, 50)])
+    xs = np.concatenate([rng.normal(0, 1, 2000), [1.0, 0.0, 0.0, -1.0, 0.0, -1.0, 1e-12], rng.normal(0, 1e-3, 50)])
+    got = ort.InferenceSession(model.SerializeToString(), providers=["CPUExecutionProvider"]).run(
+        None, {"y": ys, "x": xs})[0]
+    assert got.dtype == np.float64
+    assert np.abs(got - np.arctan2(ys, xs)).max() <= 1e-14

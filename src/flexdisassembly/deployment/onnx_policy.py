@@ -43,7 +43,11 @@ class OnnxPolicy:
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = int(threads)
         opts.inter_op_num_threads = 1
-        self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        try:
+            self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # noqa: BLE001  onnxruntime's InvalidProtobuf, Fail, InvalidGraph ...
+            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise ValueError(f"policy: {path.name} is not a readable ONNX model ({reason})") from None
         meta = self.session.get_modelmeta().custom_metadata_map
         self.spec = json.loads(meta[META_FEATURES]) if meta.get(META_FEATURES) else None
         self.horizon = int(meta.get(META_HORIZON, "50"))
