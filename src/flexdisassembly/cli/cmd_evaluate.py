@@ -38,7 +38,8 @@ def find_runs(paths: list[str]) -> list[Path]:
     runs: list[Path] = []
     for p in map(resolve_run_dir, paths):
         if p.is_file():
-            raise NotADirectoryError(f"runs: {str(p)!r} is a file; give run folders (or folders holding them) or an exported .onnx file")
+            raise NotADirectoryError(f"runs: {str(p)!r} is a file; give run folders (or folders holding them) "
+                                     "or an exported .onnx file")
         if (p / "run.yaml").is_file():
             runs.append(p)
         elif p.is_dir():

@@ -18,7 +18,8 @@ def run(args) -> int:
     if info["features"] is None:
         inputs = "input obs [N, 5] = [ex, ey, ez, F, d] -> output action [N, 3] in [-1, 1]"
     else:
-        inputs = (f"inputs obs [N, 5] and the {info['features']['type']} features' state ({', '.join(info['inputs'][1:])}; "
+        state = ", ".join(info["inputs"][1:])
+        inputs = (f"inputs obs [N, 5] and the {info['features']['type']} features' state ({state}; "
                   "initial: zeros, state_t = -1) -> outputs action [N, 3] in [-1, 1] and next_state_*")
     print(f"wrote {info['out']} ({info['bytes']:,} bytes, {info['algo']}): {inputs}")
     return 0

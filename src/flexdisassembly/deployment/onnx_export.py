@@ -98,7 +98,8 @@ def _actor(xp: Any, x: Any, arrays: dict[str, np.ndarray]) -> Any:
     stack = actor_layers(arrays)
     if bool(arrays["normalize_observations"]):
         inv_std = 1.0 / np.sqrt(np.asarray(arrays["obs_var"], np.float64) + NORM_EPS)
-        x = xp.clip((x - xp.asarray(arrays["obs_mean"], np.float32)) * xp.asarray(inv_std, np.float32), -CLIP_OBS, CLIP_OBS)
+        mean, scale = xp.asarray(arrays["obs_mean"], np.float32), xp.asarray(inv_std, np.float32)
+        x = xp.clip((x - mean) * scale, -CLIP_OBS, CLIP_OBS)
     for i, layer in enumerate(stack):
         x = x @ xp.asarray(layer["w"], np.float32) + xp.asarray(layer["b"], np.float32)
         if i < len(stack) - 1:

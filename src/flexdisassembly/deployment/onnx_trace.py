@@ -108,7 +108,8 @@ class Sym:
         shape = tuple(shape[0]) if len(shape) == 1 and isinstance(shape[0], (tuple, list)) else tuple(shape)
         if sum(d is None for d in shape) > 1:
             raise ValueError(f"reshape: at most one batch axis, got {shape}")
-        return self._new("Reshape", [self.name, self.g.ints([-1 if d is None else d for d in shape])], shape, self.dtype)
+        target = self.g.ints([-1 if d is None else d for d in shape])
+        return self._new("Reshape", [self.name, target], shape, self.dtype)
 
     def unary(self, op: str) -> Sym:
         return self._new(op, [self.name], self.shape, self.dtype)
@@ -148,7 +149,7 @@ def lift(graph: Graph, value: Any, like: Any = None) -> Sym:
     """``value`` as a traced array: a Python scalar takes ``like``'s dtype as numpy would (weak scalars)."""
     if isinstance(value, Sym):
         return value
-    if isinstance(value, (bool, int, float)) and isinstance(like, Sym):
+    if isinstance(value, (bool, int, float)) and not isinstance(value, np.generic) and isinstance(like, Sym):
         return graph.const(value, np.result_type(like.dtype, value))
     return graph.const(value)
 
@@ -282,7 +283,8 @@ class OnnxNumpy:
             raise ValueError(f"stack: shapes differ, {[x.shape for x in xs]}")
         axis = _axis(axis, len(shape) + 1)
         parts = [self.g.node("Unsqueeze", [x.name, self.g.ints([axis])]) for x in xs]
-        return Sym(self.g, self.g.node("Concat", parts, axis=axis), shape[:axis] + (len(xs),) + shape[axis:], xs[0].dtype)
+        out = shape[:axis] + (len(xs),) + shape[axis:]
+        return Sym(self.g, self.g.node("Concat", parts, axis=axis), out, xs[0].dtype)
 
     def concatenate(self, xs: Sequence[Any], axis: int = 0) -> Sym:
         xs = promote(*(lift(self.g, x) for x in xs))
