@@ -17,6 +17,7 @@ from flexdisassembly.envs.simulators import add_simulator_option, simulator_fact
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
 from flexdisassembly.extras import require
 from flexdisassembly.io import atomic_write_json
+from flexdisassembly.robot.feasibility import shipped_map
 from flexdisassembly.task import TaskConfig
 
 
@@ -45,11 +46,17 @@ def run(args) -> int:
         policy = apply_shield(make_controller(args.name, cfg), args, cfg)
         metrics, ro = evaluate_policy(policy, scen, args.episodes, seed=args.seed, config=cfg, make_env=make_env)
         metrics["max_force"] = float(ro.force.max())
+        if args.sim == "mujoco":  # the robot's limits: infeasible elements are not the controller's failures
+            metrics.update(shipped_map().scored(scen, ro.k, ro.phi_deg, ro.success))
         results[scen.name] = metrics
     cols = ["scenario", "success_rate", "mean_reward", "mean_force (N)", "peak_force (N)", "max force (N)", "ratio to ideal",
             "ratio to deg45", "steps to extr."]
     rows = [[name, m["success_rate"], m["mean_reward"], m["mean_force"], m["peak_force"], m["max_force"], m["force_ratio_ideal"],
              m["force_ratio_deg45"], m["steps_to_extraction"]] for name, m in results.items()]
+    if args.sim == "mujoco":
+        cols += ["robot", "success (feasible)"]
+        rows = [r + [m["robot"], "-" if m["success_rate_feasible"] is None else m["success_rate_feasible"]]
+                for r, m in zip(rows, results.values())]
     shield = "" if args.shield is None else f", shield {args.shield:g} N"
     print_table(f"baseline {args.name}{shield} on {args.sim}, {args.episodes} episodes, seed {args.seed}", cols, rows)
     if args.json:

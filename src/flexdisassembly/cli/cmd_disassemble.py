@@ -112,11 +112,12 @@ def run(args) -> int:
         if progress is not None:
             progress.stop()
     rows = [[p.index, p.kind, f"{p.k:g}", f"{p.phi_deg:+g}", p.station, p.status, "yes" if p.success else "no",
-             p.retries, p.peak_force, p.mean_force, p.extraction_time_s, p.time_s] for p in result.points]
+             p.retries, p.peak_force, p.mean_force, p.extraction_time_s, p.time_s, p.robot] for p in result.points]
     print_table(f"{config.name} door, {args.seal} seal, local planner {result.local_planner}: per grasp point",
                 ["point", "kind", "k", "phi", "station", "outcome", "success", "retries", "peak F (N)", "mean F (N)",
-                 "extraction (s)", "time (s)"], rows)
+                 "extraction (s)", "time (s)", "robot"], rows)
     door_rows = [["points removed", f"{result.points_removed}/{n}"],
+                 ["points the arm cannot hold (robot map, not scored)", str(result.points_infeasible)],
                  ["fraction of seal removed", f"{result.fraction_removed:.3f}"]]
     if result.attachments_total is not None:
         door_rows.append(["attachments left", f"{result.attachments_left}/{result.attachments_total}"])

@@ -15,6 +15,7 @@ from flexdisassembly.evaluation.metrics import THRESHOLDS_DEG
 from flexdisassembly.evaluation.runs import aggregate, evaluate_run
 from flexdisassembly.extras import require
 from flexdisassembly.io import atomic_write_json
+from flexdisassembly.robot.feasibility import shipped_map
 
 
 def register(sub) -> None:
@@ -96,6 +97,10 @@ def run(args) -> int:
     # runs trained with the same seed are one sample, not several: averaged into one per seed
     summary = {f"{g} | test {t}": aggregate([mean_metrics(ms) for ms in by_seed.values()])
                for (g, t), by_seed in groups.items()}
+    # on the robot, elements its joints cannot hold are marked and not scored as the policy's failures
+    robot = {t.name: shipped_map().label(t) for t in tests} if args.sim == "mujoco" else {}
+    for g, t in groups if robot else ():
+        summary[f"{g} | test {t}"].update(robot=robot[t], scored=not robot[t].startswith("infeasible"))
     # success CI: bootstrap over seeds (Wilson over one seed's episodes), inside [0, 1]; IQM: interquartile mean
     cols = ["runs | test", "seeds", "success (mean ± std)", "95% CI", "IQM [95% CI]", "mean reward", "force/ideal", "force/deg45", "steps to extr."]
     rows = []
@@ -104,7 +109,9 @@ def run(args) -> int:
         rows.append([name, agg["seeds"], f"{s['mean']:.3f} ± {s['std']:.3f}", f"[{s['ci95'][0]:.3f}, {s['ci95'][1]:.3f}]",
                      f"{s['iqm']:.3f} [{s['iqm_ci95'][0]:.3f}, {s['iqm_ci95'][1]:.3f}]",
                      f"{r['mean']:.3f} ± {r['std']:.3f}", agg["force_ratio_ideal"]["mean"], agg["force_ratio_deg45"]["mean"],
-                     agg["steps_to_extraction"]["mean"]])
+                     agg["steps_to_extraction"]["mean"]] + ([agg["robot"] + ("" if agg["scored"] else ", not scored")]
+                                                            if robot else []))
+    cols += ["robot"] if robot else []
     shield = "" if args.shield is None else f", shield {args.shield:g} N"
     print_table(f"evaluation, {args.episodes} episodes per run, simulator {args.sim}{shield}", cols, rows)
     curve_cols = ["runs | test"] + [f"≤{t}°" for t in THRESHOLDS_DEG]

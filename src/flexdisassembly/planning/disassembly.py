@@ -51,6 +51,7 @@ class PointResult:
     time_s: float
     final_distance: float
     reason: str
+    robot: str = "feasible"  # or "infeasible (torque J6)": the arm cannot hold this element (not a planner failure)
 
 
 @dataclass
@@ -68,6 +69,7 @@ class DoorResult:
     mean_force: float
     stations: list[dict[str, Any]] = field(default_factory=list)
     events: list[dict[str, Any]] = field(default_factory=list)
+    points_infeasible: int = 0  # grasp points the arm cannot hold out to d_s (PointResult.robot)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -184,6 +186,8 @@ def disassemble(config: DoorConfig | str | None, local_planner: str | LocalPlann
     records = manager.run()
     total = cell.time - t0
     points = []
+    robot = {i: planner.robot_feasibility(pp, (plan.stations[pp.station].position, plan.stations[pp.station].yaw))
+             for i, pp in plan.points.items()}
     for rec in records:
         p = cell.points[rec.index]
         ex = [o for o in rec.extractions]
@@ -198,7 +202,7 @@ def disassemble(config: DoorConfig | str | None, local_planner: str | LocalPlann
             extraction_steps=steps, extraction_time_s=steps * CONTROL_DT,
             time_s=float(rec.t_end - rec.t_start) if math.isfinite(rec.t_start) else 0.0,
             final_distance=ex[-1].data.get("final_distance", float("nan")) if ex else float("nan"),
-            reason=rec.reason))
+            reason=rec.reason, robot=robot[rec.index]))
     n = len(points)
     if cell.seal is not None:
         left = cell.seal.attached_count
@@ -215,7 +219,7 @@ def disassemble(config: DoorConfig | str | None, local_planner: str | LocalPlann
         mean_force=float(np.mean(all_forces)) if all_forces else 0.0,
         stations=[{"index": s.index, "position": s.position.round(4).tolist(), "yaw_deg": round(math.degrees(s.yaw), 2),
                    "points": s.points} for s in plan.stations],
-        events=[e.to_dict() for e in manager.events])
+        events=[e.to_dict() for e in manager.events], points_infeasible=sum(p.robot != "feasible" for p in points))
     return result, cell
 
 

@@ -31,7 +31,9 @@ import numpy as np
 from flexdisassembly.planning.door_config import DoorConfig
 from flexdisassembly.planning.grasp import GraspPoint, grasp_points, seal_height
 from flexdisassembly.planning.scene import ROBOT_PREFIX, base_pose_quat, compile_scene
+from flexdisassembly.robot.capacity import CapacityProbe
 from flexdisassembly.robot.controller import solve_ik
+from flexdisassembly.robot.feasibility import limit_name, shipped_map
 from flexdisassembly.robot.kinematics import VELOCITY_LIMITS
 from flexdisassembly.robot.model import JOINT_NAMES
 
@@ -190,6 +192,21 @@ class GlobalPlanner:
             else:
                 return PointPlan(point, -1, q_g, q_a, approach, quat)
         return None
+
+    def robot_feasibility(self, pp: PointPlan, base) -> str:
+        """``feasible``, or ``infeasible (torque J6)`` when the arm, from the base pose
+        ``(pos, yaw)``, cannot hold the point's element out to ``d_s`` along its ideal line
+        (static joint torques within the robot map's margin; ``robot/feasibility.py``):
+        such a point is the robot's failure, not the local planner's."""
+        self._set_base(*base)
+        fmap = shipped_map()
+        probe = CapacityProbe(self.model, pp.q_grasp, pp.point.position, pp.tool_quat, data=self.data,
+                              prefix=ROBOT_PREFIX)
+        dist = fmap.distance[fmap.distance <= fmap.extraction_distance + 1e-9]
+        line = probe.along(pp.point.preferred_direction(), dist)
+        k = fmap.margin * line.capacity / dist
+        i = int(np.argmin(k))
+        return "feasible" if pp.point.element.k <= k[i] else f"infeasible ({limit_name(line.limit[i])})"
 
     # -- stations and the plan -----------------------------------------------------------
     def station_pose(self, idx: list[int]) -> tuple[np.ndarray, float]:

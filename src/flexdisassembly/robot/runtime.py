@@ -40,6 +40,8 @@ from flexdisassembly.robot.trajectory import min_jerk
 from flexdisassembly.robot.wrench import element_wrench
 
 _ZERO3 = (0.0, 0.0, 0.0)
+#: From this joint torque over its limit on, the element's force is refreshed every physics step.
+FOLLOW_TORQUE_RATIO = 0.9
 
 
 @dataclass(frozen=True)
@@ -206,7 +208,17 @@ class SimulatedArm:
             self.controller.set_joint_reference(q, dq)
         elif ref is not None:
             self.controller.update(ref, vel)
-        self._mj.mj_step(self.model, self.data, self.nsub)
+        if self.element is None or self.max_torque_ratio() < FOLLOW_TORQUE_RATIO:
+            self._mj.mj_step(self.model, self.data, self.nsub)
+        else:
+            # Near saturation the element's force follows the TCP every physics step. Held
+            # for a whole tick (20 ms) it pumped energy into an arm whose joint gives way:
+            # ideal on k=1500, phi=-85 was flung 0.6 to 0.9 m from G, at up to 2.8 kN
+            # (docs/robot.md). Below it the stiff servos make the hold harmless, and cheaper.
+            for i in range(self.nsub):
+                if i:
+                    self.apply_element_force()
+                self._mj.mj_step(self.model, self.data)
         for hook in self.after_tick:
             hook()
 
