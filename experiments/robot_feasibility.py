@@ -146,8 +146,11 @@ def main() -> None:
     atomic_write_json(args.out, doc)
     fmap = FeasibilityMap(doc)
     print(f"map: {len(phis)} x {len(dists)} points in {time.perf_counter() - t0:.1f} s -> {args.out.name}")
-    for phi, k, why in zip(phis, *fmap.row_limits(fmap.extraction_distance)):
-        print(f"  phi {phi:6.1f} deg: k_max {k:7.1f} N/m ({why})")
+    best, _ = fmap.row_limits(fmap.extraction_distance, best=True)
+    band, _ = fmap.row_limits(fmap.extraction_distance - fmap.tol)
+    print(f"  k_max (N/m): the map's edge | static, controller posture | static, best swivel | map, to d_s - tol")
+    for phi, k, why, kb, ks in zip(phis, *fmap.row_limits(fmap.extraction_distance), best, band):
+        print(f"  phi {phi:6.1f} deg: {k:7.1f} ({why}) | {k / args.margin:7.1f} | {kb / args.margin:7.1f} | {ks:7.1f}")
     rows = check(fmap, np.arange(-90.0, 90.0 + 1e-9, args.check_phi_step), np.geomspace(10, 1500, args.check_k),
                  args.episodes, args.seed)
     agree = sum(r["agree"] for r in rows)

@@ -8,10 +8,10 @@ Every step of ``episodes`` episodes per policy and scenario (test seeds from 100
 ``random``: uniform actions in [-1, 1] from a seeded generator) logs the model force at
 the measured TCP, the tared F/T reading (no added noise), the commanded displacement
 (the step's target minus the measured TCP at its start) and the executed one.
-``robot/identification.py`` fits the sensor model and the tracking gain per policy and
-pooled over the scripted controllers (the parameters
-shipped: random actions run into the joint stops) and over all, and regresses the sensed-minus-model
-force on the TCP's speed and acceleration. ``--doc`` rewrites the table in docs/robot.md.
+``robot/identification.py`` fits the sensor model and the tracking gain per policy,
+pooled over the scripted controllers (the parameters shipped: random actions run into
+the joint stops) and over all, and regresses the sensed-minus-model force on the TCP's
+speed and acceleration. ``--doc`` rewrites the table in docs/robot.md.
 """
 
 from __future__ import annotations

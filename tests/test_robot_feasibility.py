@@ -173,3 +173,17 @@ def test_the_door_planner_marks_a_point_the_arm_cannot_hold():
               for i, pp in plan.points.items()}
     assert labels[1].startswith("infeasible (torque J")
     assert all(v == "feasible" for i, v in labels.items() if i != 1)
+
+
+def test_baseline_on_the_robot_marks_infeasible_elements(tmp_path):
+    pytest.importorskip("mujoco")
+    from flexdisassembly.cli.main import main
+
+    out = tmp_path / "b.json"
+    assert main(["baseline", "ideal", "--sim", "mujoco", "--scenario", "k=1200,phi=-45", "--scenario", "k=50,phi=-60",
+                 "--episodes", "1", "--horizon", "12", "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())["scenarios"]
+    bad, good = rows["k=1200,phi=-45"], rows["k=50,phi=-60"]
+    assert bad["robot"] == "infeasible (torque J6)" and bad["infeasible_episodes"] == 1
+    assert bad["success_rate_feasible"] is None  # nothing left to score
+    assert good["robot"] == "feasible" and good["success_rate_feasible"] == good["success_rate"] == 1.0
