@@ -187,3 +187,13 @@ def test_baseline_on_the_robot_marks_infeasible_elements(tmp_path):
     assert bad["robot"] == "infeasible (torque J6)" and bad["infeasible_episodes"] == 1
     assert bad["success_rate_feasible"] is None  # nothing left to score
     assert good["robot"] == "feasible" and good["success_rate_feasible"] == good["success_rate"] == 1.0
+
+
+def test_an_element_beyond_the_edge_holds_the_arm_instead_of_flinging_it():
+    """With the element's force held over each 20 ms tick, a saturated wrist let the arm be
+    flung 0.6 to 0.9 m from G at up to 2.8 kN (k=1500, phi=-85); refreshed every physics
+    step near saturation, the arm stays where joint 6 gives way."""
+    pytest.importorskip("mujoco")
+    [(ok, worst, dist)] = _ideal(1500.0, -85.0, episodes=1)
+    assert worst >= 0.999 and not ok
+    assert max(dist) < 0.2
