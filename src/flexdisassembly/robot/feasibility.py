@@ -15,6 +15,7 @@ looking an element up needs neither MuJoCo nor time.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
@@ -126,7 +127,7 @@ class FeasibilityMap:
 
     def verdict(self, k: float, phi_deg: float) -> Verdict:
         """Can the arm extract the element (``k`` N/m, ``phi_deg``)? With the binding limit."""
-        if not (isinstance(k, (int, float, np.floating)) and math.isfinite(k) and k > 0):
+        if isinstance(k, bool) or not (isinstance(k, numbers.Real) and math.isfinite(k) and k > 0):
             raise ValueError(f"k: must be a finite number > 0 N/m, got {k!r}")
         k_max, reason = self.k_max(phi_deg)
         k_succ, _ = self.k_max(phi_deg, upto=self.extraction_distance - self.tol)
