@@ -97,6 +97,7 @@ def main() -> None:
     from flexdisassembly.baselines.controllers import make_controller
     from flexdisassembly.envs.mujoco_env import FlexibleExtractionMujocoEnv
     from flexdisassembly.io import atomic_write_json, write_marked_block
+    from flexdisassembly.robot.identification import SCHEMA
 
     t0 = time.perf_counter()
     scen = [s.strip() for s in args.scenarios.split(",") if s.strip()]
@@ -120,7 +121,7 @@ def main() -> None:
     for k in ("residual_mean", "residual_std"):
         params.pop(k)
     params["tracking_gain"] = pooled["tracking"]["tracking_gain"]
-    doc = {"schema": "flexdisassembly.robot_identification/1",
+    doc = {"schema": SCHEMA,
            "about": "the simulated iiwa 14's sensor and tracking in the task's perturbation names; "
                     "rebuilt by experiments/robot_identification.py",
            "command": f"python experiments/robot_identification.py --episodes {args.episodes} --scenarios {args.scenarios} "

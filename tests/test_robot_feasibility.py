@@ -197,3 +197,18 @@ def test_an_element_beyond_the_edge_holds_the_arm_instead_of_flinging_it():
     [(ok, worst, dist)] = _ideal(1500.0, -85.0, episodes=1)
     assert worst >= 0.999 and not ok
     assert max(dist) < 0.2
+
+
+def test_the_shipped_identification_reads_as_task_settings(tmp_path):
+    from flexdisassembly.robot.identification import PARAMETERS, identified_parameters
+    from flexdisassembly.task import TaskConfig
+
+    params = identified_parameters()
+    assert set(params) == set(PARAMETERS)
+    assert params["force_delay"] == 0 and 0 <= params["force_lag"] < 0.2 and 0.98 < params["tracking_gain"] <= 1.0
+    if {"force_lag", "tracking_gain"} <= {f for f in TaskConfig.__dataclass_fields__}:  # the sim-gap settings
+        TaskConfig(**params)
+    bad = tmp_path / "id.json"
+    bad.write_text(json.dumps({"schema": "flexdisassembly.robot_identification/1", "parameters": dict(params, force_lag=1.5)}))
+    with pytest.raises(ValueError, match="parameters.force_lag: must be a number >= 0.0 and < 1.0"):
+        identified_parameters(bad)

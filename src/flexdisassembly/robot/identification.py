@@ -23,11 +23,41 @@ Pure numpy on plain arrays (the logging is the script's: ``experiments/robot_ide
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from importlib import resources
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
+from flexdisassembly.io import read_json
+
 LAG_GRID = np.round(np.arange(0.0, 0.951, 0.01), 2)
+SCHEMA = "flexdisassembly.robot_identification/1"
+#: The identified parameters, task settings' names (ranges as the task checks them).
+PARAMETERS = {"force_noise_std": (0.0, None), "force_bias_std": (0.0, None), "force_drift_std": (0.0, None),
+              "force_lag": (0.0, 1.0), "force_delay": (0, None), "tracking_gain": (0.0, None)}
+
+
+def identified_parameters(path: str | Path | None = None) -> dict:
+    """The robot's identified sensor and tracking parameters (package data
+    ``data/robot/identification.json``, rebuilt by ``experiments/robot_identification.py``),
+    as task settings: ``force_noise_std``, ``force_bias_std``, ``force_drift_std``,
+    ``force_lag``, ``force_delay``, ``tracking_gain``."""
+    if path is None:
+        path = Path(str(resources.files("flexdisassembly").joinpath("data", "robot", "identification.json")))
+    doc = read_json(path)
+    name = Path(path).name
+    if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
+        raise ValueError(f"{name}: schema: must be {SCHEMA!r}")
+    params = doc.get("parameters")
+    if not isinstance(params, dict) or set(params) != set(PARAMETERS):
+        raise ValueError(f"{name}: parameters: must hold exactly {', '.join(PARAMETERS)}")
+    for key, (lo, hi) in PARAMETERS.items():
+        v = params[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or v < lo or (hi is not None and v >= hi):
+            raise ValueError(f"{name}: parameters.{key}: must be a number >= {lo}" + (f" and < {hi}" if hi else "") +
+                             f", got {v!r}")
+    return dict(params)
 
 
 @dataclass(frozen=True)
