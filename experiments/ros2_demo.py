@@ -2,10 +2,12 @@
 ``flexdis evaluate``'s rollout, side by side: DDS in the loop must change nothing.
 
     python experiments/ros2_demo.py --policy force_feedback --policy LABEL=RUN ... \
-        --episodes 5 [--rate 20] [--robot] [--json FILE] [--out docs/deployment.md]
+        --episodes 5 [--rate 20] [--sim mujoco] [--json FILE] [--out docs/deployment.md]
 
 Each demo runs the controller and the sim as two processes in a loopback-only network
-namespace (the demo makes it). ``--out`` rewrites the "## Measured: ROS 2 demo" section.
+namespace (the demo makes it). ``--out`` rewrites the "## Measured: ROS 2 demo" section
+(with ``--sim mujoco``: "## Measured: ROS 2 demo on the robot"). POLICY: a run folder,
+``pretrained:NAME``, a controller name or an ``.onnx`` file.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from flexdisassembly.io import atomic_write_json, write_markdown_section
 from flexdisassembly.scenarios import SCENARIO_SETS
 
 HELDOUT = SCENARIO_SETS["heldout"]  # the named held-out set (scenarios.py)
-HEADING = "## Measured: ROS 2 demo"
+HEADINGS = {"analytic": "## Measured: ROS 2 demo", "mujoco": "## Measured: ROS 2 demo on the robot"}
 
 
 def main() -> int:
@@ -33,10 +35,11 @@ def main() -> int:
     ap.add_argument("--policy", action="append", required=True, metavar="[LABEL=]POLICY")
     ap.add_argument("--episodes", type=int, default=5)
     ap.add_argument("--rate", type=float, default=20.0)
-    ap.add_argument("--robot", action="store_true")
+    ap.add_argument("--sim", choices=sorted(HEADINGS), default="analytic")
     ap.add_argument("--json", default=None)
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
+    robot = args.sim == "mujoco"
     policies = dict(p.split("=", 1)[::-1] if "=" in p else (p, Path(p).name) for p in args.policy)
     raw = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -45,23 +48,23 @@ def main() -> int:
                 out = Path(tmp) / "demo.json"
                 cmd = [sys.executable, "-m", "flexdisassembly.cli.main", "ros2", "demo", "--policy", spec, "--scenario", scen,
                        "--episodes", str(args.episodes), "--rate", str(args.rate), "--json", str(out)]
-                res = subprocess.run(cmd + (["--robot"] if args.robot else []), capture_output=True, text=True, timeout=600)
+                res = subprocess.run(cmd + ["--sim", args.sim], capture_output=True, text=True, timeout=600)
                 if res.returncode != 0:
                     print(res.stdout[-2000:], res.stderr[-2000:], file=sys.stderr)
                     return 1
                 d = json.loads(out.read_text())
                 env = None
-                if args.robot:
+                if robot:
                     from flexdisassembly.envs.simulators import make_mujoco_env as env
                 ref, _ = evaluate_policy(load_policy(spec), scen, args.episodes, make_env=env)
                 d["label"], d["evaluate_success"] = label, ref["success_rate"]
                 raw.append(d)
                 print(f"{label} {scen}: demo {d['metrics']['success_rate']:.2f}, evaluate {ref['success_rate']:.2f}, "
                       f"{d['loop']['measured_rate_hz']:.1f} Hz", file=sys.stderr, flush=True)
-    lines = [HEADING, "", "Rebuild: `python experiments/ros2_demo.py " + " ".join(f"--policy {p}" for p in args.policy)
-             + f" --episodes {args.episodes} --rate {args.rate:g}" + (" --robot" if args.robot else "")
+    lines = [HEADINGS[args.sim], "", "Rebuild: `python experiments/ros2_demo.py " + " ".join(f"--policy {p}" for p in args.policy)
+             + f" --episodes {args.episodes} --rate {args.rate:g}" + (" --sim mujoco" if robot else "")
              + " --out docs/deployment.md`" + " (agent runs: section 'Agents in these measurements').", "",
-             f"Cell: {'the MuJoCo iiwa 14' if args.robot else 'the analytic element'}; the controller's shield at its "
+             f"Cell: {'the MuJoCo iiwa 14' if robot else 'the analytic element'}; the controller's shield at its "
              f"default 600 N; {args.episodes} extractions per held-out element (seed 1,000,000 on: the elements "
              "`flexdis evaluate` meets); 'evaluate' is the same policy on the same elements without ROS.", "",
              "| policy | element | success over DDS | success in evaluate | mean force (N) | max force (N) | loop rate (Hz) | "
@@ -84,7 +87,7 @@ def main() -> int:
     if args.json:
         atomic_write_json(args.json, raw)
     if args.out:
-        write_markdown_section(args.out, HEADING, section)
+        write_markdown_section(args.out, HEADINGS[args.sim], section)
     return 0
 
 

@@ -28,7 +28,7 @@ FEATURES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "ray": (("ray",), "tune", "--executor ray"),
     "onnx": (("onnx",), "onnx", "flexdis export (ONNX graphs)"),
     "onnxruntime": (("onnxruntime",), "onnx", "running .onnx policies"),
-    "ros": (("rclpy",), "ros", "running the ROS 2 nodes"),
+    "ros": (("rclpy", "diagnostic_msgs"), "ros", "running the ROS 2 nodes"),
 }
 
 #: top-level module -> extra, for a ModuleNotFoundError that no check caught.

@@ -1,18 +1,19 @@
 """``flexdis ros2 demo``: the controller and the simulated cell as two processes, N
-extractions over DDS, and the metrics of ``flexdis evaluate`` plus the loop timing.
+extractions over DDS, and the metrics of ``flexdis evaluate`` plus the loop timing; with
+``cells`` > 1, that many cells side by side in their own namespaces.
 
-The demo process is the operator: for each episode it resets the sim (the next
-element), starts the controller, waits for the controller's ``done`` status, and asks
-the sim for the episode's trace. The traces become a
+The demo process is the operator (:mod:`~flexdisassembly.ros2.supervisor`): it configures
+and activates each controller through its lifecycle services; for each episode it resets
+the sim (the next element), starts the controller, waits for the controller's ``done``
+status, and asks the sim for the episode's trace. The traces become a
 :class:`~flexdisassembly.evaluation.rollout.Rollout`, so success, force and steps are
 computed by the same :func:`~flexdisassembly.evaluation.metrics.summarize` as ``evaluate``.
 """
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
+import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -23,8 +24,10 @@ from flexdisassembly import scenarios
 from flexdisassembly.deployment.policy import PRIVILEGED
 from flexdisassembly.evaluation.metrics import summarize
 from flexdisassembly.evaluation.rollout import Rollout, _allocate
-from flexdisassembly.ros2 import interface as I
-from flexdisassembly.ros2 import netns, require_rclpy
+from flexdisassembly.ros2 import launch
+from flexdisassembly.ros2 import params as P
+from flexdisassembly.ros2 import init, require_rclpy
+from flexdisassembly.ros2.policy_runtime import build_runtime
 
 
 def _percentiles(values: list[float]) -> dict[str, float]:
@@ -52,93 +55,106 @@ def _rollout(reports: list[dict[str, Any]], horizon: int, scenario: str):
 
 def run_demo(policy: str, scenario: str, episodes: int, *, robot: bool = False, force_limit: float = 600.0,
              rate: float = 20.0, seed: int = 1_000_000, watchdog: float = 0.25, phi_deg: float | None = None,
-             startup_timeout: float = 60.0, log_dir: str | Path | None = None) -> dict[str, Any]:
-    """Run the demo here (the caller provides the network namespace) and return its metrics."""
-    rclpy = require_rclpy()
-    from std_msgs.msg import String
-    from std_srvs.srv import Trigger
+             startup_timeout: float = 60.0, log_dir: str | Path | None = None, cells: int = 1) -> dict[str, Any]:
+    """Run the demo here (the caller provides the network namespace) and return its metrics.
 
+    ``cells`` > 1: that many cells side by side, each a sim and a controller in its own
+    namespace (``/cell1``, ``/cell2``, ...), each running ``episodes`` extractions at once."""
     scen = scenarios.parse(scenario)
-
     if str(policy) in PRIVILEGED and phi_deg is None:
         if not scen.phi_deg.fixed:
             raise ValueError(f"--phi-deg: {policy} is privileged; on a scenario with a range of directions "
                              f"({scen.text()}) it cannot be told the element's direction over ROS")
         phi_deg = scen.phi_deg.lo  # the door model's direction, as a real cell would be told
-    base = [sys.executable, "-m", "flexdisassembly.cli.main", "ros2"]
-    sim_cmd = base + ["sim", "--scenario", scen.canonical(), "--seed", str(seed)] + (["--robot"] if robot else [])
-    ctl_cmd = base + ["controller", "--policy", str(policy), "--force-limit", str(force_limit), "--rate", str(rate),
-                      "--watchdog", str(watchdog)] + ([] if phi_deg is None else ["--phi-deg", str(phi_deg)])
-    logs = Path(log_dir) if log_dir else None
-    procs: list[subprocess.Popen] = []
-    handles = []
-
-    def start(cmd, name):
-        out = subprocess.DEVNULL
-        if logs:
-            out = open(logs / f"{name}.log", "w")  # noqa: SIM115 (closed in the finally below)
-            handles.append(out)
-        procs.append(subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT))
-
-    if logs:
+    values = {s.name: s.default for s in P.CONTROLLER}
+    values.update(policy=str(policy), force_limit=float(force_limit), control_rate=float(rate),
+                  watchdog_timeout=float(watchdog), phi_deg=float("nan") if phi_deg is None else float(phi_deg))
+    build_runtime(values)  # a bad policy is one line now, before any node starts
+    require_rclpy()
+    with tempfile.TemporaryDirectory(prefix="flexdis-ros2-") as tmp:
+        logs = Path(log_dir) if log_dir else Path(tmp)
         logs.mkdir(parents=True, exist_ok=True)
-    start(sim_cmd, "sim")
-    start(ctl_cmd, "controller")
-    rclpy.init()
-    node = rclpy.create_node("flexdis_demo")
-    statuses: list[dict] = []
-    node.create_subscription(String, I.STATUS_TOPIC, lambda m: statuses.append(json.loads(m.data)), I.qos(50))
-    clients = {name: node.create_client(Trigger, srv) for name, srv in
-               (("reset", I.SIM_RESET_SERVICE), ("report", I.SIM_REPORT_SERVICE), ("start", I.START_SERVICE))}
-
-    def call(name: str, timeout: float = 10.0):
-        fut = clients[name].call_async(Trigger.Request())
-        rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
-        if not fut.done():
-            raise TimeoutError(f"ros2 demo: no answer from {clients[name].srv_name} in {timeout:g} s")
-        return fut.result()
-
-    reports, timing, t_start = [], {"compute_ms": [], "period_ms": [], "round_trip_ms": []}, time.monotonic()
-    try:
-        for client in clients.values():
-            if not client.wait_for_service(timeout_sec=startup_timeout):
-                dead = [p.args[4] for p in procs if p.poll() is not None]
-                raise TimeoutError(f"ros2 demo: service {client.srv_name} did not appear in {startup_timeout:g} s"
-                                   + (f" ({', '.join(dead)} exited)" if dead else ""))
-        horizon = 50
-        for ep in range(episodes):
-            call("reset")
-            deadline = time.monotonic() + startup_timeout
-            while True:  # the controller starts once it has fresh sensor data
-                ans = call("start")
-                if ans.success or time.monotonic() > deadline:
-                    break
-                rclpy.spin_once(node, timeout_sec=0.05)
-            if not ans.success:
-                raise TimeoutError(f"ros2 demo: the controller did not start: {ans.message}")
-            statuses.clear()
-            deadline = time.monotonic() + 3 * horizon / rate + 20.0
-            while not any(s["state"] == "done" for s in statuses) and time.monotonic() < deadline:
-                rclpy.spin_once(node, timeout_sec=0.05)
-            done = [s for s in statuses if s["state"] == "done"]
-            if done:
-                for key in timing:
-                    timing[key] += done[-1]["timing"][key]
-            reports.append(json.loads(call("report").message))
-    finally:
-        node.destroy_node()
-        rclpy.shutdown()
-        netns.stop_processes(procs)
-        for h in handles:
-            h.close()
+        namespaces = [""] if cells == 1 else [f"/cell{i + 1}" for i in range(cells)]
+        sim = ["--scenario", scen.canonical(), "--seed", str(seed)] + (["--robot"] if robot else [])
+        ctl = ["--policy", str(policy), "--force-limit", str(float(force_limit)), "--rate", str(float(rate)),
+               "--watchdog", str(float(watchdog))] + ([] if phi_deg is None else ["--phi-deg", str(float(phi_deg))])
+        t_start = time.monotonic()
+        per_cell = _run_cells(namespaces, sim, ctl, logs, episodes, rate, startup_timeout)
+    horizon = int(values["horizon"])
+    reports = [r for cell in per_cell for r, _ in cell]
+    timing: dict[str, list[float]] = {"compute_ms": [], "period_ms": [], "round_trip_ms": []}
+    for cell in per_cell:
+        for _, done in cell:
+            for key in timing:
+                timing[key] += (done or {}).get("timing", {}).get(key, [])
     ro = _rollout(reports, horizon, scen.name)
     metrics = summarize(ro)
     metrics["max_force"] = float(ro.force.max())
     period = _percentiles(timing["period_ms"])
     return {"policy": str(policy), "scenario": scen.name, "scenario_text": scen.text(), "episodes": episodes,
+            "cells": [ns or "/" for ns in namespaces],
+            "per_cell_success": [float(np.mean([bool(r["success"]) and bool(r["done"]) for r, _ in c])) for c in per_cell],
             "env": "mujoco" if robot else "analytic", "shield": force_limit or None, "control_rate_hz": rate,
             "metrics": metrics, "loop": {"measured_rate_hz": 1e3 / period["p50"] if period["n"] else float("nan"),
                                          "period_ms": period, "compute_ms": _percentiles(timing["compute_ms"]),
                                          "round_trip_ms": _percentiles(timing["round_trip_ms"])},
             "wall_s": time.monotonic() - t_start,
             "elements": [{"k": r["k"], "phi_deg": r["phi_deg"], "success": r["success"]} for r in reports]}
+
+
+def _run_cells(namespaces: list[str], sim: list[str], ctl: list[str], logs: Path, episodes: int, rate: float,
+               startup_timeout: float) -> list[list[tuple[dict, dict | None]]]:
+    """Start every cell's nodes, run each cell's episodes in its own thread, stop everything."""
+    rclpy = require_rclpy()
+    from rclpy.executors import SingleThreadedExecutor
+
+    # lazy: rclpy (extra `ros`), imported by ros2.supervisor
+    from flexdisassembly.ros2.supervisor import CellClient
+
+    procs, handles, executor = [], [], None
+    try:
+        cells = []
+        for ns in namespaces:
+            cmds = launch.cell_commands(ns, sim, ctl)
+            mine, files = {}, {}
+            for name, cmd in cmds.items():
+                files[name] = logs / f"{name}{ns.replace('/', '-')}.log"
+                handles.append(open(files[name], "w"))  # noqa: SIM115 (closed in the finally below)
+                mine[name] = launch.start(cmd, handles[-1])
+                procs.append(mine[name])
+            cells.append((ns, mine, files))
+        init()  # no rclpy signal handlers: Ctrl-C and SIGTERM unwind this thread to the finally below
+        node = rclpy.create_node("flexdis_demo")
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner.start()
+        clients = [CellClient(node, ns, mine, files) for ns, mine, files in cells]
+        results: list[Any] = [None] * len(clients)
+
+        def work(i: int) -> None:
+            try:
+                clients[i].bring_up(startup_timeout)
+                results[i] = [clients[i].episode(P.BY_NAME["horizon"].default, rate, startup_timeout)
+                              for _ in range(episodes)]
+            except BaseException as exc:  # re-raised in the main thread below
+                results[i] = exc
+
+        threads = [threading.Thread(target=work, args=(i,), daemon=True) for i in range(len(clients))]
+        for t in threads:
+            t.start()
+        for t in threads:
+            while t.is_alive():
+                t.join(0.1)
+        for r in results:
+            if isinstance(r, BaseException):
+                raise r
+        return results
+    finally:
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
+        if rclpy.ok():
+            rclpy.shutdown()
+        launch.stop(procs)
+        for h in handles:
+            h.close()

@@ -1,4 +1,4 @@
-"""What the controller and a cell (real or simulated) agree on: names, frames, rates and
+"""What the controller and a cell (real or simulated) agree on: names, QoS, frames, rates and
 the message <-> observation conversions (docs/deployment.md, "Topics").
 
 Frames: poses are in ``frame_id`` (default ``world``, the robot base frame); the grasp
@@ -13,20 +13,31 @@ import math
 
 import numpy as np
 
-WRENCH_TOPIC = "/flexdis/ft_sensor"  # geometry_msgs/WrenchStamped, cell -> controller
-POSE_TOPIC = "/flexdis/tool_pose"  # geometry_msgs/PoseStamped, cell -> controller
-TARGET_TOPIC = "/flexdis/target_pose"  # geometry_msgs/PoseStamped, controller -> cell
-STATUS_TOPIC = "/flexdis/controller/status"  # std_msgs/String (JSON), controller -> anyone
-START_SERVICE = "/flexdis/controller/start"  # std_srvs/Trigger
-STOP_SERVICE = "/flexdis/controller/stop"  # std_srvs/Trigger
-SIM_RESET_SERVICE = "/flexdis/sim/reset"  # std_srvs/Trigger: next element, tool to G (+ offset)
-SIM_REPORT_SERVICE = "/flexdis/sim/report"  # std_srvs/Trigger: the last episode's trace (JSON)
+# Names are relative: a node's namespace (``--ros-args -r __ns:=/cell1``) prefixes them, and
+# each can be remapped (``-r ft_sensor:=/ati/wrench``); ``~/`` is the node's own name.
+WRENCH_TOPIC = "ft_sensor"  # geometry_msgs/WrenchStamped, cell -> controller (sensor-data QoS)
+POSE_TOPIC = "tool_pose"  # geometry_msgs/PoseStamped, cell -> controller (sensor-data QoS)
+TARGET_TOPIC = "target_pose"  # geometry_msgs/PoseStamped, controller -> cell (reliable)
+STATUS_TOPIC = "diagnostics"  # diagnostic_msgs/DiagnosticArray, controller -> anyone (reliable)
+CONTROLLER_NODE = "flexdis_controller"
+SIM_NODE = "flexdis_sim"
+START_SERVICE = "~/start"  # std_srvs/Trigger (on the controller)
+STOP_SERVICE = "~/stop"  # std_srvs/Trigger
+SIM_RESET_SERVICE = "~/reset"  # std_srvs/Trigger (on the sim): next element, tool to G (+ offset)
+SIM_REPORT_SERVICE = "~/report"  # std_srvs/Trigger: the last episode's trace (JSON)
+
+
+def node_service(node: str, service: str, namespace: str = "") -> str:
+    """The full name of ``service`` (``~/x``) of node ``node`` in ``namespace``: what a client elsewhere calls."""
+    return f"{namespace.rstrip('/')}/{node}/{service.removeprefix('~/')}"
+
 
 FRAME_ID = "world"
 GRASP_POINT = (0.6, 0.0, 0.5)  # m, in FRAME_ID: in front of the iiwa's base
 CONTROL_RATE_HZ = 20.0
 SENSOR_RATE_HZ = 100.0
 WATCHDOG_S = 0.25
+SEED_MAX = 2**32 - 1 - 1_000_000  # the sim's episode i uses seed + i; numpy seeds are < 2**32
 ORIENTATION = (0.0, 0.0, 0.0, 1.0)  # x, y, z, w: the task keeps the tool orientation fixed; identity here
 
 
@@ -72,8 +83,18 @@ def wrench_msg(force: np.ndarray, frame_id: str, stamp: int):
     return msg
 
 
-def qos(depth: int = 10):
-    """Sensor and command topics: reliable, keep the last ``depth`` (small messages)."""
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+def sensor_qos():
+    """F/T and pose: the sensor-data profile (best effort, keep last 5, volatile), what
+    F/T and robot drivers publish with; a reliable publisher matches it too."""
+    from rclpy.qos import qos_profile_sensor_data
 
-    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+    return qos_profile_sensor_data
+
+
+def reliable_qos(depth: int = 10):
+    """Targets, status: reliable, keep the last ``depth``, volatile (a lost target or
+    state change must not go unnoticed)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import signal
 import subprocess
 
 ENV_FLAG = "FLEXDIS_NETNS"  # set inside the namespace this module made
@@ -53,17 +52,3 @@ def isolated_command(argv: list[str]) -> list[str]:
     if flags is None:
         raise RuntimeError(reason)
     return _prefix(flags) + list(argv)
-
-
-def stop_processes(procs: list[subprocess.Popen], timeout: float = 10.0) -> None:
-    """End node processes as Ctrl-C would (SIGINT, so they shut rclpy down cleanly);
-    kill any still running after ``timeout`` seconds."""
-    for p in procs:
-        if p.poll() is None:
-            p.send_signal(signal.SIGINT)
-    for p in procs:
-        try:
-            p.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()

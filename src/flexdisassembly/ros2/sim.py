@@ -9,9 +9,9 @@ one simulated-arm runtime, :class:`~flexdisassembly.robot.runtime.SimulatedArm`)
   move, stamped with the stamp of the last target it applied (the controller's ack);
 * applies each target it receives as one env step: the move from the tool position to
   the target, clipped to ``max_step`` per axis as the env does;
-* ``/flexdis/sim/reset``: the next element (episode ``i`` uses seed ``seed + i``, the
+* ``~/reset``: the next element (episode ``i`` uses seed ``seed + i``, the
   elements ``flexdis evaluate`` meets) with the tool at G plus the start offset;
-* ``/flexdis/sim/report``: the last episode's trace and outcome as JSON.
+* ``~/report``: the last episode's trace and outcome as JSON.
 """
 
 from __future__ import annotations
@@ -25,10 +25,13 @@ from flexdisassembly import scenarios
 from flexdisassembly.envs.backends import make_mujoco_env
 from flexdisassembly.envs.extraction import FlexibleExtractionEnv
 from flexdisassembly.ros2 import interface as I
-from flexdisassembly.ros2 import require_rclpy, spin_until_interrupted
+from flexdisassembly.ros2 import params as P
+from flexdisassembly.ros2 import init, require_rclpy, spin_until_interrupted
 
 rclpy = require_rclpy()
 from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
@@ -38,8 +41,9 @@ class SimNode(Node):
 
     def __init__(self, scenario: str, *, robot: bool = False, seed: int = 1_000_000, sensor_rate: float = I.SENSOR_RATE_HZ,
                  grasp_point: tuple[float, float, float] = I.GRASP_POINT, frame_id: str = I.FRAME_ID, **task: Any):
-        super().__init__("flexdis_sim")
-
+        super().__init__(I.SIM_NODE)
+        scenario, robot, seed, sensor_rate = self._declare(scenario=str(scenario), robot=bool(robot), seed=int(seed),
+                                                           sensor_rate=float(sensor_rate))
         self.scenario = scenarios.parse(scenario)
         if robot:
             self.env = make_mujoco_env(self.scenario, **task)
@@ -55,15 +59,31 @@ class SimNode(Node):
         self.obs: np.ndarray | None = None
         self.trace: dict[str, list] = {}
         self.done = True
-        self.wrench_pub = self.create_publisher(WrenchStamped, I.WRENCH_TOPIC, I.qos())
-        self.pose_pub = self.create_publisher(PoseStamped, I.POSE_TOPIC, I.qos())
-        self.create_subscription(PoseStamped, I.TARGET_TOPIC, self._on_target, I.qos())
+        self.wrench_pub = self.create_publisher(WrenchStamped, I.WRENCH_TOPIC, I.sensor_qos())
+        self.pose_pub = self.create_publisher(PoseStamped, I.POSE_TOPIC, I.sensor_qos())
+        self.create_subscription(PoseStamped, I.TARGET_TOPIC, self._on_target, I.reliable_qos())
         self.create_service(Trigger, I.SIM_RESET_SERVICE, self._on_reset)
         self.create_service(Trigger, I.SIM_REPORT_SERVICE, self._on_report)
         self.create_timer(1.0 / sensor_rate, self._publish)
         self._reset()
         self.get_logger().info(f"sim ready: {'iiwa 14 (MuJoCo)' if robot else 'analytic element'}, scenario "
                                f"{self.scenario.name}, sensors at {sensor_rate:g} Hz")
+
+    def _declare(self, **defaults: Any) -> list[Any]:
+        """The sim's settings as read-only parameters (``-p``/``--params-file`` win over the
+        flags): what the cell runs is visible with ``ros2 param get``, and fixed."""
+        out = []
+        for name, value in defaults.items():
+            desc = ParameterDescriptor(name=name, read_only=True, description="read-only: restart the sim to change it")
+            if name == "seed":
+                desc.integer_range = [IntegerRange(from_value=0, to_value=I.SEED_MAX, step=1)]
+            if name == "sensor_rate":
+                desc.floating_point_range = [FloatingPointRange(from_value=0.1, to_value=2000.0, step=0.0)]
+            try:
+                out.append(self.declare_parameter(name, value, desc).value)
+            except ParameterException as exc:
+                raise ValueError(f"{name}: refused ({str(exc).split('Reason: ')[-1]})") from None
+        return out
 
     def _reset(self) -> dict[str, Any]:
         self.episode += 1
@@ -117,7 +137,12 @@ class SimNode(Node):
         return response
 
 
-def spin(scenario: str, **kwargs: Any) -> int:
-    rclpy.init()
-    node = SimNode(scenario, **kwargs)
+def spin(ros_args: list[str] | None = None) -> int:
+    """Run the sim until interrupted; its settings are parameters (flags arrive as ``-p``)."""
+    init(ros_args)
+    try:
+        node = SimNode(**P.SIM_DEFAULTS)
+    except Exception:
+        rclpy.shutdown()
+        raise
     return spin_until_interrupted(node, close=node.env.close)
