@@ -7,6 +7,7 @@ tests/test_ros2.py; each prints one JSON line with what it measured.
     python tests/ros2_probe.py lifecycle    # unconfigured -> inactive -> active -> inactive, QoS, diagnostics
     python tests/ros2_probe.py names        # `ros2 cell` with --ros-args: namespace, -p, params file
     python tests/ros2_probe.py node-error   # a node that exits with its own error: reported at once
+    python tests/ros2_probe.py tick-error   # the policy fails mid-extraction: safe hold, error, inactive
 """
 
 from __future__ import annotations
@@ -295,7 +296,61 @@ def node_error(out) -> None:
     rclpy.shutdown()
 
 
+class Broken:
+    """A policy that fails on its next call: the fault injected into a running controller."""
+    name = "broken"
+
+    def reset(self, n=1):
+        pass
+
+    def __call__(self, obs, info=None):
+        raise RuntimeError("injected failure")
+
+
+def tick_error(out) -> None:
+    """The controller in this process (its own executor thread); mid-extraction its policy
+    starts failing: safe hold, `error`, inactive."""
+    import threading
+
+    from rclpy.executors import SingleThreadedExecutor
+
+    from flexdisassembly.ros2.controller import ControllerNode
+    from flexdisassembly.ros2.policy_runtime import Runtime
+
+    rclpy.init()
+    ctl = ControllerNode(policy="force_feedback", wait_for_ack=False)
+    ctl.trigger_configure()
+    ctl.trigger_activate()
+    executor = SingleThreadedExecutor()
+    executor.add_node(ctl)
+    threading.Thread(target=executor.spin, daemon=True).start()
+    probe = Probe()
+    position, publish, publish_until = _sensor_publishers(probe)
+    force = np.array([-30.0, -15.0, 0.0])
+    try:
+        publish_until(force, lambda: call(probe.node, probe.start).success, 30)
+        assert publish_until(force, lambda: len(probe.targets) >= 3, 10), "no targets"
+        ctl.run = Runtime(ctl.run.config, Broken(), None)
+        t = time.monotonic()
+        publish_until(force, lambda: any(s["state"] == "error" for tt, s in probe.statuses if tt > t), 5)
+        publish_until(force, lambda: False, 1.0)  # sensor data keeps coming: no command may follow
+        err = [(tt, s) for tt, s in probe.statuses if tt > t and s["state"] == "error"]
+        out.update(error=err[0][1] if err else None, lifecycle=probe.lifecycle(),
+                   hold_target_error_m=float(np.abs(probe.targets[-1][1] - position).max()),
+                   targets_after=len([tt for tt, _ in probe.targets if err and tt > err[0][0] + 0.1]))
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        ctl.destroy_node()
+        probe.node.destroy_node()
+        rclpy.shutdown()
+
+
 def main(mode: str) -> int:
+    if mode == "tick-error":
+        out = {"mode": mode}
+        tick_error(out)
+        print("PROBE " + json.dumps(out))
+        return 0
     if mode == "node-error":
         out = {"mode": mode}
         node_error(out)

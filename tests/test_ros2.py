@@ -119,6 +119,13 @@ def test_the_controller_is_a_lifecycle_node_with_qos_and_diagnostics():
     assert res["qos"]["target_pose"][0] == res["qos"]["diagnostics"][0] == "RELIABLE", res["qos"]
 
 
+def test_an_error_in_a_tick_holds_the_cell_and_deactivates_the_controller():
+    res = _probe("tick-error")
+    assert res["error"] and res["error"]["level"] == 2 and "injected failure" in res["error"]["reason"], res
+    assert res["lifecycle"] == "inactive", res
+    assert res["hold_target_error_m"] < 1e-9 and res["targets_after"] == 0, res
+
+
 def test_ros_args_reach_rclpy_and_the_cell_comes_up_as_a_launch_file_would():
     res = _probe("names")  # `ros2 cell ... --ros-args -r __ns:=/cell7 -p force_limit:=300.0`
     assert res["force_limit"] == 300.0 and res["control_rate"] == 20.0, res  # -p over the shipped params file

@@ -52,7 +52,7 @@ class SimNode(Node):
         self.config = self.env.config
         self.robot = robot
         self.seed = int(seed)
-        self.episode = -1
+        self.episode, self.resets = 0, 0  # episode i draws its element with seed + i, as evaluate's rollout does
         self.grasp_point = np.asarray(grasp_point, np.float64)
         self.frame_id = frame_id
         self.ack = 0
@@ -65,7 +65,7 @@ class SimNode(Node):
         self.create_service(Trigger, I.SIM_RESET_SERVICE, self._on_reset)
         self.create_service(Trigger, I.SIM_REPORT_SERVICE, self._on_report)
         self.create_timer(1.0 / sensor_rate, self._publish)
-        self._reset()
+        self._reset(0)  # the tool at G of the first element until the first ~/reset (which redraws it)
         self.get_logger().info(f"sim ready: {'iiwa 14 (MuJoCo)' if robot else 'analytic element'}, scenario "
                                f"{self.scenario.name}, sensors at {sensor_rate:g} Hz")
 
@@ -85,8 +85,8 @@ class SimNode(Node):
                 raise ValueError(f"{name}: refused ({str(exc).split('Reason: ')[-1]})") from None
         return out
 
-    def _reset(self) -> dict[str, Any]:
-        self.episode += 1
+    def _reset(self, episode: int) -> dict[str, Any]:
+        self.episode = episode
         self.obs, info = self.env.reset(seed=self.seed + self.episode)
         self.k, self.phi_deg = float(info["k"]), float(info["phi_deg"])
         self.trace = {"position": [self.obs[:3].tolist()], "sensed_force": [float(self.obs[3])], "force": [info["force"]],
@@ -127,7 +127,8 @@ class SimNode(Node):
         self._publish()
 
     def _on_reset(self, request, response):
-        response.success, response.message = True, json.dumps(self._reset())
+        response.success, response.message = True, json.dumps(self._reset(self.resets))
+        self.resets += 1
         return response
 
     def _on_report(self, request, response):
