@@ -36,7 +36,7 @@ from flexdisassembly.ros2.launch import stop
 WATCHDOG = 0.25
 LOWERED = [200.0, 2]  # `params`: the limit set mid-pull (N) after that many targets (argv 2 and 3 change them)
 BASE = [sys.executable, "-m", "flexdisassembly.cli.main", "ros2"]
-CTL = "/" + I.CONTROLLER_NODE
+REMAPPED_TARGET = "/arm/cartesian_target"  # `names`: the cell's targets remapped there
 
 
 def spin_until(node, cond, timeout):
@@ -60,12 +60,12 @@ def call(node, client, request=None, timeout=10.0):
 class Probe:
     """The probe's node: what the controller publishes, with arrival times, and its clients."""
 
-    def __init__(self, ns: str = ""):
+    def __init__(self, ns: str = "", target_topic: str | None = None):
         self.node = rclpy.create_node("flexdis_probe")
         self.statuses, self.targets = [], []
         self.node.create_subscription(DiagnosticArray, f"{ns}/{I.STATUS_TOPIC}", lambda m: self.statuses.append(
             (time.monotonic(), status.to_dict(m))), I.reliable_qos(50))
-        self.node.create_subscription(PoseStamped, f"{ns}/{I.TARGET_TOPIC}", lambda m: self.targets.append(
+        self.node.create_subscription(PoseStamped, target_topic or f"{ns}/{I.TARGET_TOPIC}", lambda m: self.targets.append(
             (time.monotonic(), np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z]))), I.reliable_qos(50))
         srv = lambda node, s: I.node_service(node, s, ns)  # noqa: E731
         self.start = self.node.create_client(Trigger, srv(I.CONTROLLER_NODE, I.START_SERVICE))
@@ -253,7 +253,8 @@ def lifecycle(probe, procs, out):
 
 
 def names(probe, procs, out):
-    """The cell (started by main) in /cell7 with -p force_limit:=300.0 on top of the shipped YAML."""
+    """The cell (started by main) in /cell7 with -p force_limit:=300.0 on top of the shipped YAML,
+    and its targets remapped to /arm/cartesian_target (both nodes get the same --ros-args)."""
     assert spin_until(probe.node, lambda: probe.get_state.service_is_ready() and probe.reset.service_is_ready(), 60)
     assert spin_until(probe.node, lambda: probe.lifecycle() == "active", 20), "cell's controller not active"
     out["force_limit"] = _get(probe, "force_limit")
@@ -263,10 +264,14 @@ def names(probe, procs, out):
     t0 = probe.begin()
     out["done"] = _done(probe, t0)
     out["success"] = json.loads(call(probe.node, probe.report).message)["success"]
+    t1 = probe.begin()  # a second extraction, stopped by SIGTERM of the cell mid-pull
+    assert spin_until(probe.node, lambda: sum(t > t1 for t, _ in probe.targets) >= 3, 20), "no targets"
     procs[0].send_signal(signal.SIGTERM)
     t = time.monotonic()
     procs[0].wait(timeout=20)
     out["cell_exit_s"] = time.monotonic() - t
+    spin_until(probe.node, lambda: False, 0.3)
+    out["last_status"] = probe.latest()
 
 
 def node_error(out) -> None:
@@ -372,9 +377,10 @@ def main(mode: str) -> int:
                                      + (["--activate"] if mode == "nan-wrench" else ["--ros-args", "-p", "horizon:=500"])))
     else:
         procs.append(subprocess.Popen(BASE + ["cell", "--policy", "force_feedback", "--scenario", "k=800,phi=45",
-                                              "--ros-args", "-r", f"__ns:={ns}", "-p", "force_limit:=300.0"]))
+                                              "--ros-args", "-r", f"__ns:={ns}", "-p", "force_limit:=300.0",
+                                              "-r", f"target_pose:={REMAPPED_TARGET}"]))
     rclpy.init()
-    probe = Probe(ns)
+    probe = Probe(ns, REMAPPED_TARGET if mode == "names" else None)
     out = {"mode": mode}
     try:
         assert probe.start.wait_for_service(timeout_sec=60), "controller start service missing"

@@ -45,6 +45,11 @@ def test_an_extraction_succeeds_over_dds(tmp_path):
     assert data["loop"]["period_ms"]["n"] >= 98 and 0 < data["loop"]["compute_ms"]["p50"] < 20
 
 
+def test_the_shield_holds_a_privileged_controller_told_the_scenarios_direction(tmp_path):
+    data = _demo(tmp_path, "--policy", "deg45", "--scenario", "k=1500,phi=60", "--episodes", "1", "--rate", "50")
+    assert 550 < data["metrics"]["max_force"] <= 600, data["metrics"]  # 853.6 N unshielded (docs/deployment.md)
+
+
 def test_two_cells_in_two_namespaces_run_side_by_side(tmp_path):
     data = _demo(tmp_path, "--policy", "force_feedback", "--scenario", "k=800,phi=45", "--episodes", "2", "--rate", "50",
                  "--cells", "2")
@@ -127,13 +132,16 @@ def test_an_error_in_a_tick_holds_the_cell_and_deactivates_the_controller():
 
 
 def test_ros_args_reach_rclpy_and_the_cell_comes_up_as_a_launch_file_would():
-    res = _probe("names")  # `ros2 cell ... --ros-args -r __ns:=/cell7 -p force_limit:=300.0`
+    res = _probe("names")  # `ros2 cell ... --ros-args -r __ns:=/cell7 -p force_limit:=300.0 -r target_pose:=...`
     assert res["force_limit"] == 300.0 and res["control_rate"] == 20.0, res  # -p over the shipped params file
-    for topic in ("/cell7/ft_sensor", "/cell7/tool_pose", "/cell7/target_pose", "/cell7/diagnostics"):
+    for topic in ("/cell7/ft_sensor", "/cell7/tool_pose", "/arm/cartesian_target", "/cell7/diagnostics"):
         assert topic in res["topics"], res["topics"]
+    assert "/cell7/target_pose" not in res["topics"], res["topics"]  # -r target_pose:=/arm/cartesian_target
     assert "/cell7/flexdis_controller/change_state" in res["services"] and "/cell7/flexdis_sim/reset" in res["services"]
     assert res["done"] and res["success"], res
     assert res["cell_exit_s"] < 10, res  # SIGTERM: both nodes and the cell are gone
+    last = res["last_status"]  # ... the controller holding the cell first, mid-extraction
+    assert last["lifecycle"] == "finalized" and last["state"] == "stopped", last
 
 
 def test_a_node_that_exits_is_reported_at_once_with_its_own_error():

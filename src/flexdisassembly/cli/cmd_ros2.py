@@ -17,6 +17,7 @@ from flexdisassembly.io import atomic_write_json
 from flexdisassembly.ros2 import interface as I
 from flexdisassembly.ros2 import launch, netns, require_rclpy
 from flexdisassembly.ros2 import params as P
+from flexdisassembly.ros2.demo import check as check_demo
 from flexdisassembly.ros2.demo import run_demo as demo
 from flexdisassembly.ros2.policy_runtime import build_runtime
 
@@ -184,16 +185,13 @@ def run_demo(args) -> int:
     require_rclpy()
     robot = args.robot or args.sim == "mujoco"
     if not args.host_network and not netns.inside():
-        _check_policy(args)  # at once, before the namespace and the nodes
+        check_demo(args.policy, args.scenario, **_demo_settings(args))  # at once, before the namespace and the nodes
         # the same demo again, inside a fresh loopback-only network namespace; it dies with this process
         cmd = netns.isolated_command([sys.executable, "-m", "flexdisassembly.cli.main", *_argv(args)])
         return launch.wait(launch.start(cmd, env=netns.isolated_env()))
 
-    d = lambda v, name: P.BY_NAME[name].default if v is None else v  # noqa: E731
-    result = demo(args.policy, args.scenario.canonical(), args.episodes, robot=robot,
-                  force_limit=d(args.force_limit, "force_limit"), rate=d(args.rate, "control_rate"),
-                  seed=1_000_000 if args.seed is None else args.seed, watchdog=d(args.watchdog, "watchdog_timeout"),
-                  phi_deg=args.phi_deg, log_dir=args.logs, cells=args.cells)
+    result = demo(args.policy, args.scenario.canonical(), args.episodes, robot=robot, seed=_or(args.seed, 1_000_000),
+                  log_dir=args.logs, cells=args.cells, **_demo_settings(args))
     m, loop = result["metrics"], result["loop"]
     cells = f" in {args.cells} cells" if args.cells > 1 else ""
     print(f"ros2 demo: {args.policy} on {result['scenario']} ({result['env']}), {args.episodes} extractions{cells} over "
@@ -205,6 +203,16 @@ def run_demo(args) -> int:
         atomic_write_json(args.json, result)
         print(f"wrote {args.json}")
     return 0
+
+
+def _or(value, default):
+    return default if value is None else value
+
+
+def _demo_settings(args) -> dict:
+    d = P.BY_NAME
+    return {"force_limit": _or(args.force_limit, d["force_limit"].default), "rate": _or(args.rate, d["control_rate"].default),
+            "watchdog": _or(args.watchdog, d["watchdog_timeout"].default), "phi_deg": args.phi_deg}
 
 
 def _argv(args) -> list[str]:

@@ -137,6 +137,7 @@ class ControllerNode(LifecycleNode):
     def on_shutdown(self, state) -> TransitionCallbackReturn:
         self._safe_hold("shutting down")
         self.lifecycle = "finalized"
+        self._status()
         return TransitionCallbackReturn.SUCCESS
 
     def on_error(self, state) -> TransitionCallbackReturn:

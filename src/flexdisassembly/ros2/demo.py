@@ -53,14 +53,10 @@ def _rollout(reports: list[dict[str, Any]], horizon: int, scenario: str):
     return Rollout(k=k, phi_deg=phi, scenario=scenario, **buf)
 
 
-def run_demo(policy: str, scenario: str, episodes: int, *, robot: bool = False, force_limit: float = 600.0,
-             rate: float = 20.0, seed: int = 1_000_000, watchdog: float = 0.25, phi_deg: float | None = None,
-             startup_timeout: float = 60.0, log_dir: str | Path | None = None, cells: int = 1) -> dict[str, Any]:
-    """Run the demo here (the caller provides the network namespace) and return its metrics.
-
-    ``cells`` > 1: that many cells side by side, each a sim and a controller in its own
-    namespace (``/cell1``, ``/cell2``, ...), each running ``episodes`` extractions at once."""
-    scen = scenarios.parse(scenario)
+def check(policy: str, scen: scenarios.Scenario, phi_deg: float | None, force_limit: float, rate: float,
+          watchdog: float) -> float | None:
+    """Build the controller's policy once, here: a bad one is one line before any node starts.
+    Returns the direction the privileged controllers are told (the scenario's, if fixed)."""
     if str(policy) in PRIVILEGED and phi_deg is None:
         if not scen.phi_deg.fixed:
             raise ValueError(f"--phi-deg: {policy} is privileged; on a scenario with a range of directions "
@@ -69,7 +65,19 @@ def run_demo(policy: str, scenario: str, episodes: int, *, robot: bool = False, 
     values = {s.name: s.default for s in P.CONTROLLER}
     values.update(policy=str(policy), force_limit=float(force_limit), control_rate=float(rate),
                   watchdog_timeout=float(watchdog), phi_deg=float("nan") if phi_deg is None else float(phi_deg))
-    build_runtime(values)  # a bad policy is one line now, before any node starts
+    build_runtime(values)
+    return phi_deg
+
+
+def run_demo(policy: str, scenario: str, episodes: int, *, robot: bool = False, force_limit: float = 600.0,
+             rate: float = 20.0, seed: int = 1_000_000, watchdog: float = 0.25, phi_deg: float | None = None,
+             startup_timeout: float = 60.0, log_dir: str | Path | None = None, cells: int = 1) -> dict[str, Any]:
+    """Run the demo here (the caller provides the network namespace) and return its metrics.
+
+    ``cells`` > 1: that many cells side by side, each a sim and a controller in its own
+    namespace (``/cell1``, ``/cell2``, ...), each running ``episodes`` extractions at once."""
+    scen = scenarios.parse(scenario)
+    phi_deg = check(policy, scen, phi_deg, force_limit, rate, watchdog)
     require_rclpy()
     with tempfile.TemporaryDirectory(prefix="flexdis-ros2-") as tmp:
         logs = Path(log_dir) if log_dir else Path(tmp)
@@ -80,7 +88,7 @@ def run_demo(policy: str, scenario: str, episodes: int, *, robot: bool = False, 
                "--watchdog", str(float(watchdog))] + ([] if phi_deg is None else ["--phi-deg", str(float(phi_deg))])
         t_start = time.monotonic()
         per_cell = _run_cells(namespaces, sim, ctl, logs, episodes, rate, startup_timeout)
-    horizon = int(values["horizon"])
+    horizon = int(P.BY_NAME["horizon"].default)
     reports = [r for cell in per_cell for r, _ in cell]
     timing: dict[str, list[float]] = {"compute_ms": [], "period_ms": [], "round_trip_ms": []}
     for cell in per_cell:
