@@ -19,7 +19,7 @@ from flexdisassembly.agents.pretrained import resolve_run_dir
 from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, default_hyperparameters
 from flexdisassembly.agents.run_folder import POLICY_FILE, RUN_FILE, is_finished
 from flexdisassembly.agents.sb3_backend import SB3Policy
-from flexdisassembly.agents.sb3_export import POLICY_KEYS, read_npz
+from flexdisassembly.agents.policy_file import read_policy
 
 
 def fastest_backend() -> str:
@@ -51,8 +51,8 @@ def load_policy(run_dir: str | Path):
     if rc.backend == "sb3":
         return SB3Policy(run_dir)
 
-    # read once, checked: a missing, truncated or incomplete file is one clear line
-    return JaxPolicy(read_npz(run_dir / POLICY_FILE, POLICY_KEYS), rc.task_config.horizon)
+    # the one checked reader: anything wrong with the file is one clear line
+    return JaxPolicy(read_policy(run_dir / POLICY_FILE), rc.task_config.horizon)
 
 
 __all__ = [

@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+import io
 import shutil
 import time
 from pathlib import Path
@@ -53,7 +54,7 @@ from flexdisassembly.envs import ENV_ID
 from flexdisassembly.io import atomic_write_bytes, atomic_write_json, read_json
 from flexdisassembly.progress import sb3_callback
 from flexdisassembly.runlock import folder_lock
-from flexdisassembly.signing import require_trusted, sign
+from flexdisassembly.signing import UntrustedFileError, read_trusted, sign
 
 #: The files of a checkpoint that hold pickles (loaded only when signed or trusted).
 PICKLED = [MODEL_FILE, REPLAY_FILE]
@@ -186,6 +187,16 @@ def save_checkpoint(model, run_dir: Path, rc: RunConfig, curve: Curve) -> Path:
     return final
 
 
+def checkpoint_pickles(ckpt: Path, trust: bool) -> dict[str, bytes]:
+    """The checkpoint's pickles as verified bytes (:func:`flexdisassembly.signing.read_trusted`):
+    SB3 gets these bytes, never a path it could resolve to another file (``model.zip.zip``)."""
+    blobs = read_trusted(ckpt, PICKLED, trust)
+    if MODEL_FILE not in blobs:
+        raise FileNotFoundError(f"checkpoint: {str(ckpt / MODEL_FILE)!r} does not exist; the checkpoint is incomplete "
+                                f"(delete {str(ckpt)!r} to train afresh)")
+    return blobs
+
+
 def train(
     rc: RunConfig,
     run_dir: str | Path,
@@ -223,12 +234,12 @@ def _train_locked(rc, run_dir, checkpoint_every, log_every, progress, torch_thre
     log_every = log_every or max(1_000, min(10_000, rc.steps // 50))
     started = time.perf_counter()
     if (ckpt / CHECKPOINT_STATE_FILE).is_file():
-        require_trusted(ckpt, PICKLED, trust_checkpoint)
+        blobs = checkpoint_pickles(ckpt, trust_checkpoint)
         state_file = read_json(ckpt / CHECKPOINT_STATE_FILE)
         venv = load_normalizer(ckpt / NORMALIZER_FILE, venv.venv)
-        model = cls.load(ckpt / MODEL_FILE, env=venv, device="cpu", tensorboard_log=str(run_dir / TB_DIR))
-        if (ckpt / REPLAY_FILE).is_file():
-            model.load_replay_buffer(ckpt / REPLAY_FILE)
+        model = cls.load(io.BytesIO(blobs[MODEL_FILE]), env=venv, device="cpu", tensorboard_log=str(run_dir / TB_DIR))
+        if REPLAY_FILE in blobs:
+            model.load_replay_buffer(io.BytesIO(blobs[REPLAY_FILE]))
         curve = Curve(log_every, Curve.load_rows(ckpt))
         done_steps = int(state_file["num_timesteps"])
         resumed_from = done_steps
@@ -281,23 +292,30 @@ def _train_locked(rc, run_dir, checkpoint_every, log_every, progress, torch_thre
     return result
 
 
-def export_sb3_policy(run_dir: str | Path) -> Path:
+def export_sb3_policy(run_dir: str | Path, trust: bool = False) -> Path:
     """Write ``policy.npz`` for a finished SB3 run folder written by this toolkit.
 
-    Reads ``model.zip`` and the normaliser, so it UNPICKLES: use it only on run folders
-    you wrote (new runs get ``policy.npz`` at the end of training without this call).
+    Reads ``model.zip`` and the normaliser, so it UNPICKLES: only a ``model.zip`` this
+    user's training signed (or any, with ``trust``), handed to SB3 as the verified bytes;
+    a pickled ``vecnormalize.pkl`` of an old run only with ``trust``.
     """
     run_dir = Path(run_dir)
     rc = RunConfig.load(run_dir)
+    blobs = read_trusted(run_dir, [MODEL_FILE], trust, what="run folder")
+    if MODEL_FILE not in blobs:
+        raise FileNotFoundError(f"run folder: {str(run_dir / MODEL_FILE)!r} does not exist")
     venv = make_training_env(rc)
     try:
         if (run_dir / NORMALIZER_FILE).is_file():
             vn = load_normalizer(run_dir / NORMALIZER_FILE, venv.venv, training=False)
-        else:
+        elif trust:
             from stable_baselines3.common.vec_env import VecNormalize  # lazy: SB3 (extra `rl`)
 
             vn = VecNormalize.load(str(run_dir / "vecnormalize.pkl"), venv.venv)
-        model = _algo_class(rc.algo).load(run_dir / MODEL_FILE, env=vn, device="cpu")
+        else:
+            raise UntrustedFileError(f"run folder: {str(run_dir)!r} has no {NORMALIZER_FILE}; its vecnormalize.pkl is a "
+                                     "pickle, read only with trust=True")
+        model = _algo_class(rc.algo).load(io.BytesIO(blobs[MODEL_FILE]), env=vn, device="cpu")
         save_normalizer(vn, run_dir / NORMALIZER_FILE)
         return atomic_write_bytes(run_dir / POLICY_FILE,
                                   policy_bytes(model, rc.algo, vn, rc.hyperparameters.get("features")))

@@ -26,7 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.agents.jax_backend.policy import POLICY_KEYS, JaxPolicy, PolicyFileError, read_npz
+from flexdisassembly.agents.jax_backend.policy import JaxPolicy
+from flexdisassembly.agents.policy_file import POLICY_KEYS, PolicyFileError, read_npz, read_policy
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.agents.run_folder import NORMALIZER_FILE as NORMALIZER_NPZ
 from flexdisassembly.agents.run_folder import POLICY_FILE
@@ -171,37 +172,9 @@ class NumpyPolicy(JaxPolicy):
         return x.astype(np.float32).astype(np.float64)
 
 
-def _check_shapes(path: Path, policy: NumpyPolicy) -> None:
-    layers = policy.layers
-    if any(set(layer) != {"w", "b"} for layer in layers) or len(layers) < 1:
-        raise PolicyFileError(f"{path.name}: actor layers are incomplete")
-    dim = policy.obs_mean.shape
-    width = dim[0] if len(dim) == 1 else -1
-    for layer in layers:
-        w, b = layer["w"], layer["b"]
-        if w.ndim != 2 or b.shape != (w.shape[1],) or w.shape[0] != width:
-            raise PolicyFileError(f"{path.name}: actor layer shapes do not chain ({w.shape} after width {width})")
-        width = w.shape[1]
-    if width != 3 or policy.obs_var.shape != dim:
-        raise PolicyFileError(f"{path.name}: actor must map {dim} observations to 3 actions, maps to {width}")
-    finite = all(np.isfinite(v).all() for layer in layers for v in layer.values())
-    if not finite or not np.isfinite(policy.obs_mean).all() or not (policy.obs_var >= 0).all():
-        raise PolicyFileError(f"{path.name}: weights or statistics are not finite")
-
-
 def load_npz_policy(path: str | Path, horizon: int = 50, name: str = "policy") -> Any:
     """The policy of a ``policy.npz`` (either backend), checked and without pickle."""
-    path = Path(path)
-    a = read_npz(path, POLICY_KEYS)
-    if str(a["activation"]) not in ("relu", "tanh") or str(a["squash"]) not in ("tanh", "clip"):
-        raise PolicyFileError(f"{path.name}: activation {str(a['activation'])!r} / squash {str(a['squash'])!r} unknown; "
-                              "allowed: relu|tanh / tanh|clip")
-    try:
-        policy = NumpyPolicy(a, name, horizon)
-    except (KeyError, ValueError, TypeError) as exc:  # incl. a features spec that is not valid
-        raise PolicyFileError(f"{path.name}: malformed actor or features ({exc})") from None
-    _check_shapes(path, policy)
-    return policy
+    return NumpyPolicy(read_policy(path), name, horizon)
 
 
 def load_sb3_policy(run_dir: str | Path) -> Any:

@@ -12,7 +12,8 @@ from flexdisassembly.cli.shield import add_shield_option, evaluate_shielded
 from flexdisassembly.envs.simulators import add_simulator_option
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.evaluation.metrics import THRESHOLDS_DEG
-from flexdisassembly.evaluation.runs import aggregate, evaluate_run
+from flexdisassembly.evaluation.cache import policy_digest
+from flexdisassembly.evaluation.runs import aggregate, config_differences, evaluate_run, family_key
 from flexdisassembly.extras import require
 from flexdisassembly.io import atomic_write_json
 
@@ -56,7 +57,7 @@ def group_name(rc: RunConfig) -> str:
 
 
 def mean_metrics(ms: list[dict]) -> dict:
-    """The mean of several runs' metrics (same seed: one sample for the seed statistics)."""
+    """The mean of several runs' metrics (same config and seed: one sample for the seed statistics)."""
     if len(ms) == 1:
         return ms[0]
     import numpy as np
@@ -73,6 +74,45 @@ def mean_metrics(ms: list[dict]) -> dict:
     return out
 
 
+class Family:
+    """The runs of one config apart from the seed (:func:`family_key`): one row per test,
+    labelled ``R1``, ``R2``, ... with a legend. Copies of one policy (same SHA-256) count once;
+    distinct policies trained with the same seed are averaged into one sample of that seed."""
+
+    def __init__(self, label: str, rc: RunConfig):
+        self.label, self.rc = label, rc
+        self.dirs: list[Path] = []
+        self.by_seed: dict[int, dict[str, dict[str, dict]]] = defaultdict(dict)  # seed -> policy digest -> test -> metrics
+
+    def add(self, run_dir: Path, seed: int, digest: str, metrics: dict[str, dict]) -> None:
+        self.dirs.append(run_dir)
+        self.by_seed[seed].setdefault(digest, metrics)
+
+    def summary(self, test: str) -> dict:
+        return aggregate([mean_metrics([m[test] for m in policies.values()]) for policies in self.by_seed.values()])
+
+
+def _evaluate_one(args, run_dir: Path, tests: list) -> dict[str, dict]:
+    out = {}
+    for test in tests:
+        if args.shield is None:
+            out[test.name] = evaluate_run(run_dir, test, args.episodes, seed=args.seed, env=args.sim, reward=args.reward)
+        else:
+            out[test.name] = evaluate_shielded(run_dir, test, args.episodes, limit=args.shield, seed=args.seed,
+                                               env=args.sim, reward=args.reward)
+    return out
+
+
+def _legend(families: list[Family]) -> list[list]:
+    diffs = config_differences([f.rc for f in families])
+    rows = []
+    for fam, diff in zip(families, diffs):
+        seeds = sorted(fam.by_seed)
+        where = str(fam.dirs[0]) if len(fam.dirs) == 1 else f"{len(fam.dirs)} folders, first {fam.dirs[0]}"
+        rows.append([fam.label, group_name(fam.rc), ", ".join(map(str, seeds)), diff or "-", where])
+    return rows
+
+
 def run(args) -> int:
     runs = find_runs(args.runs)
 
@@ -81,23 +121,16 @@ def run(args) -> int:
     for backend in sorted({RunConfig.load(d).backend for d in runs} - {"jax"}):
         require(backend, f"evaluating {backend} run folders")
     tests = args.test or [scenario_arg("SS")]
-    per_run: dict[str, dict[str, dict]] = defaultdict(dict)
-    groups: dict[tuple[str, str], dict[int, list[dict]]] = defaultdict(lambda: defaultdict(list))
+    per_run: dict[str, dict[str, dict]] = {}
+    families: dict[str, Family] = {}
     for run_dir in runs:
         rc = RunConfig.load(run_dir)
-        for test in tests:
-            if args.shield is None:
-                m = evaluate_run(run_dir, test, args.episodes, seed=args.seed, env=args.sim, reward=args.reward)
-            else:
-                m = evaluate_shielded(run_dir, test, args.episodes, limit=args.shield, seed=args.seed, env=args.sim,
-                                      reward=args.reward)
-            per_run[str(run_dir)][test.name] = m
-            groups[(group_name(rc), test.name)][rc.seed].append(m)
-    # runs trained with the same seed are one sample, not several: averaged into one per seed
-    summary = {f"{g} | test {t}": aggregate([mean_metrics(ms) for ms in by_seed.values()])
-               for (g, t), by_seed in groups.items()}
+        fam = families.setdefault(family_key(rc), Family(f"R{len(families) + 1}", rc))
+        per_run[str(run_dir)] = _evaluate_one(args, run_dir, tests)
+        fam.add(run_dir, rc.seed, policy_digest(run_dir), per_run[str(run_dir)])
+    summary = {f"{fam.label} | test {t.name}": fam.summary(t.name) for fam in families.values() for t in tests}
     # success CI: bootstrap over seeds (Wilson over one seed's episodes), inside [0, 1]; IQM: interquartile mean
-    cols = ["runs | test", "seeds", "success (mean ± std)", "95% CI", "IQM [95% CI]", "mean reward", "force/ideal", "force/deg45", "steps to extr."]
+    cols = ["run | test", "seeds", "success (mean ± std)", "95% CI", "IQM [95% CI]", "mean reward", "force/ideal", "force/deg45", "steps to extr."]
     rows = []
     for name, agg in summary.items():
         s, r = agg["success_rate"], agg["mean_reward"]
@@ -107,11 +140,15 @@ def run(args) -> int:
                      agg["steps_to_extraction"]["mean"]])
     shield = "" if args.shield is None else f", shield {args.shield:g} N"
     print_table(f"evaluation, {args.episodes} episodes per run, simulator {args.sim}{shield}", cols, rows)
-    curve_cols = ["runs | test"] + [f"≤{t}°" for t in THRESHOLDS_DEG]
+    curve_cols = ["run | test"] + [f"≤{t}°" for t in THRESHOLDS_DEG]
     print_table("success against the direction threshold (mean over seeds)", curve_cols,
                 [[name] + [agg["success_vs_threshold"][str(t)] for t in THRESHOLDS_DEG] for name, agg in summary.items()])
+    legend = _legend(list(families.values()))
+    print_table("runs (one row each: the same config apart from the seed)", ["run", "trained", "seeds", "differs in", "folder"], legend)
     if args.json:
         atomic_write_json(args.json, {"shield": args.shield, "episodes": args.episodes, "seed": args.seed, "env": args.sim, "reward": args.reward,
-                                      "runs": per_run, "summary": summary})
+                                      "runs": per_run, "summary": summary,
+                                      "families": {f.label: {"trained": group_name(f.rc), "config": {k: v for k, v in f.rc.to_dict().items() if k != "seed"},
+                                                             "runs": [str(d) for d in f.dirs]} for f in families.values()}})
         print(f"wrote {args.json}")
     return 0

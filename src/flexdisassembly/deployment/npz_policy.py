@@ -11,7 +11,6 @@ reference the ONNX runtime is checked against.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -19,27 +18,16 @@ import numpy as np
 
 from flexdisassembly.agents.features import LocalFrameHistory
 from flexdisassembly.agents.jax_backend.policy import JaxPolicy
-from flexdisassembly.agents.sb3_export import POLICY_KEYS, read_npz
+from flexdisassembly.agents.policy_file import check_policy, features_spec, read_policy
+
+__all__ = ["NpzPolicy", "features_spec", "read_arrays"]
 
 
 def read_arrays(path: str | Path) -> dict[str, np.ndarray]:
-    """Every array of a ``policy.npz``, checked (no pickle; a missing, truncated or incomplete
-    file is one clear line): the loader that evaluation uses."""
-    return read_npz(path, POLICY_KEYS)
-
-
-def features_spec(arrays: dict[str, np.ndarray]) -> dict[str, Any] | None:
-    """The ``features`` spec of a ``policy.npz`` (None: the paper's observation)."""
-    text = str(arrays["features"]) if "features" in arrays else ""
-    if not text:
-        return None
-    try:
-        spec = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"policy.npz: 'features' is not JSON ({exc}): {text[:80]!r}") from None
-    if not isinstance(spec, dict):
-        raise ValueError(f"policy.npz: 'features' must be a JSON object, got {text[:80]!r}")
-    return None if spec.get("type", "paper") == "paper" else spec
+    """Every array of a ``policy.npz``, checked by the one policy reader
+    (:func:`flexdisassembly.agents.policy_file.read_policy`: no pickle, known activation
+    and squash, shapes that chain, finite values): what evaluation and export use."""
+    return read_policy(path)
 
 
 class NpzPolicy:
@@ -52,7 +40,8 @@ class NpzPolicy:
     """
 
     def __init__(self, arrays: dict[str, np.ndarray], horizon: int = 50, name: str = "policy.npz"):
-        self.spec = features_spec(arrays)  # checked here: a malformed spec is one clear line
+        check_policy(arrays, name)  # arrays from anywhere: checked as a file would be
+        self.spec = features_spec(arrays, name)
         self.net = JaxPolicy(arrays, horizon)  # the MLP behind the features, as the training backend plays it
         self.features: LocalFrameHistory | None = self.net._features
         self.name = name

@@ -12,6 +12,8 @@ the installed package.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -103,6 +105,38 @@ def evaluate_run(
     atomic_write_json(cache, {"run": str(run_dir), "test": scen.name, "test_text": scen.text(), "episodes": episodes,
                               "seed": seed, "env": env, "task": cfg.to_dict(), "settings": s, "metrics": metrics})
     return metrics
+
+
+def family_key(rc: RunConfig) -> str:
+    """Which runs are seeds of one experiment: the same ``run.yaml`` apart from the seed.
+    Runs of different families are never averaged (``flexdis evaluate``'s rows)."""
+    d = rc.to_dict()
+    d.pop("seed")
+    return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def config_differences(configs: list[RunConfig]) -> list[str]:
+    """For each config, its settings (``hyperparameters.gamma=0.9``) that not all of
+    ``configs`` share, seed excluded: what tells rows of one algorithm apart."""
+    flat = [_flatten({k: v for k, v in rc.to_dict().items() if k != "seed"}) for rc in configs]
+    keys = sorted({k for f in flat for k in f})
+    varying = [k for k in keys if len({json.dumps(f.get(k), sort_keys=True, default=str) for f in flat}) > 1]
+    return [", ".join(f"{k}={_short(f.get(k))}" for k in varying) for f in flat]
+
+
+def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict) and v:
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _short(v: Any, width: int = 24) -> str:
+    text = json.dumps(v, default=str) if not isinstance(v, str) else v
+    return text if len(text) <= width else text[: width - 1] + "…"
 
 
 def load_rollout(path: str | Path) -> dict[str, np.ndarray]:

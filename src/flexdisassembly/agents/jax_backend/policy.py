@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly.agents.features import make_features
+from flexdisassembly.agents.policy_file import POLICY_KEYS, PolicyFileError, read_npz, read_policy
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.agents.run_folder import POLICY_FILE
 
@@ -27,30 +28,7 @@ from flexdisassembly.agents.run_folder import POLICY_FILE
 #: Defined here, on the numpy side, so that loading a policy needs no JAX (common.py imports them).
 CLIP_OBS = 10.0
 NORM_EPS = 1e-8
-#: The arrays every ``policy.npz`` holds (either backend).
-POLICY_KEYS = ("algo", "activation", "squash", "normalize_observations", "obs_mean", "obs_var", "actor/0/w", "actor/0/b")
-
-
-class PolicyFileError(ValueError):
-    """A policy or normaliser file that is missing, truncated or malformed."""
-
-
-def read_npz(path: str | Path, required: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """The arrays of an npz file, refused with one line if absent, truncated or incomplete."""
-    path = Path(path)
-    if not path.is_file():
-        raise PolicyFileError(f"{path.name}: {str(path)!r} does not exist (is the run finished?)")
-    try:
-        with np.load(path, allow_pickle=False) as f:
-            arrays = {k: f[k] for k in f.files}
-    except Exception as exc:  # noqa: BLE001  zipfile.BadZipFile, ValueError (pickled object), OSError, EOFError
-        raise PolicyFileError(f"{path.name}: {str(path)!r} is not a readable npz file ({type(exc).__name__}: {exc})") from None
-    missing = [k for k in required if k not in arrays]
-    if missing:
-        raise PolicyFileError(f"{path.name}: {str(path)!r} lacks {', '.join(missing)}")
-    return arrays
-
-
+__all__ = ["CLIP_OBS", "NORM_EPS", "POLICY_KEYS", "JaxPolicy", "PolicyFileError", "load_jax_policy", "read_npz", "read_policy"]
 class JaxPolicy:
     """``reset(n)`` / ``__call__(obs (n, 5), info) -> actions (n, 3)``, deterministic."""
 
@@ -104,10 +82,11 @@ class JaxPolicy:
 def load_jax_policy(run_dir: str | Path, horizon: int | None = None) -> JaxPolicy:
     """The policy of a JAX run folder; ``horizon`` (for a features clock) defaults to the run's task's.
 
-    A missing, truncated or incomplete ``policy.npz`` (or one with a malformed features
-    spec) is refused with one :class:`PolicyFileError` line naming the file."""
+    ``policy.npz`` is read by the one checked reader
+    (:func:`flexdisassembly.agents.policy_file.read_policy`): anything wrong with it is
+    one :class:`PolicyFileError` line naming the file."""
     path = Path(run_dir) / POLICY_FILE
-    arrays = read_npz(path, POLICY_KEYS)
+    arrays = read_policy(path)
     if horizon is None:
         horizon = 50
         if (Path(run_dir) / "run.yaml").is_file():
