@@ -289,3 +289,82 @@ def test_shipped_policies_pass_the_checked_reader():
     assert names
     for name in names:
         read_policy(resolve_run_dir(f"pretrained:{name}") / "policy.npz")
+
+
+# -- the evaluation cache -----------------------------------------------------------------------------
+def test_an_edited_cache_entry_is_recomputed(tmp_path, capsys):
+    """The issue: success_rate edited to 0.123 in eval/<key>.json was reported."""
+    from flexdisassembly.evaluation.runs import cache_path, cached_metrics, evaluate_run
+
+    run = fake_run(tmp_path / "run", weights="random")
+    true = evaluate_run(run, "SS", 4)
+    path = cache_path(run, "SS", 4)
+    np.testing.assert_equal(cached_metrics(run, "SS", 4), true)
+    entry = json.loads(path.read_text())
+    entry["metrics"]["success_rate"] = 0.123
+    path.write_text(json.dumps(entry))
+    assert cached_metrics(run, "SS", 4) is None  # what the reproduce tables read: not trusted
+    assert evaluate_run(run, "SS", 4)["success_rate"] == true["success_rate"] != 0.123
+    assert json.loads(path.read_text())["metrics"]["success_rate"] == true["success_rate"]  # rewritten, signed
+    assert cli(["evaluate", str(run), "--episodes", "4", "--json", str(tmp_path / "e.json")]) == 0
+    capsys.readouterr()
+
+
+def test_a_cache_entry_signed_by_another_key_is_not_trusted(tmp_path, monkeypatch):
+    from flexdisassembly.evaluation.runs import cached_metrics, evaluate_run
+
+    run = fake_run(tmp_path / "run", weights="random")
+    evaluate_run(run, "SS", 4)
+    monkeypatch.setenv("FLEXDIS_SIGNING_KEY", str(tmp_path / "other.key"))
+    assert cached_metrics(run, "SS", 4) is None
+
+
+@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root writes into read-only folders")
+def test_a_read_only_run_folder_is_still_evaluable(tmp_path, capsys):
+    from flexdisassembly.evaluation.runs import evaluate_run
+
+    run = fake_run(tmp_path / "run", weights="random")
+    fresh = evaluate_run(fake_run(tmp_path / "twin", weights="random"), "SS", 4)
+    run.chmod(0o555)
+    try:
+        assert cli(["evaluate", str(run), "--episodes", "4", "--json", str(tmp_path / "e.json")]) == 0
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("eval cache: not written") and "not cached" in err[0]
+        got = json.loads((tmp_path / "e.json").read_text())["runs"][str(run)]["SS"]
+        assert got["success_rate"] == fresh["success_rate"] and got["mean_reward"] == pytest.approx(fresh["mean_reward"])
+        assert evaluate_run(run, "SS", 4, keep_rollout=True)["episodes"] == 4
+        capsys.readouterr()
+        assert not (run / "eval").exists()
+    finally:
+        run.chmod(0o755)
+
+
+def test_a_full_disk_skips_the_cache_write(tmp_path, capsys, monkeypatch):
+    from flexdisassembly import io as fio
+    from flexdisassembly.evaluation import cache as eval_cache
+    from flexdisassembly.evaluation.runs import evaluate_run
+
+    run = fake_run(tmp_path / "run", weights="random")
+
+    def full(path, data):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(fio, "atomic_write_text", full)
+    monkeypatch.setattr(eval_cache, "atomic_write_json", lambda path, data: full(path, data))
+    assert evaluate_run(run, "SS", 4)["episodes"] == 4
+    assert "No space left on device" in capsys.readouterr().err
+
+
+def test_evaluate_on_a_read_only_file_system_says_so_in_one_line(tmp_path, capsys, monkeypatch):
+    """As the issue saw it ([Errno 30] from the cache write), also where the tests run as root."""
+    from flexdisassembly.evaluation import cache as eval_cache
+
+    run = fake_run(tmp_path / "run", weights="random")
+
+    def read_only(path, data):
+        raise OSError(30, "Read-only file system", str(path))
+
+    monkeypatch.setattr(eval_cache, "atomic_write_json", read_only)
+    assert cli(["evaluate", str(run), "--episodes", "4"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "eval cache: not written" in err[0] and "Read-only file system" in err[0]

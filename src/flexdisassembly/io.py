@@ -94,15 +94,16 @@ def write_marked_block(path: str | Path, begin: str, end: str, block: str, new_f
     return atomic_write_text(path, head + block + rest.split(end, 1)[1])
 
 
-def _jsonable(x: Any) -> Any:
+def jsonable(x: Any) -> Any:
+    """``x`` as plain JSON values: numpy values converted, NaN/inf as None (JSON null)."""
     if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
+        return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     if hasattr(x, "item") and getattr(x, "ndim", 1) == 0:
         x = x.item()
     if hasattr(x, "tolist"):
-        return _jsonable(x.tolist())
+        return jsonable(x.tolist())
     if isinstance(x, float) and not math.isfinite(x):
         return None
     return x
@@ -110,7 +111,7 @@ def _jsonable(x: Any) -> Any:
 
 def atomic_write_json(path: str | Path, data: Any) -> Path:
     """JSON with numpy values converted and NaN/inf written as null."""
-    return atomic_write_text(path, json.dumps(_jsonable(data), indent=2, sort_keys=False) + "\n")
+    return atomic_write_text(path, json.dumps(jsonable(data), indent=2, sort_keys=False) + "\n")
 
 
 def read_json(path: str | Path) -> Any:

@@ -3,8 +3,9 @@
 Every agent is scored with the same yardstick: the test uses the run's own task
 settings except the reward, which is the evaluation's (adaptive by default), so a
 fixed-reward agent is not judged by the reward it was trained on. Results are cached
-in ``RUN_DIR/eval/<key>.json`` (atomic), keyed by the policy file's content and every
-setting (:mod:`flexdisassembly.evaluation.cache`), so a rerun of ``reproduce`` or
+in ``RUN_DIR/eval/<key>.json`` (atomic, with an HMAC under the user's signing key), keyed
+by the policy file's content and every setting (:mod:`flexdisassembly.evaluation.cache`;
+a folder that cannot be written is evaluated uncached), so a rerun of ``reproduce`` or
 ``evaluate`` reuses them and a changed policy is evaluated afresh; shipped policies
 (``pretrained:NAME``) are evaluated afresh, never cached, so nothing is written into
 the installed package.
@@ -29,7 +30,6 @@ from flexdisassembly.envs.simulators import simulator_factory
 from flexdisassembly.evaluation import cache as eval_cache
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
 from flexdisassembly.evaluation.intervals import bootstrap_ci, iqm, rate_interval
-from flexdisassembly.io import atomic_write_json
 from flexdisassembly.task import TaskConfig
 
 
@@ -99,11 +99,15 @@ def evaluate_run(
     if cached is not None and (not keep_rollout or rollout_file.is_file()):
         return cached
     metrics, ro = evaluate_policy(policy, scen, episodes, seed=seed, config=cfg, make_env=make_env)
-    if keep_rollout:
-        cache.parent.mkdir(parents=True, exist_ok=True)
-        ro.save(str(rollout_file))
-    atomic_write_json(cache, {"run": str(run_dir), "test": scen.name, "test_text": scen.text(), "episodes": episodes,
-                              "seed": seed, "env": env, "task": cfg.to_dict(), "settings": s, "metrics": metrics})
+    about = {"run": str(run_dir), "test": scen.name, "test_text": scen.text(), "episodes": episodes, "seed": seed,
+             "env": env, "task": cfg.to_dict()}
+    try:  # the traces first: an entry that exists vouches for them
+        if keep_rollout:
+            cache.parent.mkdir(parents=True, exist_ok=True)
+            ro.save(str(rollout_file))
+    except OSError:
+        pass  # unwritable folder: write_entry below fails the same way and says so
+    eval_cache.write_entry(cache, s, metrics, about)
     return metrics
 
 
