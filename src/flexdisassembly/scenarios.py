@@ -35,7 +35,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from flexdisassembly.validation import parse_yaml
+from flexdisassembly.validation import load_toml, load_yaml
 
 #: Admitted extraction directions: |phi| <= 90 deg, the half-space in front of the door
 #: (p = (cos phi, sin phi, 0) with cos phi >= 0); beyond it p points into the door.
@@ -238,16 +238,10 @@ def load(path: str | Path) -> Scenario:
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(f"scenario: file {str(path)!r} does not exist")
-    text = path.read_text()
-    if path.suffix.lower() == ".toml":
-        import tomllib
-
-        data = tomllib.loads(text)
-    else:
-        try:
-            data = parse_yaml(text, "scenario", str(path))
-        except ValueError as exc:
-            raise ScenarioError(str(exc)) from None
+    try:  # the checked loader: size, alias and depth caps, one-line errors
+        data = load_toml(path, "scenario") if path.suffix.lower() == ".toml" else load_yaml(path, "scenario")
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
     if not isinstance(data, Mapping):
         raise ScenarioError(f"scenario: file {str(path)!r} must hold a mapping with keys k and phi")
     return from_mapping(data, name=path.stem)

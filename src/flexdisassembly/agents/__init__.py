@@ -17,7 +17,7 @@ from flexdisassembly.agents import jax_backend, sb3_backend
 from flexdisassembly.agents.jax_backend.policy import JaxPolicy
 from flexdisassembly.agents.pretrained import resolve_run_dir
 from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, default_hyperparameters
-from flexdisassembly.agents.run_folder import POLICY_FILE, RUN_FILE, is_finished
+from flexdisassembly.agents.run_folder import POLICY_FILE, RUN_FILE, is_finished, read_result
 from flexdisassembly.agents.sb3_backend import SB3Policy
 from flexdisassembly.agents.policy_file import read_policy
 
@@ -48,6 +48,7 @@ def load_policy(run_dir: str | Path):
     rc = RunConfig.load(run_dir)
     if not is_finished(run_dir):
         raise FileNotFoundError(f"run folder: {str(run_dir)!r} is not finished (no result.json); rerun its train command")
+    read_result(run_dir)  # a garbage, null or list result.json is a damaged run: one clear line
     if rc.backend == "sb3":
         return SB3Policy(run_dir)
 

@@ -73,8 +73,7 @@ def default_hyperparameters(algo: str) -> dict[str, Any]:
     """The shipped config of ``algo`` (the paper's Table 1 plus documented choices)."""
     if algo not in ALGOS:
         raise ValueError(f"algo: unknown algorithm {algo!r}; allowed: {', '.join(ALGOS)}")
-    path = agent_config_dir() / f"{algo}.yaml"
-    return yaml.safe_load(path.read_text()) or {}
+    return load_yaml(agent_config_dir() / f"{algo}.yaml", "agent config") or {}
 
 
 @dataclass

@@ -25,8 +25,8 @@ from pathlib import Path
 from typing import Any
 
 from flexdisassembly import scenarios
-from flexdisassembly.io import atomic_write_json, read_json
-from flexdisassembly.validation import load_yaml
+from flexdisassembly.io import atomic_write_json
+from flexdisassembly.validation import load_json, load_yaml
 
 RUN_FILE = "run.yaml"
 RESULT_FILE = "result.json"
@@ -127,12 +127,28 @@ def upgrade_result(data: dict[str, Any], run: dict[str, Any] | None = None) -> d
     return out
 
 
-def read_result(run_dir: str | Path) -> dict[str, Any]:
-    """A finished run's ``result.json``, in today's schema whatever version wrote it."""
-    run_dir = Path(run_dir)
-    data = read_json(run_dir / RESULT_FILE)
+#: ``result.json`` fields that hold text (the others: numbers or null).
+_TEXT_FIELDS = ("algo", "scenario", "backend")
+
+
+def _check_result(data: Any, path: Path) -> dict[str, Any]:
+    """``data`` if it is a ``result.json`` object whose schema fields have their JSON types."""
     if not isinstance(data, dict):
-        raise ValueError(f"result: {str(run_dir / RESULT_FILE)!r} must hold a JSON object")
+        raise ValueError(f"result: {str(path)!r} must hold a JSON object, got {type(data).__name__}")
+    for k in RESULT_FIELDS:
+        v = data.get(k)
+        ok = v is None or (isinstance(v, str) if k in _TEXT_FIELDS else isinstance(v, (int, float)) and not isinstance(v, bool))
+        if not ok:
+            want = "text" if k in _TEXT_FIELDS else "a number"
+            raise ValueError(f"result: {str(path)!r}: {k} must be {want} or null, got {type(v).__name__}")
+    return data
+
+
+def read_result(run_dir: str | Path) -> dict[str, Any]:
+    """A finished run's ``result.json``, in today's schema whatever version wrote it; a
+    garbage, ``null``, list or mistyped file is one ValueError line naming it."""
+    run_dir = Path(run_dir)
+    data = _check_result(load_json(run_dir / RESULT_FILE, "result"), run_dir / RESULT_FILE)
     if all(k in data for k in RESULT_FIELDS):
         return data
     run = {}

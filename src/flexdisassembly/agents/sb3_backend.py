@@ -51,10 +51,11 @@ from flexdisassembly.agents.sb3_export import (
     save_normalizer,
 )
 from flexdisassembly.envs import ENV_ID
-from flexdisassembly.io import atomic_write_bytes, atomic_write_json, read_json
+from flexdisassembly.io import atomic_write_bytes, atomic_write_json
 from flexdisassembly.progress import sb3_callback
 from flexdisassembly.runlock import folder_lock
 from flexdisassembly.signing import UntrustedFileError, read_trusted, sign
+from flexdisassembly.validation import load_json
 
 #: The files of a checkpoint that hold pickles (loaded only when signed or trusted).
 PICKLED = [MODEL_FILE, REPLAY_FILE]
@@ -197,6 +198,16 @@ def checkpoint_pickles(ckpt: Path, trust: bool) -> dict[str, bytes]:
     return blobs
 
 
+def _checkpoint_steps(state: Any, ckpt: Path) -> int:
+    """The env steps a checkpoint's ``state.json`` says it holds (an integer >= 0; SB3 may
+    have overshot the budget by a rollout)."""
+    steps = state.get("num_timesteps") if isinstance(state, dict) else None
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+        raise ValueError(f"checkpoint: {str(ckpt / CHECKPOINT_STATE_FILE)!r}: num_timesteps must be an integer >= 0 "
+                         "(delete the checkpoint to train afresh)")
+    return steps
+
+
 def train(
     rc: RunConfig,
     run_dir: str | Path,
@@ -235,13 +246,13 @@ def _train_locked(rc, run_dir, checkpoint_every, log_every, progress, torch_thre
     started = time.perf_counter()
     if (ckpt / CHECKPOINT_STATE_FILE).is_file():
         blobs = checkpoint_pickles(ckpt, trust_checkpoint)
-        state_file = read_json(ckpt / CHECKPOINT_STATE_FILE)
+        state_file = load_json(ckpt / CHECKPOINT_STATE_FILE, "checkpoint")
         venv = load_normalizer(ckpt / NORMALIZER_FILE, venv.venv)
         model = cls.load(io.BytesIO(blobs[MODEL_FILE]), env=venv, device="cpu", tensorboard_log=str(run_dir / TB_DIR))
         if REPLAY_FILE in blobs:
             model.load_replay_buffer(io.BytesIO(blobs[REPLAY_FILE]))
         curve = Curve(log_every, Curve.load_rows(ckpt))
-        done_steps = int(state_file["num_timesteps"])
+        done_steps = _checkpoint_steps(state_file, ckpt)
         resumed_from = done_steps
     else:
         model = cls("MlpPolicy", venv, seed=rc.seed, device="cpu", tensorboard_log=str(run_dir / TB_DIR), **_model_kwargs(rc))
