@@ -19,6 +19,7 @@ import pytest
 from flexdisassembly import signing
 from flexdisassembly.agents import RunConfig
 from flexdisassembly.cli.main import main as cli
+from trust_runs import fake_run
 
 
 def error_line(capsys) -> str:
@@ -154,21 +155,6 @@ def test_an_empty_signatures_file_verifies_nothing(tmp_path):
 
 
 # -- evaluate: one row per run family ------------------------------------------------------------------
-def fake_run(folder: Path, *, seed: int = 0, weights: str = "zero", hyperparameters: dict | None = None) -> Path:
-    """A finished JAX-format PPO run folder with a hand-made policy.npz."""
-    rc = RunConfig(algo="ppo", scenario="OO", steps=64, seed=seed, backend="jax", hyperparameters=hyperparameters or {})
-    folder.mkdir(parents=True, exist_ok=True)
-    rc.save(folder)
-    rng = np.random.default_rng(seed)
-    big = weights != "zero"
-    np.savez(folder / "policy.npz", algo=np.asarray("ppo"), activation=np.asarray("tanh"), squash=np.asarray("clip"),
-             normalize_observations=np.asarray(False), obs_mean=np.zeros(5), obs_var=np.ones(5), features=np.asarray(""),
-             **{"actor/0/w": rng.normal(size=(5, 4)) * big, "actor/0/b": np.zeros(4),
-                "actor/1/w": rng.normal(size=(4, 3)) * big, "actor/1/b": np.zeros(3) + (0.5 if big else 0.0)})
-    (folder / "result.json").write_text(json.dumps({"steps": 64}))
-    return folder
-
-
 def test_evaluate_keeps_runs_of_different_configs_apart(tmp_path, capsys):
     """The issue: two runs sharing algorithm, backend, scenario and seed were one row."""
     from flexdisassembly.evaluation.runs import evaluate_run

@@ -113,8 +113,9 @@ def parse_yaml(text: str, what: str, source: str = "") -> Any:
     """``yaml.safe_load`` with the caps of this module; a one-line ValueError otherwise."""
     if len(text) > MAX_BYTES:
         raise ValueError(f"{_source(what, source)}is longer than {MAX_BYTES:,} characters; allowed: at most {MAX_BYTES:,}")
-    loader = _CappedLoader(text)
+    loader = None
     try:
+        loader = _CappedLoader(text)  # the reader already refuses non-printable characters
         value = loader.get_single_data()
     except _Cap as exc:
         raise ValueError(f"{_source(what, source)}{exc}") from None
@@ -126,7 +127,8 @@ def parse_yaml(text: str, what: str, source: str = "") -> Any:
     except (RecursionError, ValueError, TypeError, OverflowError) as exc:  # e.g. a timestamp out of range
         raise ValueError(f"{_source(what, source)}is not valid YAML ({type(exc).__name__}: {str(exc)[:120]})") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     return check_structure(value, what, source)
 
 

@@ -112,6 +112,11 @@ class RunConfig:
             raise ValueError(f"steps: must be an integer >= 1, got {self.steps!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed: must be an integer >= 0, got {self.seed!r}")
+        for name in ("hyperparameters", "task"):
+            if not isinstance(getattr(self, name), dict):
+                raise ValueError(f"{name}: must be a mapping, got {type(getattr(self, name)).__name__}")
+        if not isinstance(self.scenario, (str, scenarios.Scenario)):
+            raise ValueError(f"scenario: must be scenario text such as 'SS', got {type(self.scenario).__name__}")
         self._scenario = scenarios.parse(self.scenario)
         self.scenario = self._scenario.canonical()
         TaskConfig.from_kwargs(**self.task)  # validates
@@ -152,7 +157,9 @@ class RunConfig:
         known = {f.name for f in fields(cls)}
         for key in data:
             if key not in known:
-                raise ValueError(f"run config: unknown key {key!r} in {path}; allowed: {', '.join(sorted(known))}")
+                raise ValueError(f"run config: unknown key {str(key)[:40]!r} in {path}; allowed: {', '.join(sorted(known))}")
+        if "algo" not in data:
+            raise ValueError(f"run config: {str(path)!r} lacks algo; allowed: {', '.join(ALGOS)}")
         return cls(**data)
 
     def same_run(self, other: "RunConfig") -> bool:
