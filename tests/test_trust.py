@@ -354,3 +354,17 @@ def test_evaluate_on_a_read_only_file_system_says_so_in_one_line(tmp_path, capsy
     assert cli(["evaluate", str(run), "--episodes", "4"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "eval cache: not written" in err[0] and "Read-only file system" in err[0]
+
+
+def test_an_edited_scripted_baseline_entry_is_recomputed(tmp_path):
+    from types import SimpleNamespace
+
+    from flexdisassembly.experiments.scripted import baseline_metrics, baseline_path
+
+    proto = SimpleNamespace(out=tmp_path, episodes=3, test_seed=1_000_000)
+    true = baseline_metrics(proto, "deg45", "SS")
+    path = baseline_path(proto, "deg45", "SS")
+    entry = json.loads(path.read_text())
+    entry["metrics"]["success_rate"] = 0.123
+    path.write_text(json.dumps(entry))
+    assert baseline_metrics(proto, "deg45", "SS")["success_rate"] == true["success_rate"] != 0.123

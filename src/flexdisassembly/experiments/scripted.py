@@ -2,7 +2,8 @@
 
 Evaluated in this process (no training, a fraction of a second each) and cached in
 ``OUT/baselines/<controller>__<test>.json`` with their traces beside them (``.npz``);
-a cached entry is used only if it was made with the same episodes, seed and test.
+a cached entry is used only if it was made with the same episodes, seed and test, and
+its HMAC verifies (:mod:`flexdisassembly.evaluation.cache`).
 """
 
 from __future__ import annotations
@@ -14,9 +15,9 @@ import numpy as np
 
 from flexdisassembly import scenarios
 from flexdisassembly.baselines.controllers import make_controller
+from flexdisassembly.evaluation import cache as eval_cache
 from flexdisassembly.evaluation.evaluate import evaluate_policy
 from flexdisassembly.evaluation.runs import load_rollout
-from flexdisassembly.io import atomic_write_json, read_json
 from flexdisassembly.task import TaskConfig
 
 
@@ -29,13 +30,14 @@ def baseline_metrics(proto: Any, name: str, test: str) -> dict[str, Any]:
     """Controller ``name`` on the protocol's test elements of ``test`` (cached)."""
     path = baseline_path(proto, name, test)
     key = {"episodes": proto.episodes, "seed": proto.test_seed, "test": scenarios.parse(test).text()}
-    if path.is_file():
-        data = read_json(path)
-        if data.get("key") == key:
-            return data["metrics"]
+    key["controller"] = name
+    cached = eval_cache.read_entry(path, key)  # signed as the runs' entries: an edited one is recomputed
+    if cached is not None:
+        return cached
     metrics, ro = evaluate_policy(make_controller(name, TaskConfig()), test, proto.episodes, seed=proto.test_seed)
-    atomic_write_json(path, {"key": key, "metrics": metrics})
+    path.parent.mkdir(parents=True, exist_ok=True)
     ro.save(str(path.with_suffix(".npz")))
+    eval_cache.write_entry(path, key, metrics, {})
     return metrics
 
 
