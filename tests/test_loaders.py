@@ -6,6 +6,7 @@ one line, within a time bound, never a traceback or a hang."""
 from __future__ import annotations
 
 import json
+import re
 import string
 import time
 from pathlib import Path
@@ -128,19 +129,27 @@ _yamlish = st.lists(st.sampled_from(["k: ", "phi: ", "name: ", "&a ", "*a", "[",
                     max_size=40).map("".join)
 
 
+#: An error line names what is wrong first (``scenario: ...``, ``run config: ...``,
+#: ``hyperparameters: ...``): a library's own message (``operands could not be broadcast``,
+#: ``__init__() missing 1 required positional argument``) does not.
+NAMED = re.compile(r"^[^():\n]{1,300}: ")
+
+
 def _bounded(call) -> None:
-    """``call()`` returns or raises a one-line ValueError/FileNotFoundError, within the time bound."""
+    """``call()`` returns or raises one line naming the field (the errors the CLI prints
+    as one line), within the time bound."""
     import argparse
 
     started = time.perf_counter()
     try:
         call()
-    except (ValueError, FileNotFoundError, argparse.ArgumentTypeError) as exc:
-        assert "\n" not in str(exc) and len(str(exc)) < 600, str(exc)[:700]
+    except (ValueError, TypeError, FileNotFoundError, argparse.ArgumentTypeError) as exc:
+        text = str(exc)
+        assert "\n" not in text and len(text) < 600 and NAMED.match(text), text[:700]
     assert time.perf_counter() - started < TIME_BOUND_S
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(text=st.one_of(_text, _yamlish), suffix=st.sampled_from([".yaml", ".toml"]))
 def test_random_scenario_files_give_a_scenario_or_one_line(tmp_path, text, suffix):
     path = tmp_path / f"s{suffix}"
@@ -148,7 +157,7 @@ def test_random_scenario_files_give_a_scenario_or_one_line(tmp_path, text, suffi
     _bounded(lambda: scenarios.parse(str(path)))
 
 
-@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=100, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(text=st.one_of(_text, _yamlish), which=st.integers(0, 4))
 def test_random_config_files_give_a_value_or_one_line(tmp_path, text, which):
     path = tmp_path / "c.yaml"
@@ -168,7 +177,7 @@ _run_yaml = st.fixed_dictionaries({}, optional={
                                       max_size=2), st.none())})
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(run=_run_yaml, result=st.one_of(st.none(), st.lists(st.integers(), max_size=2),
                                        st.dictionaries(st.sampled_from(["steps", "algo", "seed"]),
                                                        st.one_of(st.integers(), st.text(max_size=3), st.none()), max_size=3)),
@@ -199,7 +208,7 @@ def test_random_run_folders_give_a_policy_or_one_line(tmp_path, run, result, dam
     _bounded(lambda: load_policy(folder)(np.zeros((1, 5), np.float32)))
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=80, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(blob=st.binary(max_size=400), prefix=st.sampled_from([b"", b"PK\x03\x04", b"\x93NUMPY"]))
 def test_random_policy_bytes_give_one_line(tmp_path, blob, prefix):
     from flexdisassembly.agents.policy_file import PolicyFileError, read_policy
@@ -209,3 +218,19 @@ def test_random_policy_bytes_give_one_line(tmp_path, blob, prefix):
     with pytest.raises(PolicyFileError) as err:
         read_policy(path)
     assert "\n" not in str(err.value)
+
+
+def test_a_long_value_is_shown_briefly_in_the_error(tmp_path):
+    """No repr() of an unbounded value in an error line (a file's value can be long)."""
+    import argparse
+
+    from flexdisassembly.cli.common import agent_config_arg
+    from flexdisassembly.planning.door_files import load_door
+
+    (tmp_path / "s.yaml").write_text("k: [" + "1, " * 5_000 + "1]\nphi: 0\n")
+    (tmp_path / "c.yaml").write_text("net_arch: [" + "0, " * 5_000 + "0]\n")
+    (tmp_path / "d.yaml").write_text("process: {force_limit: [" + "1, " * 5_000 + "1]}\n")
+    for call, path in ((scenarios.parse, "s.yaml"), (lambda p: agent_config_arg(f"ppo={p}"), "c.yaml"), (load_door, "d.yaml")):
+        with pytest.raises((ValueError, argparse.ArgumentTypeError)) as err:
+            call(str(tmp_path / path))
+        assert len(str(err.value)) < 300 and "..." in str(err.value), str(err.value)[:400]

@@ -35,7 +35,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from flexdisassembly.validation import load_toml, load_yaml
+from flexdisassembly.validation import brief, load_toml, load_yaml
 
 #: Admitted extraction directions: |phi| <= 90 deg, the half-space in front of the door
 #: (p = (cos phi, sin phi, 0) with cos phi >= 0); beyond it p points into the door.
@@ -144,7 +144,7 @@ class Scenario:
 def _check_range(field: str, r: Range, *, low: float, low_open: bool, high: float, allowed: str) -> None:
     for end, v in (("lo", r.lo), ("hi", r.hi)):
         if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
-            raise ScenarioError(f"{field}: {v!r} is not a finite number; allowed: {allowed}")
+            raise ScenarioError(f"{field}: {brief(v)} is not a finite number; allowed: {allowed}")
         if (v <= low if low_open else v < low) or v > high:
             where = "" if r.lo == r.hi else f" (the {end} end of range {r.lo:g}:{r.hi:g})"
             raise ScenarioError(f"{field}: {v:g}{where} is out of range; allowed: {allowed}")
@@ -199,14 +199,14 @@ def preset(name: str) -> Scenario:
 def _parse_value(field: str, raw: Any) -> Range:
     allowed = f"a number, lo:hi, [lo, hi] or a preset letter ({', '.join(_LETTERS)})"
     if isinstance(raw, bool):
-        raise ScenarioError(f"{field}: {raw!r} is not a number; allowed: {allowed}")
+        raise ScenarioError(f"{field}: {brief(raw)} is not a number; allowed: {allowed}")
     if isinstance(raw, (int, float)):
         return Range(float(raw), float(raw))
     if isinstance(raw, (list, tuple)):
         if len(raw) == 1:
             raw = [raw[0], raw[0]]
         if len(raw) != 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in raw):
-            raise ScenarioError(f"{field}: {raw!r} is not [lo, hi]; allowed: {allowed}")
+            raise ScenarioError(f"{field}: {brief(raw)} is not [lo, hi]; allowed: {allowed}")
         return Range(float(raw[0]), float(raw[1]))
     if isinstance(raw, str):
         text = raw.strip()
@@ -217,14 +217,14 @@ def _parse_value(field: str, raw: Any) -> Range:
         m = re.fullmatch(rf"({_NUMBER})\s*:\s*({_NUMBER})", text)
         if m:
             return Range(float(m.group(1)), float(m.group(2)))
-    raise ScenarioError(f"{field}: {raw!r} is not understood; allowed: {allowed}")
+    raise ScenarioError(f"{field}: {brief(raw)} is not understood; allowed: {allowed}")
 
 
 def from_mapping(data: Mapping[str, Any], name: str = "") -> Scenario:
     """A scenario from ``{"k": ..., "phi": ..., "name": ...}`` (file or CLI fields)."""
     unknown = sorted(set(data) - {"k", "phi", "name"})
     if unknown:
-        raise ScenarioError(f"scenario: unknown key {unknown[0]!r}; allowed keys: k, phi, name")
+        raise ScenarioError(f"scenario: unknown key {brief(unknown[0])}; allowed keys: k, phi, name")
     given = {"k": "200", "phi": "0", **{f: data[f] for f in ("k", "phi") if f in data}}
     Scenario(_parse_value("k", given["k"]), _parse_value("phi", given["phi"]))  # a bad given value is named first
     for field in ("k", "phi"):

@@ -20,6 +20,7 @@ assert.
 from __future__ import annotations
 
 import json
+import reprlib
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +32,16 @@ MAX_BYTES = 1024 * 1024
 MAX_ALIASES = 64
 MAX_DEPTH = 32
 MAX_VALUES = 100_000
+
+
+_REPR = reprlib.Repr()  # attributes, not keywords: Python < 3.12
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxdict, _REPR.maxtuple = 3, 8, 8, 8
+_REPR.maxstring, _REPR.maxother, _REPR.maxlong = 60, 60, 40
+
+
+def brief(value: Any) -> str:
+    """A bounded ``repr`` of a value from a file, for error lines (a long list stays short)."""
+    return _REPR.repr(value)
 
 
 class NonFiniteActionError(ValueError):
@@ -140,15 +151,8 @@ def parse_toml(text: str, what: str, source: str = "") -> Any:
     """``tomllib.loads`` with the caps of this module; a one-line ValueError otherwise."""
     import tomllib
 
-    if len(text) > MAX_BYTES:
-        raise ValueError(f"{_source(what, source)}is longer than {MAX_BYTES:,} characters; allowed: at most {MAX_BYTES:,}")
-    try:
-        value = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{_source(what, source)}is not valid TOML ({str(exc).splitlines()[0][:200]})") from None
-    except RecursionError:
-        raise ValueError(f"{_source(what, source)}nests deeper than {MAX_DEPTH} levels; allowed: at most {MAX_DEPTH}") from None
-    return check_structure(value, what, source)
+    return _parse_text(text, what, source, "TOML", tomllib.loads, tomllib.TOMLDecodeError,
+                       lambda exc: str(exc).splitlines()[0][:200])
 
 
 def load_json(path: str | Path, what: str) -> Any:
@@ -157,10 +161,18 @@ def load_json(path: str | Path, what: str) -> Any:
 
 def parse_json(text: str, what: str, source: str = "") -> Any:
     """``json.loads`` with the caps of this module; a one-line ValueError otherwise."""
+    return _parse_text(text, what, source, "JSON", json.loads, json.JSONDecodeError,
+                       lambda exc: f"{exc.msg}, line {exc.lineno}, column {exc.colno}")
+
+
+def _parse_text(text: str, what: str, source: str, kind: str, loads: Any, syntax_error: type, describe: Any) -> Any:
+    """``loads(text)`` under the size cap, its syntax errors and deep nesting as one line."""
+    if len(text) > MAX_BYTES:
+        raise ValueError(f"{_source(what, source)}is longer than {MAX_BYTES:,} characters; allowed: at most {MAX_BYTES:,}")
     try:
-        value = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{_source(what, source)}is not valid JSON ({exc.msg}, line {exc.lineno}, column {exc.colno})") from None
+        value = loads(text)
+    except syntax_error as exc:
+        raise ValueError(f"{_source(what, source)}is not valid {kind} ({describe(exc)})") from None
     except RecursionError:
         raise ValueError(f"{_source(what, source)}nests deeper than {MAX_DEPTH} levels; allowed: at most {MAX_DEPTH}") from None
     return check_structure(value, what, source)

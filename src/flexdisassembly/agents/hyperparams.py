@@ -26,6 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from flexdisassembly.validation import brief
+
 #: The algorithms and the agent backends ("agent backend": what trains the policy;
 #: not the physics backend, analytic or MuJoCo, of the env).
 ALGOS = ("sac", "ddpg", "ppo")
@@ -122,7 +124,7 @@ def _gradient_steps(key: str, v: Any, algo: str) -> None:
 
 def _net_arch(key: str, v: Any, algo: str) -> None:
     if not isinstance(v, (list, tuple)) or not v or any(isinstance(w, bool) or not isinstance(w, int) or w < 1 for w in v):
-        raise ValueError(f"hyperparameters: net_arch must be a list of integers >= 1, got {v!r}")
+        raise ValueError(f"hyperparameters: net_arch must be a list of integers >= 1, got {brief(v)}")
 
 
 def _boolean(key: str, v: Any, algo: str) -> None:
@@ -137,7 +139,7 @@ def _schedule(key: str, v: Any, algo: str) -> None:
 
 def _features(key: str, v: Any, algo: str) -> None:
     if v is not None and not isinstance(v, dict):
-        raise ValueError(f"hyperparameters: features must be a mapping like {{type: local_delta, history: 8}}, got {v!r}")
+        raise ValueError(f"hyperparameters: features must be a mapping like {{type: local_delta, history: 8}}, got {brief(v)}")
 
 
 def _target_entropy(key: str, v: Any, algo: str) -> None:

@@ -16,6 +16,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from flexdisassembly.validation import brief
+
 SEAL_MODELS = ("analytic", "deformable")
 POINT_KINDS = ("straight", "corner")
 
@@ -28,11 +30,11 @@ def _number(where: str, value: Any, lo: float, hi: float, *, lo_open: bool = Fal
     ok_type = isinstance(value, int) if integer else isinstance(value, (int, float))
     if isinstance(value, bool) or not ok_type or not math.isfinite(value):
         kind = "an integer" if integer else "a finite number"
-        raise DoorConfigError(f"{where}: must be {kind}, got {value!r}")
+        raise DoorConfigError(f"{where}: must be {kind}, got {brief(value)}")
     below = value <= lo if lo_open else value < lo
     if below or value > hi:
         left = "(" if lo_open else "["
-        raise DoorConfigError(f"{where}: {value!r} is out of range; allowed: {left}{lo:g}, {hi:g}]")
+        raise DoorConfigError(f"{where}: {brief(value)} is out of range; allowed: {left}{lo:g}, {hi:g}]")
 
 
 def _build(cls, data: Any, where: str):
