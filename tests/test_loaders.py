@@ -234,3 +234,43 @@ def test_a_long_value_is_shown_briefly_in_the_error(tmp_path):
         with pytest.raises((ValueError, argparse.ArgumentTypeError)) as err:
             call(str(tmp_path / path))
         assert len(str(err.value)) < 300 and "..." in str(err.value), str(err.value)[:400]
+
+
+@settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(run_text=st.one_of(_yamlish, st.sampled_from(["", "algo: ppo\nbackend: jax\n", "- 1\n", "algo: ppo\nsteps: -1\n"])),
+       result_text=st.sampled_from(["", "null", "[]", "{}", '{"steps": 1}', "{", '{"seed": true}']),
+       policy=st.sampled_from(["good", "missing", "garbage", "nan"]))
+def test_evaluate_on_random_run_folders_is_a_table_or_one_line(tmp_path, run_text, result_text, policy):
+    """End to end: `flexdis evaluate` of a random folder exits 0 or 2 with one stderr line."""
+    import contextlib
+    import io
+    import shutil
+
+    from trust_runs import fake_run
+
+    folder = tmp_path / "run"
+    shutil.rmtree(folder, ignore_errors=True)
+    fake_run(folder, weights="random")
+    if run_text != "algo: ppo\nbackend: jax\n":
+        (folder / "run.yaml").write_text(run_text)
+    (folder / "result.json").write_text(result_text)
+    if policy == "missing":
+        (folder / "policy.npz").unlink()
+    elif policy == "garbage":
+        (folder / "policy.npz").write_bytes(b"PK\x03\x04garbage")
+    elif policy == "nan":
+        with np.load(folder / "policy.npz") as f:
+            arrays = {k: f[k] for k in f.files}
+        arrays["actor/0/b"] = np.full_like(arrays["actor/0/b"], np.nan)
+        np.savez(folder / "policy.npz", **arrays)
+    out, err = io.StringIO(), io.StringIO()
+    started = time.perf_counter()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = cli(["evaluate", str(folder), "--episodes", "1"])
+        except SystemExit as exc:
+            rc = exc.code
+    lines = err.getvalue().strip().splitlines()
+    assert time.perf_counter() - started < TIME_BOUND_S * 2
+    assert "Traceback" not in err.getvalue()
+    assert (rc == 0 and not lines) or (rc == 2 and len(lines) == 1), (rc, lines)
