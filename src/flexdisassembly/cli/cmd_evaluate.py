@@ -79,8 +79,8 @@ class Family:
     labelled ``R1``, ``R2``, ... with a legend. Copies of one policy (same SHA-256) count once;
     distinct policies trained with the same seed are averaged into one sample of that seed."""
 
-    def __init__(self, label: str, rc: RunConfig):
-        self.label, self.rc = label, rc
+    def __init__(self, label: str, trained: str, rc: RunConfig | None = None):
+        self.label, self.trained, self.rc = label, trained, rc  # rc None: a policy file, not a run folder
         self.dirs: list[Path] = []
         self.by_seed: dict[int, dict[str, dict[str, dict]]] = defaultdict(dict)  # seed -> policy digest -> test -> metrics
 
@@ -104,13 +104,19 @@ def _evaluate_one(args, run_dir: Path, tests: list) -> dict[str, dict]:
 
 
 def _legend(families: list[Family]) -> list[list]:
-    diffs = config_differences([f.rc for f in families])
+    runs = [f for f in families if f.rc is not None]
+    diffs = dict(zip(map(id, runs), config_differences([f.rc for f in runs])))
     rows = []
-    for fam, diff in zip(families, diffs):
-        seeds = sorted(fam.by_seed)
+    for fam in families:
+        seeds = ", ".join(map(str, sorted(fam.by_seed))) if fam.rc is not None else "-"
         where = str(fam.dirs[0]) if len(fam.dirs) == 1 else f"{len(fam.dirs)} folders, first {fam.dirs[0]}"
-        rows.append([fam.label, group_name(fam.rc), ", ".join(map(str, seeds)), diff or "-", where])
+        rows.append([fam.label, fam.trained, seeds, diffs.get(id(fam)) or "-", where])
     return rows
+
+
+def _family_json(fam: Family) -> dict:
+    config = None if fam.rc is None else {k: v for k, v in fam.rc.to_dict().items() if k != "seed"}
+    return {"trained": fam.trained, "config": config, "runs": [str(d) for d in fam.dirs]}
 
 
 def run(args) -> int:
@@ -125,7 +131,7 @@ def run(args) -> int:
     families: dict[str, Family] = {}
     for run_dir in runs:
         rc = RunConfig.load(run_dir)
-        fam = families.setdefault(family_key(rc), Family(f"R{len(families) + 1}", rc))
+        fam = families.setdefault(family_key(rc), Family(f"R{len(families) + 1}", group_name(rc), rc))
         per_run[str(run_dir)] = _evaluate_one(args, run_dir, tests)
         fam.add(run_dir, rc.seed, policy_digest(run_dir), per_run[str(run_dir)])
     summary = {f"{fam.label} | test {t.name}": fam.summary(t.name) for fam in families.values() for t in tests}
@@ -148,7 +154,6 @@ def run(args) -> int:
     if args.json:
         atomic_write_json(args.json, {"shield": args.shield, "episodes": args.episodes, "seed": args.seed, "env": args.sim, "reward": args.reward,
                                       "runs": per_run, "summary": summary,
-                                      "families": {f.label: {"trained": group_name(f.rc), "config": {k: v for k, v in f.rc.to_dict().items() if k != "seed"},
-                                                             "runs": [str(d) for d in f.dirs]} for f in families.values()}})
+                                      "families": {f.label: _family_json(f) for f in families.values()}})
         print(f"wrote {args.json}")
     return 0
