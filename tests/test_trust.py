@@ -368,3 +368,44 @@ def test_an_edited_scripted_baseline_entry_is_recomputed(tmp_path):
     entry["metrics"]["success_rate"] = 0.123
     path.write_text(json.dumps(entry))
     assert baseline_metrics(proto, "deg45", "SS")["success_rate"] == true["success_rate"] != 0.123
+
+
+def test_a_signed_sac_checkpoint_resumes_with_its_replay_buffer(tmp_path):
+    """The verified bytes are what SB3 loads, the replay buffer included (BytesIO, no path)."""
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from flexdisassembly.agents import train
+
+    class Interrupt(BaseCallback):
+        def _on_step(self):
+            if self.model.num_timesteps >= 600:
+                raise KeyboardInterrupt
+            return True
+
+    rc = RunConfig(algo="sac", scenario="S", steps=900, seed=0, hyperparameters={"learning_starts": 100, "batch_size": 32})
+    with pytest.raises(KeyboardInterrupt):
+        train(rc, tmp_path, progress=False, checkpoint_every=256, callback=Interrupt())
+    assert (tmp_path / "checkpoint" / "replay_buffer.pkl").is_file()
+    result = train(rc, tmp_path, progress=False, checkpoint_every=256)
+    assert result["resumed_from"] is not None and result["resumed_from"] >= 256 and result["steps"] >= 900
+
+
+def test_a_key_of_another_user_is_refused(tmp_path, monkeypatch):
+    key = tmp_path / "signing.key"
+    monkeypatch.setenv("FLEXDIS_SIGNING_KEY", str(key))
+    signing.mac(b"x", "f")  # creates it, ours
+    monkeypatch.setattr(signing.os, "getuid", lambda: key.stat().st_uid + 1)
+    with pytest.raises(signing.SigningKeyError, match="belongs to another user"):
+        signing.mac(b"x", "f")
+
+
+def test_evaluate_with_an_open_key_is_one_line_saying_how_to_mend_it(tmp_path, capsys, monkeypatch):
+    key = tmp_path / "signing.key"
+    key.write_bytes(b"k" * 32)
+    key.chmod(0o666)
+    monkeypatch.setenv("FLEXDIS_SIGNING_KEY", str(key))
+    run = fake_run(tmp_path / "run", weights="random")
+    assert cli(["evaluate", str(run), "--episodes", "2"]) == 2
+    line = error_line(capsys)
+    assert "signing key:" in line and "chmod 600" in line
