@@ -409,3 +409,16 @@ def test_evaluate_with_an_open_key_is_one_line_saying_how_to_mend_it(tmp_path, c
     assert cli(["evaluate", str(run), "--episodes", "2"]) == 2
     line = error_line(capsys)
     assert "signing key:" in line and "chmod 600" in line
+
+
+def test_no_key_and_none_can_be_made_still_evaluates(tmp_path, capsys, monkeypatch):
+    """A read-only home (the key cannot be created): evaluated, uncached, one line."""
+    from flexdisassembly.evaluation.runs import evaluate_run
+
+    run = fake_run(tmp_path / "run", weights="random")
+    evaluate_run(run, "SS", 2)  # an entry signed with the usual key
+    monkeypatch.setenv("FLEXDIS_SIGNING_KEY", str(tmp_path / "ro-home" / "signing.key"))
+    monkeypatch.setattr(signing, "_create_key", lambda path: (_ for _ in ()).throw(OSError(30, "Read-only file system")))
+    assert cli(["evaluate", str(run), "--episodes", "2"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "eval cache: not written" in err[0]

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly.agents.jax_backend.policy import JaxPolicy
-from flexdisassembly.agents.policy_file import POLICY_KEYS, PolicyFileError, read_npz, read_policy
+from flexdisassembly.agents.policy_file import PolicyFileError, read_npz, read_policy
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.agents.run_folder import NORMALIZER_FILE as NORMALIZER_NPZ
 from flexdisassembly.agents.run_folder import POLICY_FILE

@@ -83,9 +83,15 @@ def read_entry(path: Path, s: dict[str, Any]) -> dict[str, Any] | None:
     if not isinstance(entry, dict) or entry.get("settings") != json.loads(json.dumps(s)):
         return None
     metrics, tag = entry.get("metrics"), entry.get("hmac")
-    if not isinstance(metrics, dict) or not isinstance(tag, str) or not hmac.compare_digest(tag, _mac(s, metrics)):
+    if not isinstance(metrics, dict) or not isinstance(tag, str):
         return None
-    return restore_nan(metrics)
+    try:
+        valid = hmac.compare_digest(tag, _mac(s, metrics))
+    except signing.SigningKeyError:  # a key open to others: refused, with how to mend it
+        raise
+    except OSError:  # no key and none can be made (read-only home): nothing is trusted
+        return None
+    return restore_nan(metrics) if valid else None
 
 
 def write_entry(path: Path, s: dict[str, Any], metrics: dict[str, Any], about: dict[str, Any]) -> bool:
