@@ -422,3 +422,17 @@ def test_no_key_and_none_can_be_made_still_evaluates(tmp_path, capsys, monkeypat
     assert cli(["evaluate", str(run), "--episodes", "2"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "eval cache: not written" in err[0]
+
+
+def test_export_sb3_policy_refuses_an_unsigned_model(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from flexdisassembly.agents.sb3_backend import export_sb3_policy
+
+    run = tmp_path / "run"
+    run.mkdir()
+    RunConfig(algo="ppo", scenario="SS", steps=64, seed=0).save(run)
+    (run / "model.zip").write_bytes(payload_zip(tmp_path / "marker"))
+    (run / "signatures.json").write_text("{}")
+    with pytest.raises(signing.UntrustedFileError, match=r"run folder: .*\(model.zip\) not signed"):
+        export_sb3_policy(run)
+    assert not (tmp_path / "marker").exists()
