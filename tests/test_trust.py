@@ -165,17 +165,17 @@ def test_evaluate_keeps_runs_of_different_configs_apart(tmp_path, capsys):
     assert cli(["evaluate", str(a), str(b), "--test", "OO", "--episodes", "4", "--json", str(out)]) == 0
     printed = capsys.readouterr().out
     data = json.loads(out.read_text())
-    assert sorted(data["summary"]) == ["R1 | test OO", "R2 | test OO"]
+    assert sorted(data["summary"]) == ["R1 | OO", "R2 | OO"]
     for label, run in (("R1", a), ("R2", b)):
-        agg = data["summary"][f"{label} | test OO"]
+        agg = data["summary"][f"{label} | OO"]
         alone = evaluate_run(run, "OO", 4)
         assert agg["seeds"] == 1 and agg["mean_reward"]["mean"] == pytest.approx(alone["mean_reward"])
         assert data["families"][label]["runs"] == [str(run)]
-    assert data["summary"]["R1 | test OO"]["mean_reward"]["mean"] != data["summary"]["R2 | test OO"]["mean_reward"]["mean"]
+    assert data["summary"]["R1 | OO"]["mean_reward"]["mean"] != data["summary"]["R2 | OO"]["mean_reward"]["mean"]
     # the legend says what differs; no line of the output is wider than 160 columns
     assert "hyperparameters.gamma=0.9" in printed and "hyperparameters.gamma=0.99" in printed
     assert max(map(len, printed.splitlines())) <= 160
-    assert sum("R1 | test OO" in line for line in printed.splitlines()) == 2  # one line per table, never wrapped
+    assert sum("R1 | OO" in line for line in printed.splitlines()) == 2  # one line per table, never wrapped
 
 
 def test_evaluate_groups_the_seeds_of_one_config_and_counts_a_copy_once(tmp_path, capsys):

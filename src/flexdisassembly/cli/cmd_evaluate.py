@@ -134,7 +134,7 @@ def run(args) -> int:
         fam = families.setdefault(family_key(rc), Family(f"R{len(families) + 1}", group_name(rc), rc))
         per_run[str(run_dir)] = _evaluate_one(args, run_dir, tests)
         fam.add(run_dir, rc.seed, policy_digest(run_dir), per_run[str(run_dir)])
-    summary = {f"{fam.label} | test {t.name}": fam.summary(t.name) for fam in families.values() for t in tests}
+    summary = {f"{fam.label} | {t.name}": fam.summary(t.name) for fam in families.values() for t in tests}
     # success CI: bootstrap over seeds (Wilson over one seed's episodes), inside [0, 1]; IQM: interquartile mean
     cols = ["run | test", "seeds", "success (mean ± std)", "95% CI", "IQM [95% CI]", "mean reward", "force/ideal", "force/deg45", "steps to extr."]
     rows = []
