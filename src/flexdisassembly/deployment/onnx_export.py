@@ -32,6 +32,7 @@ import numpy as np
 
 from flexdisassembly.agents.features import make_features
 from flexdisassembly.agents.jax_backend.policy import CLIP_OBS, NORM_EPS, POLICY_FILE
+from flexdisassembly.agents.policy_file import check_policy
 from flexdisassembly.agents.pretrained import resolve_run_dir
 from flexdisassembly.agents.run_config import RunConfig, is_finished
 from flexdisassembly.deployment.npz_policy import features_spec, read_arrays
@@ -149,7 +150,7 @@ def build_model(arrays: dict[str, np.ndarray], task: dict[str, Any] | None = Non
     import onnx
     from onnx import helper
 
-    check_policy_arrays(arrays)
+    check_policy(arrays)  # the one checked reader: dtype, shapes that chain, finite values, names
     spec = features_spec(arrays)
     task = dict(task or {})
     horizon = TaskConfig.from_kwargs(**task).horizon  # checked: a misspelt setting is one line
@@ -169,18 +170,6 @@ def build_model(arrays: dict[str, np.ndarray], task: dict[str, Any] | None = Non
         entry.key, entry.value = key, value
     onnx.checker.check_model(model, full_check=True)
     return model
-
-
-def check_policy_arrays(arrays: dict[str, np.ndarray]) -> None:
-    """The one checked policy-file reader's checks (finite values, shapes, activation) before export.
-
-    The single call site for the trust part's checked reader; until it lands, the
-    activation and squash (the two values the graph is built from by name) are refused here."""
-    activation, squash = str(arrays["activation"]), str(arrays["squash"])
-    if activation not in ("relu", "tanh"):
-        raise ValueError(f"policy.npz: activation {activation!r}; allowed: relu, tanh")
-    if squash not in ("tanh", "clip"):
-        raise ValueError(f"policy.npz: squash {squash!r}; allowed: tanh, clip")
 
 
 def export_onnx(source: str | Path, out: str | Path) -> dict[str, Any]:
