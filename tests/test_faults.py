@@ -161,7 +161,7 @@ def test_sqlite_storage_in_a_missing_folder_is_not_created(files, capsys):
 @pytest.mark.parametrize("cmd, expected", [
     (["train", "--algo", "ppo", "--steps", "64", "--out"], "flexdis train: error: run folder: '{f}' is a file, not a folder"),
     (["reproduce", "table2", "--steps", "64", "--out"], "flexdis reproduce: error: --out: '{f}' is a file, not a folder"),
-    (["evaluate"], "flexdis evaluate: error: runs: '{f}' is a file; give run folders (or folders holding them)"),
+    (["evaluate"], "flexdis evaluate: error: runs: '{f}' is a file; give run folders (or folders holding them) or an exported .onnx file"),
 ])
 def test_out_naming_a_file(files, capsys, cmd, expected):
     rc, line = run_cli(cmd + [str(files / "afile")], capsys)
