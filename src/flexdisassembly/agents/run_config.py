@@ -73,8 +73,7 @@ def default_hyperparameters(algo: str) -> dict[str, Any]:
     """The shipped config of ``algo`` (the paper's Table 1 plus documented choices)."""
     if algo not in ALGOS:
         raise ValueError(f"algo: unknown algorithm {algo!r}; allowed: {', '.join(ALGOS)}")
-    path = agent_config_dir() / f"{algo}.yaml"
-    return yaml.safe_load(path.read_text()) or {}
+    return load_yaml(agent_config_dir() / f"{algo}.yaml", "agent config") or {}
 
 
 @dataclass
@@ -113,6 +112,11 @@ class RunConfig:
             raise ValueError(f"steps: must be an integer >= 1, got {self.steps!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed: must be an integer >= 0, got {self.seed!r}")
+        for name in ("hyperparameters", "task"):
+            if not isinstance(getattr(self, name), dict):
+                raise ValueError(f"{name}: must be a mapping, got {type(getattr(self, name)).__name__}")
+        if not isinstance(self.scenario, (str, scenarios.Scenario)):
+            raise ValueError(f"scenario: must be scenario text such as 'SS', got {type(self.scenario).__name__}")
         self._scenario = scenarios.parse(self.scenario)
         self.scenario = self._scenario.canonical()
         TaskConfig.from_kwargs(**self.task)  # validates
@@ -153,7 +157,9 @@ class RunConfig:
         known = {f.name for f in fields(cls)}
         for key in data:
             if key not in known:
-                raise ValueError(f"run config: unknown key {key!r} in {path}; allowed: {', '.join(sorted(known))}")
+                raise ValueError(f"run config: unknown key {str(key)[:40]!r} in {path}; allowed: {', '.join(sorted(known))}")
+        if "algo" not in data:
+            raise ValueError(f"run config: {str(path)!r} lacks algo; allowed: {', '.join(ALGOS)}")
         return cls(**data)
 
     def same_run(self, other: "RunConfig") -> bool:
