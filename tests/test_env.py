@@ -21,14 +21,14 @@ def test_registered_and_passes_gymnasium_checker():
     assert not caught, [str(w.message) for w in caught]
 
 
-def test_noisy_env_checker_warns_only_about_the_open_force_bound():
-    # With sensor noise the force reading has no finite upper bound (explained in the docs).
+def test_noisy_env_passes_gymnasium_checker_too():
+    # The force reading saturates at the sensor range (envs/spaces.force_bound): with noise
+    # the space is the same finite box, so the checker has nothing to warn about.
     env = gym.make(ENV_ID, scenario="OO", force_noise_std=1.0)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped)
-    messages = [str(w.message) for w in caught]
-    assert len(messages) == 1 and "maximum value is infinity" in messages[0], messages
+    assert not caught, [str(w.message) for w in caught]
 
 
 def test_passes_sb3_checker():

@@ -7,35 +7,17 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
 from flexdisassembly import scenarios
 from flexdisassembly.envs.sampling import EpisodeSampler
+from flexdisassembly.envs.spaces import HorizonSpec, action_space, force_bound, observation_space
 from flexdisassembly.figures.topview import render_top_view
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
-from flexdisassembly.scenarios import Scenario
 from flexdisassembly.task import TaskConfig, guarded_move, step_outcome
 from flexdisassembly.validation import finite_actions
 
 
-def observation_space(config: TaskConfig, scenario: Scenario) -> spaces.Box:
-    """``[ex, ey, ez, F_ee, d]``: positions within the workspace, force up to its bound.
-
-    The force bound is the model's largest value in the workspace (constrained zone at
-    the workspace radius, largest k of the scenario); with sensor noise it is open.
-    """
-    r = config.workspace_radius
-    f_max = np.inf if config.force_noise_std > 0 else config.constraint_force + 2.0 * scenario.k_max * r
-    low = np.array([-r, -r, -r, 0.0, 0.0], dtype=np.float32)
-    high = np.array([r, r, r, f_max, r], dtype=np.float32)
-    return spaces.Box(low=low, high=high, dtype=np.float32)
-
-
-def action_space() -> spaces.Box:
-    return spaces.Box(low=-1.0, high=1.0, shape=(3,), dtype=np.float32)
-
-
-class FlexibleExtractionEnv(gym.Env):
+class FlexibleExtractionEnv(HorizonSpec, gym.Env):
     """Extract a flexible element (a rubber seal, a cable) gripped at point G with as
     little force as possible (Tapia Sal Paz et al., *Mathematics* 2025, 13, 1120).
 
@@ -55,6 +37,8 @@ class FlexibleExtractionEnv(gym.Env):
     ``Box(5,)`` float32: ``[ex, ey, ez, F_ee, d]``, the end-effector position relative
     to G (m), the sensed force magnitude (N, with optional Gaussian noise) and the
     distance ``d = |e|`` (m). No scaling is applied here; training pipelines normalise.
+    The bounds are the same for every scenario and noise level (:func:`force_bound`).
+    ``env.spec.max_episode_steps`` is ``horizon``.
 
     ## Reward
     The normalised reward of SPEC.md in [-1, 1]: ``R = alpha d - beta F_ee**2`` mapped by
@@ -99,7 +83,8 @@ class FlexibleExtractionEnv(gym.Env):
         self.reward_spec = self.config.reward_spec()
         self.render_mode = render_mode
         self.action_space = action_space()
-        self.observation_space = observation_space(self.config, self.scenario)
+        self.observation_space = observation_space(self.config)
+        self._force_bound = force_bound(self.config)
         self._sampler: EpisodeSampler | None = None
         self._cos_tol = self.config.cos_success_angle
         self._trace: list[tuple[float, float, float]] = []
@@ -146,7 +131,7 @@ class FlexibleExtractionEnv(gym.Env):
         sensed = state.total
         if self._noise is not None:
             sensed = sensed_force(state.total, self.config.force_noise_std, self._noise[self._t])
-        obs = np.array((ex, ey, ez, sensed, state.distance), dtype=np.float32)
+        obs = np.array((ex, ey, ez, min(sensed, self._force_bound), state.distance), dtype=np.float32)
         info = {
             "force": state.total,
             "sensed_force": sensed,

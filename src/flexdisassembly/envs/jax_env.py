@@ -32,6 +32,7 @@ import jax
 import jax.numpy as jnp
 
 from flexdisassembly import scenarios
+from flexdisassembly.envs.spaces import force_bound
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.rewards import RewardCoefficients
 from flexdisassembly.task import TaskConfig, guarded_move, success
@@ -158,7 +159,8 @@ class JaxExtractionEnv:
         fs = self._forces(state)
         sensed = fs.total
         if self.config.force_noise_std > 0:
-            sensed = sensed_force(fs.total, self.config.force_noise_std, state.noise[state.t])
+            sensed = jnp.minimum(sensed_force(fs.total, self.config.force_noise_std, state.noise[state.t]),
+                                 force_bound(self.config))
         obs = jnp.stack([state.e[0], state.e[1], state.e[2], sensed, fs.distance]).astype(jnp.float32)
         return obs, fs
 

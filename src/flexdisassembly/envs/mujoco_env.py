@@ -10,8 +10,9 @@ import gymnasium as gym
 import numpy as np
 
 from flexdisassembly import scenarios
-from flexdisassembly.envs.extraction import _apply_overrides, action_space, observation_space
+from flexdisassembly.envs.extraction import _apply_overrides
 from flexdisassembly.envs.sampling import EpisodeSampler
+from flexdisassembly.envs.spaces import HorizonSpec, action_space, observation_space
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.robot.controller import solve_ik
 from flexdisassembly.robot.model import (
@@ -104,7 +105,7 @@ class RobotConfig:
         return asdict(self)
 
 
-class FlexibleExtractionMujocoEnv(gym.Env):
+class FlexibleExtractionMujocoEnv(HorizonSpec, gym.Env):
     """The extraction task of :class:`~flexdisassembly.envs.extraction.FlexibleExtractionEnv`
     performed by a simulated KUKA LBR iiwa 14 R820 (MuJoCo), for sim-to-sim transfer.
 
@@ -173,7 +174,7 @@ class FlexibleExtractionMujocoEnv(gym.Env):
         self.render_mode = render_mode
         self.metadata = dict(self.metadata, render_fps=max(1, int(round(1.0 / self.robot.control_dt))))
         self.action_space = action_space()
-        self.observation_space = observation_space(self.config, self.scenario)
+        self.observation_space = observation_space(self.config)
         self._obs_low = self.observation_space.low.astype(np.float64)
         self._obs_high = self.observation_space.high.astype(np.float64)
 

@@ -10,15 +10,15 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from flexdisassembly import scenarios
-from flexdisassembly.envs.extraction import action_space, observation_space
 from flexdisassembly.envs.sampling import EpisodeSampler
+from flexdisassembly.envs.spaces import HorizonSpec, action_space, force_bound, observation_space
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.rewards import RewardCoefficients
 from flexdisassembly.task import TaskConfig, guarded_move, success
 from flexdisassembly.validation import finite_actions
 
 
-class FlexibleExtractionVectorEnv(VectorEnv):
+class FlexibleExtractionVectorEnv(HorizonSpec, VectorEnv):
     """``num_envs`` independent :class:`~flexdisassembly.envs.FlexibleExtractionEnv`
     tasks as one set of arrays: no Python loop per element and step.
 
@@ -46,7 +46,8 @@ class FlexibleExtractionVectorEnv(VectorEnv):
         self.reward_spec = self.config.reward_spec()
         self.render_mode = None
         self.single_action_space = action_space()
-        self.single_observation_space = observation_space(self.config, self.scenario)
+        self.single_observation_space = observation_space(self.config)
+        self._force_bound = force_bound(self.config)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         n = self.num_envs
@@ -130,7 +131,8 @@ class FlexibleExtractionVectorEnv(VectorEnv):
         if self._noise is not None:
             sensed = sensed_force(state.total, self.config.force_noise_std, self._noise[self._arange, self._t])
         obs = self._obs
-        obs[:, 0], obs[:, 1], obs[:, 2], obs[:, 3], obs[:, 4] = self._ex, self._ey, self._ez, sensed, state.distance
+        sensed_obs = np.minimum(sensed, self._force_bound)
+        obs[:, 0], obs[:, 1], obs[:, 2], obs[:, 3], obs[:, 4] = self._ex, self._ey, self._ez, sensed_obs, state.distance
         info = {
             "force": state.total,
             "sensed_force": sensed,
