@@ -71,3 +71,43 @@ def test_matches_rliable_where_installed():
     point, cis = rl.get_interval_estimates({"x": scores}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=4000)
     assert iqm(scores) == pytest.approx(point["x"][0])
     assert ours == pytest.approx(tuple(cis["x"][:, 0]), abs=0.02), rly.__name__
+
+
+@pytest.mark.parametrize("level", [0.5, 0.9, 0.95, 0.99])
+def test_t_quantile_matches_scipy(level):
+    stats = pytest.importorskip("scipy.stats")
+    from flexdisassembly.evaluation.intervals import t_quantile
+
+    for df in list(range(1, 60)) + [99, 250, 1000]:
+        assert t_quantile(level, df) == pytest.approx(stats.t.ppf(0.5 + level / 2, df), rel=1e-9), df
+    assert t_quantile(0.95, 1) == pytest.approx(12.7062047, rel=1e-7)  # the textbook value
+
+
+def test_t_quantile_refuses_bad_arguments():
+    from flexdisassembly.evaluation.intervals import t_quantile
+
+    with pytest.raises(ValueError, match=r"^level: 1.0 is out of range; allowed: \(0, 1\)$"):
+        t_quantile(1.0, 3)
+    with pytest.raises(ValueError, match=r"^df: 0 is out of range; allowed: an integer >= 1$"):
+        t_quantile(0.95, 0)
+
+
+def test_intervals_over_seeds_need_no_scipy(monkeypatch):
+    # the core install has no scipy: aggregating several seeds must not import it
+    import builtins
+    import sys
+
+    real_import = builtins.__import__
+
+    def no_scipy(name, *args, **kwargs):
+        if name == "scipy" or name.startswith("scipy."):
+            raise ModuleNotFoundError("No module named 'scipy'", name="scipy")
+        return real_import(name, *args, **kwargs)
+
+    for mod in [m for m in sys.modules if m == "scipy" or m.startswith("scipy.")]:
+        monkeypatch.delitem(sys.modules, mod)
+    monkeypatch.setattr(builtins, "__import__", no_scipy)
+    per_seed = [{"episodes": 20, "success_rate": r, "mean_reward": m} for r, m in ((0.2, 0.1), (0.5, 0.3), (0.4, 0.2))]
+    lo, hi = aggregate(per_seed)["mean_reward"]["ci95"]
+    half = 4.302652729911275 * np.std([0.1, 0.3, 0.2], ddof=1) / np.sqrt(3)  # t(0.975, 2)
+    assert (lo, hi) == pytest.approx((0.2 - half, 0.2 + half))

@@ -33,7 +33,7 @@ FEATURES: dict[str, tuple[tuple[str, ...], str, str]] = {
 
 #: top-level module -> extra, for a ModuleNotFoundError that no check caught.
 MODULE_EXTRA = {m: extra for mods, extra, _ in FEATURES.values() for m in mods}
-MODULE_EXTRA.update({"tensorboard": "rl", "tqdm": "rl", "scipy": "rl", "optuna_dashboard": "tune",
+MODULE_EXTRA.update({"tensorboard": "rl", "tqdm": "rl", "optuna_dashboard": "tune",
                      "psycopg2": "tune", "tensorboardX": "jax"})
 #: import name -> distribution name, where they differ.
 DIST_NAME = {"stable_baselines3": "stable-baselines3", "PIL": "pillow", "imageio_ffmpeg": "imageio-ffmpeg",

@@ -7,6 +7,13 @@ rate, the latest status (e.g. the training success rate) and the time left, so a
 18-minute run is not 18 minutes of silence. ``--quiet`` (:func:`set_quiet`) silences it,
 and worker processes inherit that through the environment.
 
+One command, one status line per interval, whatever its number of workers: the command
+(``flexdis``) calls :func:`share_interval` first, and every reporter of it and of the
+processes it starts claims the interval's one line (a file created exclusively in a
+folder they share) before printing. Reporters inside jobs (:func:`nested`, set by the
+executors' job progress) draw no bar of their own on a terminal, where the jobs' bar is,
+and print no final line in a log.
+
     with Progress("train ppo OO", total=300_000) as p:
         for step in ...:
             p.update(step, success=0.42)
@@ -14,14 +21,24 @@ and worker processes inherit that through the environment.
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
 import sys
+import tempfile
 import time
-from typing import IO, Any
+from contextlib import contextmanager
+from typing import IO, Any, Iterator
 
 QUIET_ENV = "FLEXDIS_QUIET"
 EVERY_ENV = "FLEXDIS_PROGRESS_EVERY"
+#: The folder of interval claims a command shares with its worker processes.
+SLOTS_ENV = "FLEXDIS_PROGRESS_SLOTS"
+#: Set while jobs run: reporters inside them are nested in the jobs' progress.
+NESTED_ENV = "FLEXDIS_PROGRESS_NESTED"
 DEFAULT_EVERY_S = 30.0
+#: The terminal bar's label is cut to this many characters, so the bar fits 80 columns.
+BAR_LABEL_CHARS = 20
 
 
 def set_quiet(quiet: bool) -> None:
@@ -37,9 +54,55 @@ def is_quiet() -> bool:
 
 
 def say(line: str, stream: IO[str] | None = None) -> None:
-    """One message line on stderr, unless quiet."""
-    if not is_quiet():
+    """One message line on stderr, unless quiet; inside a job, only in a free interval."""
+    if not is_quiet() and (not is_nested() or claim_interval(_every_s())):
         print(line, file=stream or sys.stderr, flush=True)
+
+
+def share_interval() -> None:
+    """Make this process a command whose processes share one status line per interval."""
+    if os.environ.get(SLOTS_ENV):
+        return
+    folder = tempfile.mkdtemp(prefix="flexdis-progress-")
+    os.environ[SLOTS_ENV] = folder
+    atexit.register(shutil.rmtree, folder, True)
+
+
+def claim_interval(every_s: float) -> bool:
+    """Whether the caller may print this interval's status line (first claim wins).
+
+    Without a shared folder (library use, a Ray worker on another machine) every
+    reporter keeps its own interval, as if alone.
+    """
+    folder = os.environ.get(SLOTS_ENV)
+    if not folder or every_s <= 0:
+        return True
+    try:
+        fd = os.open(os.path.join(folder, str(int(time.time() // every_s))), os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+    except FileExistsError:
+        return False
+    except OSError:
+        return True
+    os.close(fd)
+    return True
+
+
+def is_nested() -> bool:
+    return os.environ.get(NESTED_ENV, "") not in ("", "0")
+
+
+@contextmanager
+def nested() -> Iterator[None]:
+    """Reporters made inside (here and in processes started here) are nested in a job."""
+    before = os.environ.get(NESTED_ENV)
+    os.environ[NESTED_ENV] = "1"
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(NESTED_ENV, None)
+        else:
+            os.environ[NESTED_ENV] = before
 
 
 def _every_s() -> float:
@@ -64,33 +127,59 @@ def format_duration(seconds: float) -> str:
     return f"{h}h{m:02d}m" if h else (f"{m}m{s:02d}s" if m else f"{s}s")
 
 
-def _fmt_status(status: dict[str, Any]) -> str:
+def _fmt_status(status: dict[str, Any], short: bool = False) -> str:
+    """``training success 0.42``; ``short`` (the bar): ``success 0.42``."""
     parts = []
     for key, value in status.items():
         if value is None:
             continue
-        name = key.replace("_", " ")
+        name = key.split("_")[-1] if short else key.replace("_", " ")
         parts.append(f"{name} {value:.2f}" if isinstance(value, float) else f"{name} {value}")
     return ", ".join(parts)
+
+
+def _compact(n: float) -> str:
+    """``22000`` -> ``22k``, ``1_500_000`` -> ``1.5M``: counts that fit a bar's column."""
+    for size, suffix in ((1e6, "M"), (1e3, "k")):
+        if abs(n) >= size:
+            return f"{n / size:.1f}".rstrip("0").rstrip(".") + suffix
+    return f"{n:.0f}" if n >= 10 else f"{n:.2g}"
+
+
+def _fmt_rate(rate: float, label: str, compact: bool = False) -> str:
+    if rate != rate:
+        return ""
+    if rate >= 10:
+        return f"{_compact(rate) if compact else f'{rate:,.0f}'} {label}"
+    if rate >= 0.1:
+        return f"{rate:.2f} {label}"
+    return f"{1.0 / rate:,.0f} s each" if rate > 0 else ""
 
 
 class Progress:
     """Progress of one long task of ``total`` units (``update`` takes the absolute count).
 
-    ``rate_scale`` multiplies the shown rate (the JAX trainer counts steps per seed and
-    shows the env steps of all seeds per second). ``tty``: force the bar (True) or the
-    status lines (False); default: whether ``stream`` is a terminal.
+    ``rate_scale`` multiplies the shown rate and ``rate_label`` names it in a log line,
+    ``bar_rate_label`` on the bar (the JAX trainer counts steps per seed and shows the env
+    steps of all seeds per second, labelled aggregate).
+    ``tty``: force the bar (True) or the status lines (False); default: whether
+    ``stream`` is a terminal.
     """
 
     def __init__(self, label: str, total: int, *, unit: str = "steps", stream: IO[str] | None = None,
                  tty: bool | None = None, every_s: float | None = None, rate_scale: float = 1.0,
-                 start: int = 0, enabled: bool = True):
+                 rate_label: str | None = None, bar_rate_label: str | None = None, start: int = 0,
+                 enabled: bool = True):
         self.label, self.total, self.unit = label, int(total), unit
         self.stream = stream or sys.stderr
-        self.enabled = enabled and not is_quiet()
+        self.nested = is_nested()
         self.tty = (hasattr(self.stream, "isatty") and self.stream.isatty()) if tty is None else tty
+        # inside a job on a terminal the jobs' bar is drawn: a second bar would tear it
+        self.enabled = enabled and not is_quiet() and not (self.nested and self.tty)
         self.every_s = _every_s() if every_s is None else every_s
         self.rate_scale = rate_scale
+        self.rate_label = rate_label or f"{unit}/s"
+        self.bar_rate_label = bar_rate_label or f"{unit.split()[0]}/s"
         self.done = self.start = int(start)
         self.status: dict[str, Any] = {}
         self._t0 = time.perf_counter()
@@ -99,15 +188,27 @@ class Progress:
         self._closed = False
         self._printed = -1
         if self.enabled and self.tty:
-            from rich.console import Console
-            from rich.progress import (BarColumn, MofNCompleteColumn, Progress as RichProgress, TextColumn,
-                                       TimeElapsedColumn, TimeRemainingColumn)
+            self._bar = self._make_bar()
 
-            self._bar = RichProgress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                                     TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TimeRemainingColumn(),
-                                     console=Console(file=self.stream), transient=False)
-            self._task = self._bar.add_task(label, total=self.total, completed=self.done, info="")
-            self._bar.start()
+    def _make_bar(self) -> Any:
+        """A rich bar whose columns fit 80 terminal columns (label and info cut with ...)."""
+        from rich.console import Console
+        from rich.progress import BarColumn, Progress as RichProgress, TextColumn, TimeRemainingColumn
+        from rich.table import Column
+
+        def cut(width: int) -> Column:
+            return Column(max_width=width, no_wrap=True, overflow="ellipsis")
+
+        bar = RichProgress(TextColumn("{task.description}", table_column=cut(BAR_LABEL_CHARS)), BarColumn(bar_width=10),
+                           TextColumn("{task.fields[count]}", table_column=cut(11)),
+                           TextColumn("{task.fields[info]}", table_column=cut(26)), TimeRemainingColumn(),
+                           console=Console(file=self.stream), transient=False)
+        self._task = bar.add_task(self.label, total=self.total, completed=self.done, info="", count=self._count())
+        bar.start()
+        return bar
+
+    def _count(self) -> str:
+        return f"{_compact(self.done)}/{_compact(self.total)}"
 
     # -- numbers --------------------------------------------------------------------
     def rate(self) -> float:
@@ -121,13 +222,18 @@ class Progress:
             return float("nan")
         return (self.total - self.done) * elapsed / (self.done - self.start)
 
+    def restart_clock(self) -> None:
+        """Count rate and time left from now (after a compile phase, say)."""
+        self._t0 = self._last_line = time.perf_counter()
+        self.start = self.done
+
     def line(self) -> str:
         """The one-line status: count, rate, status fields, time left."""
         pct = 100.0 * self.done / self.total if self.total else 100.0
-        rate = self.rate()
         parts = [f"{self.label}: {self.done:,}/{self.total:,} {self.unit} ({pct:.0f}%)"]
-        if rate == rate:
-            parts.append(f"{rate:,.0f} {self.unit}/s" if rate >= 10 else f"{rate:.2f} {self.unit}/s")
+        rate = _fmt_rate(self.rate(), self.rate_label)
+        if rate:
+            parts.append(rate)
         status = _fmt_status(self.status)
         if status:
             parts.append(status)
@@ -136,19 +242,28 @@ class Progress:
         return ", ".join(parts)
 
     # -- reporting ------------------------------------------------------------------
+    def note(self, message: str | None) -> None:
+        """A phase with no count to show (compiling): the bar's info on a terminal, one
+        line in a log (inside a job, only in a free interval); ``None`` clears it."""
+        if not self.enabled:
+            return
+        if self._bar is not None:
+            self._bar.update(self._task, info=message or "")
+        elif message and (not self.nested or claim_interval(self.every_s)):
+            print(f"{self.label}: {message}", file=self.stream, flush=True)
+
     def update(self, done: int, **status: Any) -> None:
         self.done = min(int(done), self.total) if self.total else int(done)
         self.status.update(status)
         if not self.enabled:
             return
         if self._bar is not None:
-            rate = self.rate()
-            info = ", ".join(x for x in (f"{rate:,.0f} {self.unit}/s" if rate == rate and self.done > self.start else "",
-                                         _fmt_status(self.status)) if x)
-            self._bar.update(self._task, completed=self.done, info=info)
+            info = ", ".join(x for x in (_fmt_rate(self.rate(), self.bar_rate_label, compact=True)
+                                         if self.done > self.start else "", _fmt_status(self.status, short=True)) if x)
+            self._bar.update(self._task, completed=self.done, info=info, count=self._count())
             return
         now = time.perf_counter()
-        if now - self._last_line >= self.every_s:
+        if now - self._last_line >= self.every_s and claim_interval(self.every_s):
             self._last_line, self._printed = now, self.done
             print(self.line(), file=self.stream, flush=True)
 
@@ -163,7 +278,7 @@ class Progress:
             return
         if self._bar is not None:
             self._bar.stop()
-        elif self.done > self.start and self._printed != self.done:
+        elif self.done > self.start and self._printed != self.done and not self.nested:
             print(self.line(), file=self.stream, flush=True)
 
     def __enter__(self) -> "Progress":

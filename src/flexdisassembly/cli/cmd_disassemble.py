@@ -16,6 +16,7 @@ from flexdisassembly.planning.door import grasp_points, load_door
 from flexdisassembly.planning.global_planner import PlanningError
 from flexdisassembly.planning.local_planner import make_local_planner
 from flexdisassembly.planning.video import frame_strip
+from flexdisassembly.progress import Progress
 from flexdisassembly.robot.video import write_video
 from flexdisassembly.safety import ForceShield
 from flexdisassembly.task import TaskConfig
@@ -76,32 +77,20 @@ def run(args) -> int:
     if args.video or args.frames:
         every = max(1, int(round(args.speed / 20.0 / TICK)))
         render = {"width": args.width, "height": args.height, "camera": args.camera, "every": every}
-    progress = None
-    task = None
-    if not args.no_progress and sys.stderr.isatty():
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-        progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                            transient=True)
     label = f"{config.name} door, {args.seal} seal, {Path(args.local_planner).name}"
+    # one reporter, as every long command: a bar on a terminal, else a line per point
+    # with the rate and the time left
+    progress = Progress(label, n, unit="points", every_s=0.0, enabled=not args.no_progress)
 
     def done(rec) -> None:
-        if progress is not None:
-            progress.update(task, advance=1, description=f"{label}: point {rec.index} {rec.status}")
-        elif not args.no_progress:
-            print(f"  point {rec.index:2d}/{n}: {rec.status}{' (' + rec.reason + ')' if rec.reason else ''}",
-                  file=sys.stderr, flush=True)
-
-    if progress is not None:
-        progress.start()
-        task = progress.add_task(label, total=n)
+        progress.advance(1, last=f"point {rec.index} {rec.status}" + (f" ({rec.reason})" if rec.reason else ""))
 
     try:
         local = args.local_planner
         if args.shield is not None:
-            task = TaskConfig(horizon=config.process.horizon)
-            local = make_local_planner(args.local_planner, task)
-            local.policy = ForceShield(local.policy, args.shield, task)
+            shield_task = TaskConfig(horizon=config.process.horizon)
+            local = make_local_planner(args.local_planner, shield_task)
+            local.policy = ForceShield(local.policy, args.shield, shield_task)
         result, cell = disassemble(config, local, args.seal, render=render, on_point_done=done)
     except PlanningError as exc:
         if args.debug:
@@ -109,8 +98,7 @@ def run(args) -> int:
         print(f"flexdis disassemble: error: no plan for door {config.name!r}: {exc}", file=sys.stderr)
         return 2
     finally:
-        if progress is not None:
-            progress.stop()
+        progress.close()
     rows = [[p.index, p.kind, f"{p.k:g}", f"{p.phi_deg:+g}", p.station, p.status, "yes" if p.success else "no",
              p.retries, p.peak_force, p.mean_force, p.extraction_time_s, p.time_s] for p in result.points]
     print_table(f"{config.name} door, {args.seal} seal, local planner {result.local_planner}: per grasp point",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from flexdisassembly.agents import train
+from flexdisassembly.agents import fastest_backend, train
 from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, agent_config_path, shipped_config_algo
 from flexdisassembly.cli.common import (
     add_quiet_option,
@@ -24,7 +24,10 @@ def register(sub) -> None:
     p.add_argument("--scenario", type=scenario_arg, default=None, help="training scenario (SS)")
     p.add_argument("--steps", type=positive_int("--steps"), default=None, help="env steps (300000)")
     p.add_argument("--seed", type=nonnegative_int("--seed"), default=None, help="seed (0)")
-    p.add_argument("--backend", choices=BACKENDS, default=None, help="agent backend: sb3 or jax (sb3); the simulator is always the analytic task")
+    p.add_argument("--backend", choices=BACKENDS, default=None,
+                   help="agent backend: sb3 or jax (default: the fastest installed, jax if JAX is installed, else sb3, "
+                        "as for reproduce; a run.yaml given to --config keeps its own); the simulator is always the "
+                        "analytic task")
     p.add_argument("--config", default=None,
                    help="a run.yaml to repeat, an agent config YAML (hyperparameters, e.g. from `flexdis tune --export`), "
                         "or a shipped agent config's name (ppo, ppo_memory, ...; the algorithm then defaults to its prefix)")
@@ -73,6 +76,7 @@ def resolve(args) -> RunConfig:
     for key in ("steps", "seed", "backend"):
         if getattr(args, key) is not None:
             base[key] = getattr(args, key)
+    base.setdefault("backend", fastest_backend())
     base.setdefault("hyperparameters", {}).update(_overrides(args.set))
     base.setdefault("task", {}).update(task_settings(args))
     return RunConfig(**base)

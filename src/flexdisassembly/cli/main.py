@@ -13,7 +13,7 @@ import sys
 from flexdisassembly import __version__
 from flexdisassembly.experiments.lifeline import exit_on_sigterm
 from flexdisassembly.extras import MissingPiece, hint_for
-from flexdisassembly.progress import set_quiet
+from flexdisassembly.progress import set_quiet, share_interval
 from flexdisassembly.runlock import FolderBusyError
 
 #: Command modules, in the order ``flexdis --help`` lists them.
@@ -56,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
 
     if getattr(args, "quiet", False):
         set_quiet(True)
+    share_interval()  # one status line per interval for the command and all of its workers
     exit_on_sigterm()
     try:
         return int(args.func(args) or 0)

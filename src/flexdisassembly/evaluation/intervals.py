@@ -3,6 +3,8 @@
 A Student-t interval over 2 seeds of a success rate gave [-1.947, 2.627]: symmetric,
 driven by a t quantile of 12.7, and outside [0, 1]. Here:
 
+* :func:`t_quantile`: the Student-t quantile of a mean's interval, in closed form (no
+  scipy on the core install).
 * :func:`wilson`: a rate over Bernoulli episodes (one run, or episodes pooled);
   always inside [0, 1] and sensible at 0 or n successes.
 * :func:`bootstrap_ci`: a statistic over seeds, percentile bootstrap; it never leaves
@@ -17,6 +19,7 @@ driven by a t quantile of 12.7, and outside [0, 1]. Here:
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Callable, Mapping, Sequence
 
@@ -31,6 +34,50 @@ def _z(level: float) -> float:
     if not 0 < level < 1:
         raise ValueError(f"level: {level} is out of range; allowed: (0, 1)")
     return NormalDist().inv_cdf(0.5 + level / 2)
+
+
+def _t_central_probability(t: float, df: int) -> float:
+    """``P(|T| <= t)`` for Student's t with integer ``df`` (Abramowitz and Stegun 26.7.3-4:
+    a finite series in ``cos(theta)``, ``theta = atan(t / sqrt(df))``)."""
+    theta = math.atan(t / math.sqrt(df))
+    c2, s = math.cos(theta) ** 2, math.sin(theta)
+    if df % 2 == 0:
+        term = total = 1.0
+        for k in range(2, df, 2):  # (1*3*...*(k-1)) / (2*4*...*k) cos^k
+            term *= c2 * (k - 1) / k
+            total += term
+        return s * total
+    if df == 1:
+        return 2.0 * theta / math.pi
+    term = total = math.cos(theta)
+    for k in range(3, df - 1, 2):  # (2*4*...*(k-1)) / (1*3*...*k) cos^k
+        term *= c2 * (k - 1) / k
+        total += term
+    return 2.0 / math.pi * (theta + s * total)
+
+
+@functools.lru_cache(maxsize=256)
+def t_quantile(level: float, df: int) -> float:
+    """The two-sided Student-t quantile ``t`` with ``P(|T| <= t) = level`` (scipy's
+    ``stats.t.ppf(0.5 + level / 2, df)``), for integer ``df >= 1``: bisection on the
+    closed-form CDF, so an interval over seeds needs no scipy (tested against it)."""
+    if not 0 < level < 1:
+        raise ValueError(f"level: {level} is out of range; allowed: (0, 1)")
+    if isinstance(df, bool) or int(df) != df or df < 1:
+        raise ValueError(f"df: {df!r} is out of range; allowed: an integer >= 1")
+    df = int(df)
+    lo, hi = 0.0, 1.0
+    while _t_central_probability(hi, df) < level:
+        lo, hi = hi, hi * 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if _t_central_probability(mid, df) < level:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-13 * hi:
+            break
+    return 0.5 * (lo + hi)
 
 
 def wilson(successes: float, n: int, level: float = 0.95) -> tuple[float, float]:

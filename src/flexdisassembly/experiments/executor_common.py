@@ -12,7 +12,7 @@ import os
 from dataclasses import dataclass
 from typing import Any
 
-from flexdisassembly.progress import Progress
+from flexdisassembly.progress import Progress, nested
 
 
 @dataclass
@@ -38,16 +38,28 @@ def default_workers() -> int:
 
 
 class JobProgress:
-    """Finished jobs: a bar on a terminal, else one line per job with the count, the rate
-    and the time left (:mod:`flexdisassembly.progress`; silent with ``--quiet``)."""
+    """Finished jobs: a bar on a terminal, else a status line per interval with the count,
+    the rate and the time left, and one when the last job is done
+    (:mod:`flexdisassembly.progress`; silent with ``--quiet``). While it is open, the jobs'
+    own reporters (here and in workers started meanwhile) are nested in it. A single job
+    has no count worth a bar: its own reporter speaks for the command."""
 
     def __init__(self, label: str, total: int):
-        self._p = Progress(label, total, unit="jobs", every_s=0.0)
+        self._p = Progress(label, total, unit="jobs", enabled=total > 1)
+        self._nested = nested() if total > 1 else None
+        if self._nested is not None:
+            self._nested.__enter__()
 
     def done(self, name: str) -> None:
         self._p.advance(1, last=name or None)
         if self._p.done >= self._p.total:
-            self._p.close()
+            self.close()
+
+    def close(self) -> None:
+        self._p.close()
+        if self._nested is not None:
+            self._nested.__exit__(None, None, None)
+            self._nested = None
 
 
 def raise_failures(results: list[Any]) -> None:

@@ -92,9 +92,8 @@ def run_train_job(job: TrainJob) -> list[dict[str, Any]]:
     if configs[0].backend == "jax":
         # lazy: JAX (extra `jax`) is imported after _limit_threads has set XLA_FLAGS
         from flexdisassembly.agents import jax_backend
-        from flexdisassembly.agents.jax_backend.trainer import stderr_progress
 
-        return jax_backend.train_seeds(configs, dirs, progress=stderr_progress)
+        return jax_backend.train_seeds(configs, dirs)
     return [agents.train(rc, d, progress=False) for rc, d in zip(configs, dirs)]
 
 

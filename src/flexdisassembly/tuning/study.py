@@ -23,6 +23,7 @@ interrupted ones are retried from their checkpoints, and new ones are added up t
 from __future__ import annotations
 
 import math
+import sys
 import warnings
 from dataclasses import dataclass, field
 from typing import Any
@@ -162,7 +163,8 @@ def run_worker(job: TuneJob) -> dict[str, Any]:
     import optuna
 
     _limit_threads()
-    optuna.logging.set_verbosity(optuna.logging.WARNING if is_quiet() else optuna.logging.INFO)
+    # on a terminal the trials' bar says it: Optuna's per-trial lines would tear it
+    optuna.logging.set_verbosity(optuna.logging.WARNING if is_quiet() or sys.stderr.isatty() else optuna.logging.INFO)
     space = job.search_space()
     study = open_study(job)
     lock = study_lock(job.storage, job.study)

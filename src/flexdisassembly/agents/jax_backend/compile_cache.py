@@ -25,6 +25,8 @@ import os
 import platform
 from pathlib import Path
 
+from flexdisassembly.io import atomic_write_json, read_json
+
 DEFAULT_MAX_BYTES = 4 * 1024**3
 #: Programs that compile faster than this are not worth a disk entry.
 MIN_COMPILE_S = 1.0
@@ -120,3 +122,31 @@ def enable_compilation_cache() -> Path | None:
     jax.config.update("jax_compilation_cache_max_size", limit)
     _enabled_dir = path
     return path
+
+
+def _times_file() -> Path:
+    return cache_dir().parent / "compile_times.json"
+
+
+def last_compile_s(key: str) -> float | None:
+    """How long the program ``key`` took to build last time on this machine (seconds), so
+    the compile phase can be announced with an estimate; None before the first time."""
+    try:
+        value = read_json(_times_file()).get(key)
+    except (OSError, ValueError, AttributeError):
+        return None
+    return float(value) if isinstance(value, (int, float)) and value >= 0 else None
+
+
+def record_compile_s(key: str, seconds: float) -> None:
+    """Keep ``seconds`` as the estimate for ``key`` (best effort: a lost update only costs
+    the next run its estimate)."""
+    path = _times_file()
+    try:
+        times = read_json(path) if path.exists() else {}
+        times = times if isinstance(times, dict) else {}
+        times[key] = round(float(seconds), 2)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(path, times)
+    except (OSError, ValueError):
+        pass

@@ -42,7 +42,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from flexdisassembly.agents.jax_backend.common import stats_clear
-from flexdisassembly.agents.jax_backend.compile_cache import enable_compilation_cache
+from flexdisassembly.agents.jax_backend.compile_cache import enable_compilation_cache, last_compile_s, record_compile_s
 from flexdisassembly.agents.jax_backend.ddpg import DDPG
 from flexdisassembly.agents.jax_backend.features import wrap_env
 from flexdisassembly.agents.jax_backend.interface import JaxAgent
@@ -64,7 +64,7 @@ from flexdisassembly.agents.run_folder import (
 )
 from flexdisassembly.envs.jax_env import JaxExtractionEnv
 from flexdisassembly.io import atomic_write_bytes, atomic_write_text
-from flexdisassembly.progress import Progress, say
+from flexdisassembly.progress import Progress
 from flexdisassembly.rewards import DEFAULT_K_REF
 from flexdisassembly.runlock import folder_lock
 
@@ -298,7 +298,7 @@ def train_seeds(
     *,
     log_every: int | None = None,
     checkpoint_every_s: float = DEFAULT_CHECKPOINT_EVERY_S,
-    progress: Callable[[str], None] | None = None,
+    progress: bool | None = None,
     checkpoint_every: int | None = None,
 ) -> list[dict[str, Any]]:
     """Train all ``run_configs`` (identical except ``seed``) in one jit+vmap program.
@@ -307,7 +307,9 @@ def train_seeds(
     ``result.json``) and returns the results, in order. Finished runs (``result.json``
     present) are not retrained: their results are returned as they are, and the others
     are trained together. ``log_every``: env steps per seed between learning-curve rows
-    (default: the SB3 backend's interval). ``progress``: called with a line per chunk.
+    (default: the SB3 backend's interval). ``progress``: False silences the bar and the
+    compile and resume messages (a tuning trial); otherwise the bar reports (nested in a job's
+    progress when run as one, :func:`flexdisassembly.progress.nested`).
     ``checkpoint_every``: env steps per seed between checkpoints (the SB3 backend's
     meaning, checked at the end of each chunk); None: every ``checkpoint_every_s`` seconds.
     One writer per run folder (:mod:`flexdisassembly.runlock`).
@@ -334,7 +336,6 @@ def _train_seeds_locked(run_configs, run_dirs, log_every, checkpoint_every_s, pr
 
 
 def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress, checkpoint_every=None) -> list[dict[str, Any]]:
-    say = progress or (lambda line: None)
     cache = enable_compilation_cache()
     rc0 = run_configs[0]
     agent = make_agent(rc0)
@@ -349,12 +350,17 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
     all_seeds = [rc.seed for rc in run_configs]
     group_seeds = [jnp.asarray([all_seeds[i] for i in g], jnp.uint32) for g in groups]
     env_params = agent.env.params  # the scenario and reward variant: arguments, not constants
-    say(f"{rc0.algo} {rc0.scenario}: compiling the training program for {size} seeds"
-        + (f" ({len(groups)} calls per chunk)" if len(groups) > 1 else "")
-        + (f" (compilation cache: {cache})" if cache else " (compilation cache off)"))
+    bar = _progress_bar(rc0, n, agent.total_steps, progress)
+    compile_key = f"{rc0.algo}-{size}seeds-{iters_per_chunk}iters"
+    estimate = last_compile_s(compile_key)
+    bar.note(f"compiling the training program for {size} seed{'s' if size > 1 else ''}"
+             + (f", about {estimate:.0f} s as last time" if estimate is not None else ", no earlier compile to time it by")
+             + ("" if cache else " (compilation cache off)"))
     init, compiled, reused = _programs(agent, rc0, size, iters_per_chunk, group_seeds[0], env_params)
     states = [init(gs, env_params) for gs in group_seeds]
     compile_s = time.perf_counter() - t_start
+    if not reused:
+        record_compile_s(compile_key, compile_s)
 
     curves: list[list[tuple]] = [[] for _ in range(n)]
     chunk_done = 0
@@ -362,19 +368,18 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
     if resumed is not None:
         merged, chunk_done, curves = resumed
         states = _split(merged, groups)
-        say(f"resumed from checkpoint after {chunk_done * iters_per_chunk * agent.steps_per_iter} steps per seed")
+        bar.note(f"resumed from checkpoint after {chunk_done * iters_per_chunk * agent.steps_per_iter} steps per seed")
     for rc, d in zip(run_configs, run_dirs):
         d.mkdir(parents=True, exist_ok=True)
         rc.save(d)
 
-    say(f"{rc0.algo} {rc0.scenario}: {n} seeds, " + ("program reused from this process" if reused else "compiled")
-        + f" in {compile_s:.1f} s; {n_chunks} chunks of "
-        f"{iters_per_chunk * agent.steps_per_iter} steps per seed")
+    bar.note(("program reused from this process" if reused else "compiled") + f" in {compile_s:.1f} s")
+    bar.done = chunk_done * iters_per_chunk * agent.steps_per_iter
+    bar.restart_clock()
+    bar.note(None)
 
     t_train = time.perf_counter()
     steps_this_session = 0
-    bar = Progress(f"train {rc0.algo} {rc0.scenario}" + (f" ({n} seeds)" if n > 1 else ""), agent.total_steps,
-                   start=chunk_done * iters_per_chunk * agent.steps_per_iter, enabled=progress is None)
     tb = ScalarLogs(run_dirs)
     last_ckpt = time.perf_counter()
     next_ckpt_step = (chunk_done * iters_per_chunk * agent.steps_per_iter + checkpoint_every) if checkpoint_every else None
@@ -400,11 +405,8 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
             if next_ckpt_step is not None:
                 next_ckpt_step = step + checkpoint_every
         srs = [row[-1][3] for row in curves if math.isfinite(row[-1][3])]
-        mean_sr = f"{sum(srs) / len(srs):.2f}" if srs else "-"
         bar.update(step, training_success=sum(srs) / len(srs) if srs else None)
         tb.add(step, st, steps_this_session / max(elapsed, 1e-9))
-        say(f"  {rc0.algo} {rc0.scenario} step {step}/{agent.total_steps} per seed, {n * steps_this_session / max(elapsed, 1e-9):,.0f} "
-            f"env steps/s, training success {mean_sr}")
     jax.block_until_ready(states)
     state = _merge(states, n)
     bar.close()
@@ -440,5 +442,12 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
     return results
 
 
-def stderr_progress(line: str) -> None:
-    say(line)  # on stderr, unless --quiet
+def _progress_bar(rc0: RunConfig, n: int, total_steps: int, progress: Any) -> Progress:
+    """The run's reporter: with several seeds it counts steps per seed and shows the
+    aggregate rate (env steps of all seeds per second), labelled so."""
+    label = f"train {rc0.algo} {rc0.scenario}" + (f" ({n} seeds)" if n > 1 else "")
+    if n == 1:
+        return Progress(label, total_steps, enabled=progress is not False)
+    return Progress(label, total_steps, unit="steps per seed", rate_scale=n,
+                    rate_label=f"env steps/s (aggregate, {n} seeds)", bar_rate_label="agg steps/s",
+                    enabled=progress is not False)

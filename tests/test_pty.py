@@ -1,0 +1,114 @@
+"""Every long command once on a pseudo-terminal (80 columns): it exits 0 and draws its
+progress bar, and the bar fits. A progress-bar bug (a bar drawn only on a terminal, as
+``disassemble --shield``'s was) fails here, where tests that capture the output cannot
+see it."""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import pty
+import re
+import select
+import struct
+import subprocess
+import sys
+import termios
+import time
+
+import pytest
+
+ANSI = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]|\x1b\][^\x07]*\x07")
+COLUMNS = 80
+TABLE = re.compile("[┏┳┓┡╇┩└┴┘│┃╺━╸]{3,}[┳╇┴┃│]")  # a results table's rules, not a bar
+
+
+def run_on_a_terminal(args: list[str], cwd, timeout: float = 240.0) -> tuple[int, str]:
+    """``flexdis ARGS`` with stdin, stdout and stderr on a fresh pty of 80x24; returns the
+    exit status and everything written, escape sequences removed."""
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, COLUMNS, 0, 0))
+    env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES", "FLEXDIS_QUIET",
+                                                            "FLEXDIS_PROGRESS_SLOTS", "FLEXDIS_PROGRESS_NESTED")}
+    env.update(TERM="xterm-256color", MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    proc = subprocess.Popen([sys.executable, "-m", "flexdisassembly.cli.main", *args], stdin=slave, stdout=slave,
+                            stderr=slave, cwd=cwd, env=env, close_fds=True)
+    os.close(slave)
+    chunks, deadline = [], time.monotonic() + timeout
+    try:
+        while time.monotonic() < deadline:
+            ready, _, _ = select.select([master], [], [], 1.0)
+            if ready:
+                try:
+                    data = os.read(master, 65536)
+                except OSError:  # EIO: every writer closed the terminal
+                    break
+                if not data:
+                    break
+                chunks.append(data)
+            elif proc.poll() is not None:
+                break
+        else:
+            proc.kill()
+            pytest.fail(f"flexdis {' '.join(args)} ran past {timeout:.0f} s on a terminal")
+        rc = proc.wait(30)
+    finally:
+        os.close(master)
+    return rc, ANSI.sub("", b"".join(chunks).decode("utf-8", "replace"))
+
+
+def assert_a_bar_that_fits(text: str, count: str) -> None:
+    frames = [f for line in text.replace("\r\n", "\n").split("\n") for f in line.split("\r")
+              if "━" in f and not TABLE.search(f)]
+    assert frames, f"no progress bar drawn:\n{text[-2000:]}"
+    assert all(len(f.rstrip()) <= COLUMNS for f in frames), max(frames, key=len)
+    assert any(count in f for f in frames), (count, frames[-3:])  # the count is whole, not cut
+
+
+def _needs(*modules: str) -> None:
+    for m in modules:
+        pytest.importorskip(m, reason=f"{m} is not installed")
+
+
+def test_train_on_a_terminal(tmp_path):
+    _needs("jax")
+    rc, text = run_on_a_terminal(["train", "--algo", "ppo", "--scenario", "SS", "--steps", "2048", "--seed", "0",
+                                  "--out", str(tmp_path / "r")], tmp_path)
+    assert rc == 0, text[-2000:]
+    assert_a_bar_that_fits(text, "2k/2k")
+
+
+def test_reproduce_on_a_terminal(tmp_path):
+    _needs("jax")
+    rc, text = run_on_a_terminal(["reproduce", "table2", "--algos", "ppo", "--seeds", "1", "--steps", "2048",
+                                  "--episodes", "2", "--workers", "1", "--out", str(tmp_path / "p")], tmp_path)
+    assert rc == 0, text[-2000:]
+    assert_a_bar_that_fits(text, "/")
+
+
+@pytest.mark.parametrize("shield", [None, "600"])
+def test_disassemble_on_a_terminal(tmp_path, shield):
+    _needs("mujoco")
+    args = ["disassemble", "--door", "small", "--local-planner", "force_feedback"]
+    rc, text = run_on_a_terminal(args + (["--shield", shield] if shield else []), tmp_path)
+    assert "error: TaskConfig(" not in text
+    assert rc == 0, text[-2000:]
+    assert_a_bar_that_fits(text, "/")
+
+
+def test_render_on_a_terminal(tmp_path):
+    _needs("mujoco", "imageio")
+    rc, text = run_on_a_terminal(["render", "ideal", "--scenario", "U", "--width", "64", "--height", "48",
+                                  "--out", str(tmp_path / "e.gif")], tmp_path)
+    if rc != 0 and "OpenGL" in text:
+        pytest.skip("no offscreen OpenGL here")
+    assert rc == 0, text[-2000:]
+    assert_a_bar_that_fits(text, "/")
+
+
+def test_tune_on_a_terminal(tmp_path):
+    _needs("optuna", "stable_baselines3")
+    rc, text = run_on_a_terminal(["tune", "--algo", "ppo", "--scenario", "SS", "--trials", "1", "--steps", "256",
+                                  "--eval-episodes", "2", "--episodes", "2", "--out", str(tmp_path / "t")], tmp_path)
+    assert rc == 0, text[-2000:]
+    assert_a_bar_that_fits(text, "1/1")
