@@ -9,7 +9,7 @@ pull test recovers against the configured one.
 2. With the calibrated values, every grasp point is pull-tested (5 directions, -30..30 deg
    around the configured direction, 8 stops out to 95 % of the release distance) and the
    effective ``k`` and preferred direction are compared with the configured ones; also the
-   SPEC force model fitted to all the pulls, and the linearity of the on-axis pull.
+   task's force model fitted to all the pulls, and the linearity of the on-axis pull.
 
 ``--write`` puts the calibrated values into the door's YAML (its ``k_scale`` and
 ``phi_offset_deg`` lines); ``--out`` (re)writes the calibration section of a Markdown file.
@@ -32,11 +32,11 @@ def table(config, rows, log, command: str, wall: float) -> str:
              f"{config.seal.phi_offset_deg}. Calibration log (reference points, from an uncalibrated seal):", ""]
     lines += [f"- {line}" for line in log]
     lines += ["", "Effective k: force / distance along the configured direction (least squares through 0); "
-              "effective phi: direction of least force (parabola through the 5 pull directions). SPEC fit: "
+              "effective phi: direction of least force (parabola through the 5 pull directions). Model fit: "
               "`F = k d (1 + sin theta)` fitted to all 40 stops. Linearity: slope of the second half of the "
               "on-axis pull over the first half.", "",
               "| point | kind | configured k (N/m) | effective k (N/m) | error | configured phi (deg) | effective phi (deg) "
-              "| SPEC fit k | SPEC fit phi | SPEC fit rel. RMS | linearity |",
+              "| model fit k | model fit phi | model fit rel. RMS | linearity |",
               "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for p, f in rows:
         lines.append(f"| {p.index} | {p.kind} | {p.element.k:g} | {f.k:.1f} | {100 * (f.k / p.element.k - 1):+.1f} % | "

@@ -55,7 +55,7 @@ def section(config, runs, command: str, note: str, frames: str | None) -> str:
         out.append(f"- `{label(planner)}`: {describe(planner)}")
     out += ["", "Forces are the tared F/T sensor's: *peak* over the 20 ms controller ticks while the gripper held the "
             "seal, *mean* over the 0.2 s control steps the local planner saw (all attempts). Times are simulated. "
-            "Removed: analytic seal, the point's extraction succeeded (SPEC success window); deformable seal, the "
+            "Removed: analytic seal, the point's extraction succeeded (the task's success window); deformable seal, the "
             "point's attachment let go (fraction = attachments released / attachments).", "",
             "| local planner | seal | points removed | fraction of seal removed | skipped | regrasps | peak force (N) | "
             "mean force (N) | total time (s) | wall time (s) |",

@@ -62,7 +62,7 @@ def table(rows, episodes: int, seed: int, command: str) -> str:
         f"`{command}`",
         "",
         f"{episodes} test episodes per cell, seeds {seed}..{seed + episodes - 1}, the same elements on both "
-        "simulators. Success: SPEC.md's (|d - d_s| <= 0.10 m and theta <= 15 deg at the last step). Mean force: "
+        "simulators. Success: the task's (docs/task.md: |d - d_s| <= 0.10 m and theta <= 15 deg at the last step). Mean force: "
         "the model force F_ee at the measured end-effector position, averaged over the steps up to extraction "
         "(docs/evaluation.md); ratio to ideal: against the ideal straight path at the same distances. "
         "Why rows differ between the simulators: docs/robot.md, \"What differs from the analytic env\".",

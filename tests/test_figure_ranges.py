@@ -36,3 +36,78 @@ def test_reward_field_draws_coinciding_curves_once(monkeypatch, tmp_path):
 
     for f in figs:
         plt.close(f)
+
+
+def _captured(monkeypatch, module):
+    figs = []
+    monkeypatch.setattr(module, "save_figure", lambda fig, path: figs.append(fig) or path)
+    return figs
+
+
+def _caption(fig) -> str:
+    return getattr(fig, "_flexdis_caption", "")
+
+
+def test_seed_band_is_a_spread_only_with_enough_seeds():
+    from flexdisassembly.figures.style import seed_band
+
+    lo, hi, what = seed_band(np.array([[0.0, 1.0], [1.0, 0.0]]))
+    assert np.allclose(lo, 0.0) and np.allclose(hi, 1.0) and what.startswith("range of the 2 seeds")
+    v = np.array([[1.0], [2.0], [3.0], [4.0], [5.0]])
+    lo, hi, what = seed_band(v)
+    assert np.allclose(lo, 3 - np.std(v)) and np.allclose(hi, 3 + np.std(v)) and what == "mean ± 1 std over 5 seeds"
+
+
+def _fig2_data(seeds: int):
+    from flexdisassembly.evaluation.runs import aggregate
+    from flexdisassembly.experiments.plan import FIG2_TESTS
+    from flexdisassembly.experiments.targets.fig2 import PANELS, REWARDS, Fig2Data
+
+    rng = np.random.default_rng(0)
+    data = Fig2Data([])
+    for panel, _ in PANELS:
+        for reward in REWARDS:
+            for t in FIG2_TESTS:
+                ms = [{"episodes": 20, "success_rate": float(rng.integers(0, 2)), "mean_reward": float(rng.uniform(-1, 1))}
+                      for _ in range(seeds)]
+                data.table[("ppo", f"fig2-{panel}-{reward}", t)] = aggregate(ms)
+                data.per_seed[("ppo", f"fig2-{panel}-{reward}", t)] = ms
+    return data
+
+
+def test_fig2_says_what_its_error_bars_are_and_shows_two_seeds_as_dots(monkeypatch, tmp_path):
+    from flexdisassembly.experiments.targets import fig2
+    from flexdisassembly.figures.style import setup_matplotlib
+
+    plt = setup_matplotlib()
+    figs = _captured(monkeypatch, fig2)
+    fig2.plot_bars(plt, _fig2_data(2), "ppo", tmp_path / "a.png")
+    fig2.plot_bars(plt, _fig2_data(5), "ppo", tmp_path / "b.png")
+    two, five = figs
+    assert "Dots: the seeds themselves (2 seeds: range" in _caption(two)
+    assert not any(c.has_yerr for ax in two.axes for c in ax.containers if hasattr(c, "has_yerr"))
+    dots = [ln for ax in two.axes for ln in ax.get_lines() if ln.get_marker() == "o"]
+    assert sum(len(ln.get_xdata()) for ln in dots) == 4 * 2 * 4 * 2  # panels x rewards x tests x seeds
+    assert "95 % bootstrap interval over the seeds" in _caption(five) and "mean over 5 seeds" in _caption(five)
+    assert any(c.has_yerr for ax in five.axes for c in ax.containers if hasattr(c, "has_yerr"))
+    for f in figs:
+        plt.close(f)
+
+
+def test_learning_curves_and_episodes_say_what_their_bands_are(monkeypatch, tmp_path):
+    from flexdisassembly.experiments.targets import curves
+    from flexdisassembly.figures.style import setup_matplotlib
+
+    plt = setup_matplotlib()
+    figs = _captured(monkeypatch, curves)
+    grid = np.linspace(0, 100, 5)
+    data = curves.CurvesData(grid)
+    ys = {k: np.random.default_rng(1).uniform(0, 1, (5, 5)) for k in curves.CURVE_KEYS}
+    data.curves = {"SS": [("ppo", 5, ys)], "OO": [("sac", 5, ys)]}
+    data.traces[("SS", "SS")] = [("ppo", [{"reward": np.zeros((3, 50))}, {"reward": np.ones((3, 50))}])]
+    curves.plot_learning_curves(plt, data, tmp_path / "c.png")
+    curves.plot_test_episodes(plt, data, "t", [("SS", "SS")], tmp_path / "e.png")
+    assert "Bands: mean ± 1 std over 5 seeds" in _caption(figs[0])
+    assert "± 1 std over 6 test episodes of 2 seeds" in _caption(figs[1])
+    for f in figs:
+        plt.close(f)

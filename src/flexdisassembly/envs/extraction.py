@@ -41,7 +41,7 @@ class FlexibleExtractionEnv(HorizonSpec, gym.Env):
     ``env.spec.max_episode_steps`` is ``horizon``.
 
     ## Reward
-    The normalised reward of SPEC.md in [-1, 1]: ``R = alpha d - beta F_ee**2`` mapped by
+    The normalised reward of docs/task.md in [-1, 1]: ``R = alpha d - beta F_ee**2`` mapped by
     ``2 (R - R_min) / (R_max - R_min) - 1`` and clipped. ``reward="adaptive"`` (default)
     takes ``alpha``, ``R_min``, ``R_max`` at the element's ``k`` (so the reward peaks at
     ``d = d_s`` along ``p`` for every material); ``reward="fixed"`` freezes them at

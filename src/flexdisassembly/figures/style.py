@@ -37,13 +37,44 @@ def setup_matplotlib():
     return plt
 
 
+#: Fewer seeds than this and a spread over seeds means little: show the seeds' range.
+MIN_SEEDS_FOR_SPREAD = 3
+
+
+def seed_band(values, axis: int = 0):
+    """``(low, high, what)``: the band over seeds that a figure draws and its caption text,
+    ``mean ± 1 std over N seeds``, or with fewer than :data:`MIN_SEEDS_FOR_SPREAD` seeds their
+    range (``range of the 2 seeds``), so a figure never draws a spread it cannot support."""
+    import numpy as np
+
+    v = np.asarray(values, dtype=float)
+    n = v.shape[axis]
+    if n < MIN_SEEDS_FOR_SPREAD:
+        return v.min(axis), v.max(axis), f"range of the {n} seed{'s' if n != 1 else ''} ({n} seeds: no spread shown)"
+    m, s = v.mean(axis), v.std(axis)
+    return m - s, m + s, f"mean ± 1 std over {n} seeds"
+
+
+def caption(fig, text: str) -> None:
+    """Say under the figure what its bands or error bars are (kept beside the PNG's
+    panels by :func:`save_figure`), so the figure explains itself outside report.md."""
+    fig._flexdis_caption = text
+
+
 def save_figure(fig, path: str | Path) -> Path:
     """Save ``fig`` as PNG via a temporary file and rename (never a half-written file)."""
     import matplotlib.pyplot as plt
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
+    text = getattr(fig, "_flexdis_caption", None)
+    if text:
+        lines = text.count("\n") + 1
+        bottom = min(0.3, 0.11 * lines / fig.get_figheight())
+        fig.tight_layout(rect=(0, bottom, 1, 1))
+        fig.text(0.01, 0.01, text, ha="left", va="bottom", fontsize=7, color="0.25")
+    else:
+        fig.tight_layout()
     fd, tmp = user_mode_temp(path)  # the user's umask, not mkstemp's 0600
     os.close(fd)
     try:

@@ -15,7 +15,7 @@ import numpy as np
 
 from flexdisassembly.experiments import results
 from flexdisassembly.figures.fields import plot_fields
-from flexdisassembly.figures.style import ALGO_COLORS, save_figure, setup_matplotlib
+from flexdisassembly.figures.style import ALGO_COLORS, caption, save_figure, seed_band, setup_matplotlib
 from flexdisassembly.io import atomic_write_text
 
 TRAIN_GROUPS = ("SS", "OO")
@@ -59,14 +59,17 @@ def collect(proto: Any) -> CurvesData:
 
 def plot_learning_curves(plt: Any, data: CurvesData, path: Path) -> Path:
     fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
+    bands = set()
     for col, train in enumerate(TRAIN_GROUPS):
         for algo, seeds, ys in data.curves[train]:
             for row, key in enumerate(CURVE_KEYS):
-                m, s = ys[key].mean(0), ys[key].std(0)
+                m = ys[key].mean(0)
+                low, high, what = seed_band(ys[key])
+                bands.add(what)
                 color = ALGO_COLORS.get(algo)
                 axes[row, col].plot(data.grid, m, color=color, label=f"{algo.upper()} ({seeds} seeds)")
                 lo, hi = (0.0, 1.0) if key == "success_rate" else (-1.0, 1.0)  # the metric's range
-                axes[row, col].fill_between(data.grid, np.clip(m - s, lo, hi), np.clip(m + s, lo, hi), color=color,
+                axes[row, col].fill_between(data.grid, np.clip(low, lo, hi), np.clip(high, lo, hi), color=color,
                                             alpha=0.2)
         axes[0, col].set_title(f"Learning curves, trained on {train}")
         axes[0, col].set_ylabel("mean normalised reward per step")
@@ -74,16 +77,20 @@ def plot_learning_curves(plt: Any, data: CurvesData, path: Path) -> Path:
         axes[1, col].set_xlabel("environment steps")
         for ax in axes[:, col]:
             ax.legend(fontsize=7)
+    caption(fig, "Lines: mean over seeds. Bands: " + "; ".join(sorted(bands)) + " (clipped to the metric's range)."
+            if bands else "No learning curves.")
     return save_figure(fig, path)
 
 
 def plot_test_episodes(plt: Any, data: CurvesData, title: str, pairs: list[tuple[str, str]], path: Path) -> Path:
     fig, axes = plt.subplots(1, len(pairs), figsize=(4.2 * len(pairs), 3.6), sharey=True, squeeze=False)
+    bands = set()
     for ax, (train, test) in zip(axes[0], pairs):
         for algo, traces in data.traces[(train, test)]:
             if not traces:
                 continue
             r = np.concatenate([t["reward"] for t in traces])
+            bands.add(f"{r.shape[0]} test episodes of {len(traces)} seed{'s' if len(traces) != 1 else ''}")
             steps = np.arange(1, r.shape[1] + 1)
             color = ALGO_COLORS.get(algo)
             ax.plot(steps, r.mean(0), color=color, label=algo.upper())
@@ -95,6 +102,8 @@ def plot_test_episodes(plt: Any, data: CurvesData, title: str, pairs: list[tuple
         ax.legend(fontsize=7)
     axes[0, 0].set_ylabel("normalised reward")
     fig.suptitle(title)
+    caption(fig, "Lines: mean over the episodes. Bands: ± 1 std over " + " / ".join(sorted(bands)) + " pooled."
+            if bands else "No test episodes kept.")
     return save_figure(fig, path)
 
 

@@ -18,7 +18,7 @@ from flexdisassembly.evaluation.runs import aggregate
 from flexdisassembly.experiments import results
 from flexdisassembly.experiments.plan import FIG2_TESTS
 from flexdisassembly.experiments.tables import fmt, md_table, pm, write_csv
-from flexdisassembly.figures.style import save_figure, setup_matplotlib
+from flexdisassembly.figures.style import MIN_SEEDS_FOR_SPREAD, caption, save_figure, setup_matplotlib
 from flexdisassembly.io import atomic_write_text
 from flexdisassembly.task import TaskConfig
 
@@ -39,6 +39,7 @@ class Fig2Data:
 
     specs: list[Any]
     table: dict[tuple[str, str, str], dict[str, Any]] = field(default_factory=dict)
+    per_seed: dict[tuple[str, str, str], list[dict[str, Any]]] = field(default_factory=dict)
     traces: dict[tuple[str, str, str], list[dict[str, np.ndarray]]] = field(default_factory=dict)
 
 
@@ -49,6 +50,7 @@ def collect(proto: Any) -> Fig2Data:
             ms = results.metrics(proto, spec, test)
             if ms:
                 data.table[(spec.algo, spec.group, test)] = aggregate(ms)
+                data.per_seed[(spec.algo, spec.group, test)] = ms
     for algo in proto.fig2_algos:
         for reward in REWARDS:
             spec = next((s for s in data.specs if s.algo == algo and s.group == f"fig2-k50-{reward}"), None)
@@ -74,18 +76,28 @@ def bar_errors(vals: list[Any], metric: str, means: np.ndarray) -> np.ndarray:
 
 
 def plot_bars(plt: Any, data: Fig2Data, algo: str, path: Path) -> Path:
-    """Success and mean reward per test element, fixed and adaptive side by side."""
+    """Success and mean reward per test element, fixed and adaptive side by side: error
+    bars over seeds, or with fewer than :data:`MIN_SEEDS_FOR_SPREAD` seeds the seeds as dots
+    (an interval over 2 seeds spans 0 to 1 and hides the bars)."""
     fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
     ks = [stiffness_of(t) for t in FIG2_TESTS]
     x = np.arange(len(ks))
+    seeds = sorted({v["seeds"] for v in data.table.values() if v})
+    dots = bool(seeds) and min(seeds) < MIN_SEEDS_FOR_SPREAD
     for row, (panel, label) in enumerate(PANELS):
         for col, metric in enumerate(("success_rate", "mean_reward")):
             ax = axes[row, col]
             for j, reward in enumerate(REWARDS):
                 vals = [data.table.get((algo, f"fig2-{panel}-{reward}", t)) for t in FIG2_TESTS]
                 means = np.array([v[metric]["mean"] if v else np.nan for v in vals])
-                ax.bar(x + (j - 0.5) * 0.38, means, 0.38, yerr=bar_errors(vals, metric, means), capsize=3,
+                xs = x + (j - 0.5) * 0.38
+                ax.bar(xs, means, 0.38, yerr=None if dots else bar_errors(vals, metric, means), capsize=3,
                        label=f"{reward} reward", color=("0.6" if reward == "fixed" else "tab:green"))
+                if dots:
+                    for xi, t in zip(xs, FIG2_TESTS):
+                        ys = [m[metric] for m in data.per_seed.get((algo, f"fig2-{panel}-{reward}", t), [])]
+                        ax.plot([xi] * len(ys), ys, "o", ms=3.5, color="k", zorder=3,
+                                label="one seed" if j == 0 and t == FIG2_TESTS[0] else None)
             ax.set_title(f"{algo.upper()} {label}")
             ax.set_ylabel("success rate" if metric == "success_rate" else "mean normalised reward")
             # headroom above the [0, 1] / [-1, 1] range holds the legend, clear of the bars
@@ -95,7 +107,14 @@ def plot_bars(plt: Any, data: Fig2Data, algo: str, path: Path) -> Path:
             ax.set_xticks(x, [f"k = {k}" for k in ks])
             if row == 1:
                 ax.set_xlabel("test element (N/m)")
-            ax.legend(fontsize=7, loc="upper center", ncol=2, frameon=False)
+            ax.legend(fontsize=7, loc="upper center", ncol=3, frameon=False)
+    n = "/".join(map(str, seeds)) or "no"
+    if dots:
+        bars = f"Dots: the seeds themselves ({n} seeds: range shown, no interval, which would span the whole axis)."
+    else:
+        bars = ("Error bars: success, 95 % bootstrap interval over the seeds; mean reward, ± 1 std over the seeds "
+                "(both clipped to the metric's range).")
+    caption(fig, f"Bars: mean over {n} seeds. {bars}")
     return save_figure(fig, path)
 
 
@@ -122,6 +141,7 @@ def plot_episodes(plt: Any, data: Fig2Data, algo: str, path: Path) -> Path:
             ax.legend(fontsize=7)
     for ax in axes[1]:
         ax.set_xlabel("step")
+    caption(fig, "Lines: mean over every kept test episode of every seed (no band).")
     return save_figure(fig, path)
 
 

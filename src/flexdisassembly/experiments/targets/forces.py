@@ -18,7 +18,7 @@ from flexdisassembly.evaluation.runs import aggregate
 from flexdisassembly.experiments import results
 from flexdisassembly.experiments.scripted import baseline_metrics, baseline_rollout
 from flexdisassembly.experiments.tables import fmt, md_table, pm
-from flexdisassembly.figures.style import ALGO_COLORS, save_figure, setup_matplotlib
+from flexdisassembly.figures.style import ALGO_COLORS, caption, save_figure, setup_matplotlib
 from flexdisassembly.io import atomic_write_text
 from flexdisassembly.physics.force import off_axis_force
 from flexdisassembly.task import TaskConfig
@@ -97,6 +97,9 @@ def plot(plt: Any, agents: list[AgentForces], ff_signature: Signature, path: Pat
     ax.set_ylabel("sensed force F_ee (N)")
     ax.set_title("Force signature up to extraction, S scenario (k = 200 N/m)")
     ax.legend(fontsize=7)
+    seeds = sorted({a.agg["seeds"] for a in agents})
+    caption(fig, "Markers: mean sensed force per distance bin. Bands: ± 1 std in each bin over every test step of "
+            f"{'/'.join(map(str, seeds)) or 'no'} seeds pooled.")
     return save_figure(fig, path)
 
 
