@@ -117,7 +117,7 @@ def test_truncated_vecnormalize_on_resume(files, capsys):
     out, ck = _sb3_checkpoint(files, with_run=True, model=b"PK")
     (ck / "vecnormalize.npz").write_bytes(b"PK\x03\x04trunc")
     sign(ck, ["model.zip", "replay_buffer.pkl"])
-    rc, line = run_cli(["train", "--algo", "ppo", "--steps", "512", "--out", str(out)], capsys)
+    rc, line = run_cli(["train", "--algo", "ppo", "--backend", "sb3", "--steps", "512", "--out", str(out)], capsys)
     assert rc == 2 and line.startswith(f"flexdis train: error: vecnormalize.npz: '{ck / 'vecnormalize.npz'}' "
                                        "is not a readable npz file")
 
@@ -126,7 +126,7 @@ def test_unsigned_checkpoint_is_not_unpickled(files, capsys):
     """A checkpoint this user did not write (no valid signature) is refused before loading."""
     pytest.importorskip("stable_baselines3")
     out, ck = _sb3_checkpoint(files, with_run=False, model=b"crafted")
-    rc, line = run_cli(["train", "--algo", "ppo", "--steps", "512", "--out", str(out)], capsys)
+    rc, line = run_cli(["train", "--algo", "ppo", "--backend", "sb3", "--steps", "512", "--out", str(out)], capsys)
     assert rc == 2 and "not signed by this user's flexdisassembly" in line and "--trust-checkpoint" in line
 
 
