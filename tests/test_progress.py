@@ -178,3 +178,18 @@ def test_compile_estimate_is_the_last_compile_time(tmp_path, monkeypatch):
     assert compile_cache.last_compile_s("ppo-2seeds-8iters") is None
     compile_cache.record_compile_s("ppo-2seeds-8iters", 6.81)
     assert compile_cache.last_compile_s("ppo-2seeds-8iters") == 6.81
+
+
+def test_disassemble_reports_each_point_with_rate_and_time_left(monkeypatch, capsys, tmp_path):
+    pytest.importorskip("mujoco")
+    from flexdisassembly.cli.main import main
+
+    monkeypatch.delenv(progress.QUIET_ENV, raising=False)
+    monkeypatch.chdir(tmp_path)
+    assert main(["disassemble", "--door", "small", "--local-planner", "ideal"]) == 0
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("small door, analytic seal, ideal: ")]
+    assert len(lines) >= 2, lines  # one per grasp point
+    point = re.compile(r"^small door, analytic seal, ideal: \d+/\d+ points \(\d+%\), ([\d.,]+ points/s|[\d,]+ s each), "
+                       r"last point \d+ \w+.*, (ETA|took) \S+$")
+    assert all(point.match(ln) for ln in lines), lines
+    assert "ETA" in lines[0] and "took" in lines[-1]

@@ -298,7 +298,7 @@ def train_seeds(
     *,
     log_every: int | None = None,
     checkpoint_every_s: float = DEFAULT_CHECKPOINT_EVERY_S,
-    progress: bool | None = None,
+    progress: bool | Callable[[str], None] | None = None,
     checkpoint_every: int | None = None,
 ) -> list[dict[str, Any]]:
     """Train all ``run_configs`` (identical except ``seed``) in one jit+vmap program.
@@ -307,9 +307,9 @@ def train_seeds(
     ``result.json``) and returns the results, in order. Finished runs (``result.json``
     present) are not retrained: their results are returned as they are, and the others
     are trained together. ``log_every``: env steps per seed between learning-curve rows
-    (default: the SB3 backend's interval). ``progress``: False silences the bar and the
-    compile and resume messages (a tuning trial); otherwise the bar reports (nested in a job's
-    progress when run as one, :func:`flexdisassembly.progress.nested`).
+    (default: the SB3 backend's interval). ``progress``: None, the bar reports (nested in a
+    job's progress when run as one, :func:`flexdisassembly.progress.nested`); False silences it
+    (a tuning trial); a callable gets a line per chunk instead of the bar (a hook for tests).
     ``checkpoint_every``: env steps per seed between checkpoints (the SB3 backend's
     meaning, checked at the end of each chunk); None: every ``checkpoint_every_s`` seconds.
     One writer per run folder (:mod:`flexdisassembly.runlock`).
@@ -407,6 +407,9 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
         srs = [row[-1][3] for row in curves if math.isfinite(row[-1][3])]
         bar.update(step, training_success=sum(srs) / len(srs) if srs else None)
         tb.add(step, st, steps_this_session / max(elapsed, 1e-9))
+        if callable(progress):
+            progress(f"{rc0.algo} {rc0.scenario} step {step}/{agent.total_steps} per seed, "
+                     f"{n * steps_this_session / max(elapsed, 1e-9):,.0f} env steps/s (aggregate)")
     jax.block_until_ready(states)
     state = _merge(states, n)
     bar.close()
@@ -446,8 +449,8 @@ def _progress_bar(rc0: RunConfig, n: int, total_steps: int, progress: Any) -> Pr
     """The run's reporter: with several seeds it counts steps per seed and shows the
     aggregate rate (env steps of all seeds per second), labelled so."""
     label = f"train {rc0.algo} {rc0.scenario}" + (f" ({n} seeds)" if n > 1 else "")
+    enabled = progress is None or progress is True
     if n == 1:
-        return Progress(label, total_steps, enabled=progress is not False)
+        return Progress(label, total_steps, enabled=enabled)
     return Progress(label, total_steps, unit="steps per seed", rate_scale=n,
-                    rate_label=f"env steps/s (aggregate, {n} seeds)", bar_rate_label="agg steps/s",
-                    enabled=progress is not False)
+                    rate_label=f"env steps/s (aggregate, {n} seeds)", bar_rate_label="agg steps/s", enabled=enabled)
