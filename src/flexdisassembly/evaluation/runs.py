@@ -25,8 +25,9 @@ from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.agents.run_folder import EVAL_DIR
 from flexdisassembly.envs.simulators import simulator_factory
 from flexdisassembly.evaluation import cache as eval_cache
+from flexdisassembly.evaluation import intervals
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
-from flexdisassembly.evaluation.intervals import bootstrap_ci, iqm, rate_interval, t_quantile
+from flexdisassembly.evaluation.intervals import bootstrap_ci, iqm, rate_interval
 from flexdisassembly.io import atomic_write_json
 from flexdisassembly.task import TaskConfig
 
@@ -117,7 +118,7 @@ def t_interval(values: np.ndarray, level: float = 0.95) -> tuple[float, float]:
     n = len(values)
     if n < 2:
         return (float("nan"), float("nan"))
-    half = t_quantile(level, n - 1) * values.std(ddof=1) / math.sqrt(n)
+    half = intervals.t_quantile(level, n - 1) * values.std(ddof=1) / math.sqrt(n)
     return (float(values.mean() - half), float(values.mean() + half))
 
 
