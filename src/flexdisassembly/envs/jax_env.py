@@ -32,6 +32,7 @@ import jax
 import jax.numpy as jnp
 
 from flexdisassembly import scenarios
+from flexdisassembly.envs.spaces import force_bound
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.physics.perturbations import LEVEL_FIELDS, Levels, SensorState, draw_levels, element_force, \
     sensor_start, sensor_step
@@ -196,6 +197,8 @@ class JaxExtractionEnv:
             state = state._replace(sensor=sensor)
         elif self.config.force_noise_std > 0:
             sensed = sensed_force(fs.total, self.config.force_noise_std, state.noise[state.t])
+        if state.pert is not None or self.config.noise_max > 0:  # a sensor saturates at its range
+            sensed = jnp.minimum(sensed, force_bound(self.config))
         obs = jnp.stack([state.e[0], state.e[1], state.e[2], sensed, fs.distance]).astype(jnp.float32)
         return obs, fs, state
 
