@@ -38,7 +38,7 @@ SLOTS_ENV = "FLEXDIS_PROGRESS_SLOTS"
 NESTED_ENV = "FLEXDIS_PROGRESS_NESTED"
 DEFAULT_EVERY_S = 30.0
 #: The terminal bar's label is cut to this many characters, so the bar fits 80 columns.
-BAR_LABEL_CHARS = 20
+BAR_LABEL_CHARS = 18
 
 
 def set_quiet(quiet: bool) -> None:
@@ -201,7 +201,7 @@ class Progress:
 
         bar = RichProgress(TextColumn("{task.description}", table_column=cut(BAR_LABEL_CHARS)), BarColumn(bar_width=10),
                            TextColumn("{task.fields[count]}", table_column=cut(11)),
-                           TextColumn("{task.fields[info]}", table_column=cut(26)), TimeRemainingColumn(),
+                           TextColumn("{task.fields[info]}", table_column=cut(28)), TimeRemainingColumn(),
                            console=Console(file=self.stream), transient=False)
         self._task = bar.add_task(self.label, total=self.total, completed=self.done, info="", count=self._count())
         bar.start()
