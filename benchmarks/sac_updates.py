@@ -140,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def updates(s, k):
         def body(learner, kk):
-            return agent.replay_update(learner, s.replay, s.rms, t_last, kk), None
+            return agent.replay_update(learner, s.replay, s.rms, t_last, kk)[0], None
 
         return jax.lax.scan(body, s.learner, jax.random.split(k, args.iters))[0]
 
@@ -151,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     secs = _timed(run, state, keys)
     updates_per_s = n * args.iters / secs
 
-    single = jax.jit(jax.vmap(lambda s, k: agent.replay_update(s.learner, s.replay, s.rms, t_last, k))).lower(state, keys).compile()
+    single = jax.jit(jax.vmap(lambda s, k: agent.replay_update(s.learner, s.replay, s.rms, t_last, k)[0])).lower(state, keys).compile()
     cost = single.cost_analysis()
     cost = cost[0] if isinstance(cost, list) else cost
     flops = float(cost["flops"]) / n

@@ -108,7 +108,7 @@ def test_sac_target_entropy_gradient_and_polyak_match_the_closed_form():
     L = _sac_learner(agent, mu, log_std, c, c_target)
     b = _batch(0)
     key = jax.random.PRNGKey(11)
-    new = agent.update(L, b, key)
+    new, _ = agent.update(L, b, key)
 
     # the update's noise, reconstructed from its documented key split (k_pi, k_next)
     k_pi, k_next = jax.random.split(key)
@@ -141,7 +141,7 @@ def test_sac_with_a_fixed_entropy_coefficient_keeps_it_and_uses_it_in_the_target
     L = _sac_learner(agent, mu, log_std, (0.5, 0.5), (1.0, 3.0))
     b = _batch(1)
     key = jax.random.PRNGKey(5)
-    new = agent.update(L, b, key)
+    new, _ = agent.update(L, b, key)
     assert float(jnp.exp(new.log_ent_coef)) == pytest.approx(0.2, rel=1e-6)
     _, k_next = jax.random.split(key)
     eps_next = np.asarray(jax.random.normal(k_next, (BATCH, ACT_DIM), jnp.float32), np.float64)
@@ -161,7 +161,7 @@ def test_ddpg_target_uses_the_target_actor_without_noise_and_polyak_updates_both
     L = L._replace(actor_target=actor_target, critic=critic, actor_opt=agent.opt.init(L.actor),
                    critic_opt=agent.opt.init(critic))
     b = _batch(2)
-    new = agent.update(L, b, jax.random.PRNGKey(9))
+    new, _ = agent.update(L, b, jax.random.PRNGKey(9))
 
     next_obs = np.asarray(b.next_obs, np.float64)
     a_next = np.broadcast_to(np.tanh(m), (BATCH, ACT_DIM))

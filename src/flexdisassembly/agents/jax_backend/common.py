@@ -132,6 +132,28 @@ def stats_clear(s: EpisodeStats) -> EpisodeStats:
     return s._replace(episodes=z, mean_reward_sum=z, return_sum=z, success_sum=z)
 
 
+# -- training losses (TensorBoard's train/*) -------------------------------------------------
+#: The count key of a metrics dict: how many values each sum holds.
+METRICS_COUNT = "n"
+
+
+def metrics_init(names: tuple[str, ...]) -> dict[str, jax.Array]:
+    """Running sums of the named losses over one logging interval, and their count: carried
+    in the training state, so the compiled chunk accumulates them at no extra transfer."""
+    return {k: jnp.zeros((), jnp.float32) for k in (*names, METRICS_COUNT)}
+
+
+def metrics_add(m: dict[str, jax.Array], values: dict[str, jax.Array], count: Any = 1.0) -> dict[str, jax.Array]:
+    """``m`` plus ``values`` (sums over ``count`` updates); a name absent from ``values`` is kept."""
+    out = {k: v + values[k] if k in values else v for k, v in m.items()}
+    out[METRICS_COUNT] = m[METRICS_COUNT] + count
+    return out
+
+
+def metrics_clear(m: dict[str, jax.Array]) -> dict[str, jax.Array]:
+    return {k: jnp.zeros_like(v) for k, v in m.items()}
+
+
 # -- parameters to numpy (policy.npz) ------------------------------------------------------
 def flatten_params(tree: Any, prefix: str) -> dict[str, np.ndarray]:
     """``{"actor/0/w": leaf, ...}`` for a list-of-layers (or dict) parameter tree."""

@@ -39,6 +39,7 @@ class DDPG(OffPolicyAgent):
     """The DDPG agent: the off-policy loop with DDPG's learner."""
 
     Config = DDPGConfig
+    METRICS = ("actor_loss", "critic_loss")
 
     def __init__(self, config: DDPGConfig, env, steps: int):
         super().__init__(config, env, steps)
@@ -57,22 +58,23 @@ class DDPG(OffPolicyAgent):
         noise = self.noise_std * jax.random.normal(key, a.shape, jnp.float32)
         return jnp.clip(a + noise, -1.0, 1.0)
 
-    def update(self, L: DDPGLearner, b, key: jax.Array) -> DDPGLearner:
+    def update(self, L: DDPGLearner, b, key: jax.Array) -> tuple[DDPGLearner, dict[str, jax.Array]]:
         a_next = actor_action(L.actor_target, b.next_obs)
         y = jax.lax.stop_gradient(b.reward + (1.0 - b.terminated) * self.gamma * q_value(L.critic_target, b.next_obs, a_next))
 
-        g = jax.grad(lambda c: jnp.mean((q_value(c, b.obs, b.action) - y) ** 2))(L.critic)
+        c_loss, g = jax.value_and_grad(lambda c: jnp.mean((q_value(c, b.obs, b.action) - y) ** 2))(L.critic)
         upd, critic_opt = self.opt.update(g, L.critic_opt, L.critic)
         critic = optax.apply_updates(L.critic, upd)
 
-        g = jax.grad(lambda a: -jnp.mean(q_value(critic, b.obs, actor_action(a, b.obs))))(L.actor)
+        a_loss, g = jax.value_and_grad(lambda a: -jnp.mean(q_value(critic, b.obs, actor_action(a, b.obs))))(L.actor)
         upd, actor_opt = self.opt.update(g, L.actor_opt, L.actor)
         actor = optax.apply_updates(L.actor, upd)
 
-        return DDPGLearner(
+        learner = DDPGLearner(
             actor, critic, soft_update(L.actor_target, actor, self.tau), soft_update(L.critic_target, critic, self.tau),
             actor_opt, critic_opt,
         )  # fmt: skip
+        return learner, {"actor_loss": a_loss, "critic_loss": c_loss}
 
     def policy_arrays(self, L: DDPGLearner) -> dict[str, Any]:
         return flatten_params(L.actor, "actor")

@@ -21,6 +21,8 @@ import jax.numpy as jnp
 from flexdisassembly.agents.jax_backend.common import (
     EpisodeStats,
     RunningMeanStd,
+    metrics_add,
+    metrics_init,
     normalize,
     rms_init,
     rms_update,
@@ -40,6 +42,7 @@ class OffPolicyState(NamedTuple):
     replay: Replay
     stats: EpisodeStats
     learner: Any  # the algorithm's parameters, targets and optimiser states
+    metrics: Any  # sums of the learner's ``METRICS`` over the logging interval (TensorBoard)
 
 
 class OffPolicyAgent(ABC):
@@ -47,6 +50,9 @@ class OffPolicyAgent(ABC):
     :class:`~.interface.JaxAgent`); a subclass provides the learner: its parameters,
     targets and optimiser states (:meth:`learner_init`), exploration (:meth:`explore`),
     one gradient update (:meth:`update`) and the actor's arrays (:meth:`policy_arrays`)."""
+
+    #: The losses :meth:`update` returns, SB3's ``train/*`` names without the prefix.
+    METRICS: tuple[str, ...] = ()
 
     def __init__(self, config: OffPolicyConfig, env: JaxExtractionEnv, steps: int):
         self.config = config
@@ -79,8 +85,9 @@ class OffPolicyAgent(ABC):
         """Exploration actions in [-1, 1] for normalised observations ``(n_envs, obs_dim)``."""
 
     @abstractmethod
-    def update(self, learner: Any, batch: Any, key: jax.Array) -> Any:
-        """One gradient update on a normalised replay sample."""
+    def update(self, learner: Any, batch: Any, key: jax.Array) -> tuple[Any, dict[str, jax.Array]]:
+        """One gradient update on a normalised replay sample: the new learner and the
+        update's :data:`METRICS` (losses, as SB3 logs them)."""
 
     @abstractmethod
     def policy_arrays(self, learner: Any) -> dict[str, Any]:
@@ -101,6 +108,7 @@ class OffPolicyAgent(ABC):
             replay_init(self.capacity, self.n_envs, self.env.obs_dim, self.env.action_dim),
             stats_init(self.n_envs),
             self.learner_init(k_learn),
+            metrics_init(self.METRICS),
         )
 
     def iteration(self, s: OffPolicyState, t: jax.Array, env_params: Any = None) -> OffPolicyState:
@@ -116,19 +124,23 @@ class OffPolicyAgent(ABC):
         rms = rms_update(s.rms, next_obs) if self.normalize_obs else s.rms
         stats = stats_update(s.stats, reward, info.done, info.success)
 
-        def train(learner):
+        def train(carry):
+            learner, metrics = carry
+
             def one(learner, k):
-                return self.replay_update(learner, replay, rms, t, k), None
+                return self.replay_update(learner, replay, rms, t, k)
 
-            learner, _ = jax.lax.scan(one, learner, jax.random.split(k_train, self.gradient_steps))
-            return learner
+            learner, m = jax.lax.scan(one, learner, jax.random.split(k_train, self.gradient_steps))
+            return learner, metrics_add(metrics, {k: jnp.sum(v) for k, v in m.items()}, float(self.gradient_steps))
 
-        learner = jax.lax.cond(t >= self.train_from, train, lambda learner: learner, s.learner)
-        return OffPolicyState(key, env_state, next_obs, rms, replay, stats, learner)
+        learner, metrics = jax.lax.cond(t >= self.train_from, train, lambda carry: carry, (s.learner, s.metrics))
+        return OffPolicyState(key, env_state, next_obs, rms, replay, stats, learner, metrics)
 
-    def replay_update(self, learner: Any, replay: Replay, rms: RunningMeanStd, t: jax.Array, key: jax.Array) -> Any:
+    def replay_update(self, learner: Any, replay: Replay, rms: RunningMeanStd, t: jax.Array,
+                      key: jax.Array) -> tuple[Any, dict[str, jax.Array]]:
         """One gradient update on a sample of the vector steps ``0..t`` in ``replay``,
-        normalised with ``rms`` (what each of an iteration's ``gradient_steps`` does)."""
+        normalised with ``rms`` (what each of an iteration's ``gradient_steps`` does);
+        returns :meth:`update`'s ``(learner, metrics)``."""
         kb, ku = jax.random.split(key)
         b = replay_sample(replay, kb, t, self.batch_size)
         b = b._replace(

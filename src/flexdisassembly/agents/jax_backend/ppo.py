@@ -26,6 +26,8 @@ from flexdisassembly.agents.jax_backend.common import (
     RunningMeanStd,
     flatten_params,
     mlp_apply,
+    metrics_add,
+    metrics_init,
     mlp_init,
     normalize,
     rms_init,
@@ -46,6 +48,11 @@ class PPOState(NamedTuple):
     stats: EpisodeStats
     params: Any  # {"actor", "log_std", "critic"}
     opt_state: Any
+    metrics: Any  # sums of the losses of :data:`METRICS` over the logging interval (TensorBoard)
+
+
+#: The losses PPO logs, SB3's ``train/*`` names without the prefix (means over an iteration's minibatches).
+METRICS = ("policy_loss", "value_loss", "entropy_loss", "approx_kl", "clip_fraction", "learning_rate")
 
 
 class Rollout(NamedTuple):
@@ -118,26 +125,27 @@ class PPO:
         # SB3 collects whole rollouts until num_timesteps >= total_timesteps
         self.total_iters = math.ceil(steps / self.rollout_size)
         self.total_steps = self.total_iters * self.rollout_size
+        self.steps = steps
         self.opt = optax.chain(
             optax.clip_by_global_norm(config.max_grad_norm),
-            optax.adam(self._learning_rate(steps), eps=1e-5),
+            optax.adam(self._learning_rate(), eps=1e-5),
         )
 
-    def _learning_rate(self, steps: int):
-        """A constant, or SB3's linear schedule: during iteration ``i`` (0-based) the rate is
-        ``lr0 * max(1 - (i + 1) * rollout / steps, 0)``, SB3's progress after collecting
-        that rollout."""
+    def iteration_rate(self, i: Any) -> Any:
+        """The learning rate during iteration ``i`` (0-based): a constant, or SB3's linear
+        schedule ``lr0 * max(1 - (i + 1) * rollout / steps, 0)``, SB3's progress after
+        collecting that rollout."""
         lr0 = self.config.learning_rate
         if self.config.learning_rate_schedule == "constant":
             return lr0
+        return lr0 * jnp.maximum(1.0 - (i + 1) * float(self.rollout_size) / float(self.steps), 0.0)
+
+    def _learning_rate(self):
+        """Optax's rate: :meth:`iteration_rate` of the update count's iteration."""
+        if self.config.learning_rate_schedule == "constant":
+            return self.config.learning_rate
         updates_per_iter = self.n_epochs * self.n_minibatches
-        rollout, total = float(self.rollout_size), float(steps)
-
-        def rate(count):
-            iteration = count // updates_per_iter
-            return lr0 * jnp.maximum(1.0 - (iteration + 1) * rollout / total, 0.0)
-
-        return rate
+        return lambda count: self.iteration_rate(count // updates_per_iter)
 
     def init(self, key: jax.Array, env_params: Any = None) -> PPOState:
         ka, kc, ke, key = jax.random.split(key, 4)
@@ -153,15 +161,13 @@ class PPO:
             rms = rms_update(rms, obs)
         return PPOState(
             key, env_state, obs, jnp.ones(self.n_envs, jnp.float32), rms, stats_init(self.n_envs), params,
-            self.opt.init(params),
+            self.opt.init(params), metrics_init(METRICS),
         )  # fmt: skip
 
     def value(self, params, obs_n):
         return mlp_apply(params["critic"], obs_n, "tanh")[..., 0]
 
     def iteration(self, s: PPOState, t: jax.Array, env_params: Any = None) -> PPOState:
-        del t
-
         def env_step(carry, key):
             env_state, obs, start, rms, stats = carry
             k_a, k_e = jax.random.split(key)
@@ -200,12 +206,18 @@ class PPO:
                 a = (a - a.mean()) / (a.std(ddof=1) + 1e-8)
             mean = mlp_apply(params["actor"], obs_b, "tanh")
             logp = gaussian_logp(mean, params["log_std"], act_b)
-            ratio = jnp.exp(logp - old_logp)
+            log_ratio = logp - old_logp
+            ratio = jnp.exp(log_ratio)
             pg = -jnp.mean(jnp.minimum(a * ratio, a * jnp.clip(ratio, 1.0 - self.clip, 1.0 + self.clip)))
             v = self.value(params, obs_b)
             v_loss = jnp.mean((ret_f[idx] - v) ** 2)
             entropy = jnp.sum(params["log_std"] + 0.5 * math.log(2 * math.pi * math.e))
-            return pg - self.ent_coef * entropy + self.vf_coef * v_loss
+            aux = {  # SB3's logged values (the gradient does not flow through them)
+                "policy_loss": pg, "value_loss": v_loss, "entropy_loss": -entropy,
+                "approx_kl": jnp.mean((ratio - 1.0) - log_ratio),
+                "clip_fraction": jnp.mean((jnp.abs(ratio - 1.0) > self.clip).astype(jnp.float32)),
+            }
+            return pg - self.ent_coef * entropy + self.vf_coef * v_loss, aux
 
         def epoch(carry, key):
             params, opt_state = carry
@@ -217,15 +229,18 @@ class PPO:
 
             def minibatch(carry, idx):
                 params, opt_state = carry
-                g = jax.grad(loss_fn)(params, idx)
+                g, aux = jax.grad(loss_fn, has_aux=True)(params, idx)
                 upd, opt_state = self.opt.update(g, opt_state, params)
-                return (optax.apply_updates(params, upd), opt_state), None
+                return (optax.apply_updates(params, upd), opt_state), aux
 
-            (params, opt_state), _ = jax.lax.scan(minibatch, (params, opt_state), batches)
-            return (params, opt_state), None
+            (params, opt_state), aux = jax.lax.scan(minibatch, (params, opt_state), batches)
+            return (params, opt_state), aux
 
-        (params, opt_state), _ = jax.lax.scan(epoch, (s.params, s.opt_state), jax.random.split(k_perm, self.n_epochs))
-        return PPOState(key, env_state, obs, start, rms, stats, params, opt_state)
+        (params, opt_state), aux = jax.lax.scan(epoch, (s.params, s.opt_state), jax.random.split(k_perm, self.n_epochs))
+        means = {k: jnp.mean(v) for k, v in aux.items()}  # over the epochs' minibatches, as SB3 logs them
+        means["learning_rate"] = jnp.asarray(self.iteration_rate(t), jnp.float32)
+        metrics = metrics_add(s.metrics, means)
+        return PPOState(key, env_state, obs, start, rms, stats, params, opt_state, metrics)
 
     def policy(self, s: PPOState) -> dict[str, Any]:
         out = flatten_params(s.params["actor"], "actor")

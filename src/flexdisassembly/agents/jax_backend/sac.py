@@ -65,6 +65,7 @@ class SAC(OffPolicyAgent):
     """The SAC agent: the off-policy loop with SAC's learner."""
 
     Config = SACConfig
+    METRICS = ("actor_loss", "critic_loss", "ent_coef", "ent_coef_loss")
 
     def __init__(self, config: SACConfig, env, steps: int):
         super().__init__(config, env, steps)
@@ -92,7 +93,7 @@ class SAC(OffPolicyAgent):
         eps = jax.random.normal(key, (obs.shape[0], self.env.action_dim), jnp.float32)
         return sample_action(learner.actor, obs, eps)[0]
 
-    def update(self, L: SACLearner, b, key: jax.Array) -> SACLearner:
+    def update(self, L: SACLearner, b, key: jax.Array) -> tuple[SACLearner, dict[str, jax.Array]]:
         k_pi, k_next = jax.random.split(key)
         shape = (b.obs.shape[0], self.env.action_dim)
         eps_pi = jax.random.normal(k_pi, shape, jnp.float32)
@@ -102,9 +103,10 @@ class SAC(OffPolicyAgent):
         ent_coef = jnp.exp(L.log_ent_coef)
         _, logp_pi = sample_action(L.actor, b.obs, eps_pi)
         log_ent, ent_opt = L.log_ent_coef, L.ent_opt
+        ent_loss = jnp.zeros((), jnp.float32)
         if self.auto_ent:
             target = jax.lax.stop_gradient(logp_pi + self.target_entropy)
-            g = jax.grad(lambda le: -(le * target).mean())(log_ent)
+            ent_loss, g = jax.value_and_grad(lambda le: -(le * target).mean())(log_ent)
             upd, ent_opt = self.opt.update(g, ent_opt, log_ent)
             log_ent = optax.apply_updates(log_ent, upd)
 
@@ -117,7 +119,7 @@ class SAC(OffPolicyAgent):
             q = q_values(critics, b.obs, b.action)
             return 0.5 * jnp.sum(jnp.mean((q - y[None]) ** 2, axis=1))
 
-        g = jax.grad(critic_loss)(L.critics)
+        c_loss, g = jax.value_and_grad(critic_loss)(L.critics)
         upd, critic_opt = self.opt.update(g, L.critic_opt, L.critics)
         critics = optax.apply_updates(L.critics, upd)
 
@@ -127,12 +129,13 @@ class SAC(OffPolicyAgent):
             q = q_values(critics, b.obs, a).min(axis=0)
             return jnp.mean(ent_coef * logp - q)
 
-        g = jax.grad(actor_loss)(L.actor)
+        a_loss, g = jax.value_and_grad(actor_loss)(L.actor)
         upd, actor_opt = self.opt.update(g, L.actor_opt, L.actor)
         actor = optax.apply_updates(L.actor, upd)
 
         critics_target = soft_update(L.critics_target, critics, self.tau)
-        return SACLearner(actor, critics, critics_target, log_ent, actor_opt, critic_opt, ent_opt)
+        metrics = {"actor_loss": a_loss, "critic_loss": c_loss, "ent_coef": ent_coef, "ent_coef_loss": ent_loss}
+        return SACLearner(actor, critics, critics_target, log_ent, actor_opt, critic_opt, ent_opt), metrics
 
     def policy_arrays(self, L: SACLearner) -> dict[str, Any]:
         # deterministic action tanh(mu): the body plus the mean head is an MLP with a tanh output

@@ -41,7 +41,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from flexdisassembly.agents.jax_backend.common import stats_clear
+from flexdisassembly.agents.jax_backend.common import metrics_clear, stats_clear
 from flexdisassembly.agents.jax_backend.compile_cache import enable_compilation_cache
 from flexdisassembly.agents.jax_backend.ddpg import DDPG
 from flexdisassembly.agents.jax_backend.features import wrap_env
@@ -169,7 +169,7 @@ def _programs(agent: JaxAgent, rc0: RunConfig, n: int, iters_per_chunk: int, see
         return jax.vmap(lambda s: agent.init(jax.random.PRNGKey(s), env_params))(seeds)
 
     def chunk_fn(state, t0, env_params):
-        state = state._replace(stats=stats_clear(state.stats))
+        state = state._replace(stats=stats_clear(state.stats), metrics=metrics_clear(state.metrics))
 
         def body(s, i):
             t = t0 + i
@@ -250,6 +250,8 @@ def _load_checkpoint(run_dirs, state, cfgs):
     if len(chunks) != 1 or any(int(f["seed"]) != rc.seed for f, rc in zip(files, cfgs)):
         return None
     leaves, treedef = jax.tree_util.tree_flatten(state)
+    if any(sum(1 for k in f.files if k.startswith("leaf")) != len(leaves) for f in files):
+        return None  # a state of another layout (an older version): start afresh
     restored = []
     for j, leaf in enumerate(leaves):
         stacked = np.stack([f[f"leaf{j}"] for f in files])
@@ -381,7 +383,7 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
     for c in range(chunk_done, n_chunks):
         t0 = c * iters_per_chunk
         states = [compiled(g, jnp.asarray(t0, jnp.int32), env_params) for g in states]
-        st = jax.device_get(_merge([g.stats for g in states], n))
+        st, losses = jax.device_get(_merge([(g.stats, g.metrics) for g in states], n))
         step = min((c + 1) * iters_per_chunk, total_iters) * agent.steps_per_iter
         steps_this_session += (min((c + 1) * iters_per_chunk, total_iters) - t0) * agent.steps_per_iter
         for i in range(n):
@@ -402,7 +404,7 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
         srs = [row[-1][3] for row in curves if math.isfinite(row[-1][3])]
         mean_sr = f"{sum(srs) / len(srs):.2f}" if srs else "-"
         bar.update(step, training_success=sum(srs) / len(srs) if srs else None)
-        tb.add(step, st, steps_this_session / max(elapsed, 1e-9))
+        tb.add(step, st, steps_this_session / max(elapsed, 1e-9), losses)
         say(f"  {rc0.algo} {rc0.scenario} step {step}/{agent.total_steps} per seed, {n * steps_this_session / max(elapsed, 1e-9):,.0f} "
             f"env steps/s, training success {mean_sr}")
     jax.block_until_ready(states)
