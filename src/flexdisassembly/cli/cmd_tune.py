@@ -3,7 +3,8 @@
 The study lives in ``--storage`` (default: an SQLite file in ``--out``), so rerunning
 the same command resumes it, and ``--workers`` processes (or Ray tasks, or commands
 started on other machines against one PostgreSQL URL) share it; ``--trials`` counts
-the study's trials in all.
+the study's trials in all. ``--backend jax`` (the default where JAX is installed) trains
+the trials in populations, one compiled program per structure (:mod:`flexdisassembly.tuning.population`).
 """
 
 from __future__ import annotations
@@ -26,11 +27,12 @@ from flexdisassembly.cli.common import (
 )
 from flexdisassembly.experiments import paper
 from flexdisassembly.experiments.executors import JobFailure
-from flexdisassembly.extras import require
+from flexdisassembly.extras import FEATURES, missing_modules, require
 from flexdisassembly.tuning import storage as st
 from flexdisassembly.tuning.export import export_best
 from flexdisassembly.tuning.objective import RETRY_OF
-from flexdisassembly.tuning.space import load_space
+from flexdisassembly.tuning.population import DEFAULT_POPULATION
+from flexdisassembly.tuning.space import TUNING_BACKENDS, load_space
 from flexdisassembly.tuning.study import ERROR, TuneJob, open_study, plan, run_worker, summarize
 
 
@@ -58,6 +60,11 @@ def register(sub) -> None:
                    help="episodes per intermediate evaluation (10)")
     p.add_argument("--episodes", type=positive_int("--episodes"), default=50,
                    help="validation episodes of a trial's final score (50)")
+    p.add_argument("--backend", choices=TUNING_BACKENDS, default=None,
+                   help="agent backend of the trials: jax (populations of trials in one program; the default where "
+                        "JAX is installed) or sb3 (a process per trial)")
+    p.add_argument("--population", type=positive_int("--population"), default=DEFAULT_POPULATION,
+                   help=f"jax: trials asked and trained together per worker ({DEFAULT_POPULATION})")
     add_executor_options(p, "tuning workers sharing the study (1)")
     add_task_options(p)
     p.set_defaults(func=run)
@@ -86,12 +93,19 @@ def build_job(args):
         raise NotADirectoryError(f"--out: {str(out)!r} is a file, not a folder")
     if args.seed < 0:
         raise ValueError(f"--seed: must be an integer >= 0, got {args.seed}")
-    space = load_space(args.algo, args.space)
+    backend = args.backend or default_backend()
+    space = load_space(args.algo, args.space, backend)
     eval_every = args.eval_every or max(1, args.steps // 5)
     return TuneJob(algo=args.algo, scenario=scenario, trials=args.trials, steps=args.steps, storage=url, study=study,
                    out=str(out), space=space.to_dict(), seed=args.seed, eval_every=eval_every,
                    eval_episodes=args.eval_episodes, episodes=args.episodes,
-                   task=tuple(sorted(task_settings(args).items())), space_source=space.source)
+                   task=tuple(sorted(task_settings(args).items())), space_source=space.source, backend=backend,
+                   population=args.population)
+
+
+def default_backend() -> str:
+    """jax where it is installed (no torch needed), else sb3."""
+    return "sb3" if missing_modules(FEATURES["jax"][0]) else "jax"
 
 
 def _params(params: dict) -> str:
@@ -119,14 +133,18 @@ def print_study(study, job) -> dict:
 
 def run(args) -> int:
     require("tune")
-    require("sb3", "flexdis tune (its trials train with Stable-Baselines3)")
+    job = build_job(args)
+    if job.backend == "sb3":
+        require("sb3", "flexdis tune --backend sb3 (its trials train with Stable-Baselines3)")
+    else:
+        require("jax", "flexdis tune --backend jax")
     if args.executor == "ray":
         require("ray")
-    job = build_job(args)
     study = open_study(job, create=True)
     have = plan(study.get_trials(deepcopy=False), job.trials)
     print(f"tune {job.algo} on {job.scenario}: study {job.study!r} in {st.describe(job.storage)}, "
-          f"{len(study.trials)} trial(s) so far, target {job.trials}; {job.steps:,} steps per trial; runs in {job.out}",
+          f"{len(study.trials)} trial(s) so far, target {job.trials}; {job.steps:,} steps per trial on {job.backend}"
+          + (f" (populations of {job.population})" if job.backend == "jax" else "") + f"; runs in {job.out}",
           flush=True)
     if args.executor == "ray" and args.ray_address and st.sqlite_path(job.storage) is not None:
         print("warning: an SQLite study on a Ray cluster works only if every node sees this file (and SQLite over a "

@@ -132,6 +132,12 @@ def run_trial(trial: Any, job: Any, space: Any) -> float:
         atomic_write_json(run_dir / PRUNED_FILE, {"step": p.step, "score": p.value, "trial": trial.number})
         shutil.rmtree(run_dir / "checkpoint", ignore_errors=True)  # never resumed
         raise optuna.TrialPruned(str(p)) from None
+    return score_run(trial, run_dir, rc, job)
+
+
+def score_run(trial: Any, run_dir: Path, rc: RunConfig, job: Any) -> float:
+    """A trained trial's score on ``job.episodes`` validation episodes (both backends), kept
+    with its two parts as the trial's user attributes."""
     metrics = evaluate_run(run_dir, rc.scenario_obj, job.episodes, seed=VALIDATION_SEED)
     trial.set_user_attr("mean_reward", float(metrics["mean_reward"]))
     trial.set_user_attr("success_rate", float(metrics["success_rate"]))

@@ -3,7 +3,7 @@
 A search space is a YAML file (shipped: ``src/flexdisassembly/data/tuning/<algo>.yaml``; any other with
 ``flexdis tune --space FILE``)::
 
-    params:                      # sampled; only keys the SB3 backend accepts for the algo (agents/hyperparams.py)
+    params:                      # sampled; only keys the study's backend reads for the algo (agents/hyperparams.py)
       learning_rate: {type: float, low: 1.0e-4, high: 1.0e-2, log: true}
       n_epochs:      {type: int, low: 3, high: 20}
       batch_size:    {type: categorical, choices: [32, 64, 128, 256]}
@@ -30,8 +30,10 @@ from flexdisassembly.agents.hyperparams import accepted_keys
 from flexdisassembly.agents.hyperparams import check as check_hyperparameters
 from flexdisassembly.agents.run_config import ALGOS, default_hyperparameters
 
-#: The agent backend that trains a study's trials (:mod:`flexdisassembly.tuning.objective`).
+#: The agent backend of the one-trial-per-process path (:mod:`flexdisassembly.tuning.objective`);
+#: ``--backend jax`` trains populations (:mod:`flexdisassembly.tuning.population`).
 TUNING_BACKEND = "sb3"
+TUNING_BACKENDS = ("jax", "sb3")
 PARAM_TYPES = ("float", "int", "categorical")
 SECTIONS = ("params", "fixed", "sampler", "pruner")
 SAMPLER_KEYS = {"n_startup_trials": 5}
@@ -109,12 +111,13 @@ class SearchSpace:
         return {"params": params, "fixed": dict(self.fixed), "sampler": dict(self.sampler), "pruner": dict(self.pruner)}
 
     @classmethod
-    def from_dict(cls, algo: str, data: Any, source: str = "<dict>") -> "SearchSpace":
-        return _parse(algo, data, source)
+    def from_dict(cls, algo: str, data: Any, source: str = "<dict>", backend: str = TUNING_BACKEND) -> "SearchSpace":
+        return _parse(algo, data, source, backend)
 
 
-def load_space(algo: str, path: str | Path | None = None) -> SearchSpace:
-    """The search space of ``algo``: ``path``, or the shipped ``src/flexdisassembly/data/tuning/<algo>.yaml``."""
+def load_space(algo: str, path: str | Path | None = None, backend: str = TUNING_BACKEND) -> SearchSpace:
+    """The search space of ``algo``: ``path``, or the shipped ``src/flexdisassembly/data/tuning/<algo>.yaml``;
+    every key must be one ``backend`` reads (a key it cannot vary is refused by name)."""
     if algo not in ALGOS:
         raise ValueError(f"algo: unknown algorithm {algo!r}; allowed: {', '.join(ALGOS)}")
     file = Path(path) if path is not None else tuning_config_dir() / f"{algo}.yaml"
@@ -124,7 +127,7 @@ def load_space(algo: str, path: str | Path | None = None) -> SearchSpace:
         data = yaml.safe_load(file.read_text())
     except yaml.YAMLError as exc:
         raise ValueError(f"--space {file}: not valid YAML ({exc})") from None
-    return _parse(algo, data, str(file))
+    return _parse(algo, data, str(file), backend)
 
 
 def _number(value: Any, where: str, integer: bool) -> float | int:
@@ -142,7 +145,7 @@ def _number(value: Any, where: str, integer: bool) -> float | int:
     return float(value)
 
 
-def _parse(algo: str, data: Any, source: str) -> SearchSpace:
+def _parse(algo: str, data: Any, source: str, backend: str = TUNING_BACKEND) -> SearchSpace:
     if not isinstance(data, dict):
         raise ValueError(f"search space {source}: must be a mapping with keys {', '.join(SECTIONS)}")
     for key in data:
@@ -151,12 +154,14 @@ def _parse(algo: str, data: Any, source: str) -> SearchSpace:
     raw = data.get("params") or {}
     if not isinstance(raw, dict) or not raw:
         raise ValueError(f"search space {source}: 'params' must map at least one hyperparameter to its range")
-    allowed = accepted_keys(algo, TUNING_BACKEND)
+    if backend not in TUNING_BACKENDS:
+        raise ValueError(f"--backend: {backend!r}; allowed: {', '.join(TUNING_BACKENDS)}")
+    allowed = accepted_keys(algo, backend)
     params = []
     for name, spec in raw.items():
         where = f"search space {source}: params.{name}"
         if name not in allowed:
-            raise ValueError(f"{where}: not a {algo} setting; allowed: {', '.join(allowed)}")
+            raise ValueError(f"{where}: not a {algo} setting the {backend} backend reads; allowed: {', '.join(allowed)}")
         if not isinstance(spec, dict):
             raise ValueError(f"{where}: must be a mapping like {{type: float, low: 0.1, high: 1}}")
         kind = spec.get("type")
@@ -193,7 +198,7 @@ def _parse(algo: str, data: Any, source: str) -> SearchSpace:
     if both:
         raise ValueError(f"search space {source}: {', '.join(sorted(both))} both fixed and sampled")
     try:
-        check_hyperparameters(algo, fixed, TUNING_BACKEND)
+        check_hyperparameters(algo, fixed, backend)
     except ValueError as exc:
         raise ValueError(f"search space {source}: fixed: {exc}") from None
     sections = {}

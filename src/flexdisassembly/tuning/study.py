@@ -30,6 +30,7 @@ from typing import Any
 from flexdisassembly.experiments.jobs import _limit_threads
 from flexdisassembly.progress import Progress, is_quiet
 from flexdisassembly.tuning.objective import RETRY_OF, root_number, run_trial
+from flexdisassembly.tuning.population import run_population_worker
 from flexdisassembly.tuning.space import SearchSpace
 from flexdisassembly.tuning.storage import make_storage, study_lock
 
@@ -58,17 +59,21 @@ class TuneJob:
     task: tuple[tuple[str, Any], ...] = ()
     space_source: str = ""
     worker: int = 0
+    backend: str = "sb3"
+    population: int = 8
 
     @property
     def name(self) -> str:
         return f"tune worker {self.worker} ({self.study})"
 
     def search_space(self) -> SearchSpace:
-        return SearchSpace.from_dict(self.algo, self.space, self.space_source)
+        return SearchSpace.from_dict(self.algo, self.space, self.space_source, self.backend)
 
     def fingerprint(self) -> dict[str, Any]:
-        """What must not change between reruns of one study (``--trials`` may)."""
-        return {"algo": self.algo, "scenario": self.scenario, "steps": self.steps, "seed": self.seed,
+        """What must not change between reruns of one study (``--trials`` and ``--population``
+        may; ``backend`` is absent for sb3, so studies made before it existed resume)."""
+        backend = {} if self.backend == "sb3" else {"backend": self.backend}
+        return {**backend, "algo": self.algo, "scenario": self.scenario, "steps": self.steps, "seed": self.seed,
                 "eval_every": self.eval_every, "eval_episodes": self.eval_episodes, "episodes": self.episodes,
                 "task": dict(self.task), "space": self.space}
 
@@ -162,6 +167,8 @@ def run_worker(job: TuneJob) -> dict[str, Any]:
     import optuna
 
     _limit_threads()
+    if job.backend == "jax":
+        return run_population_worker(job, open_study, fail_stale, plan)
     optuna.logging.set_verbosity(optuna.logging.WARNING if is_quiet() else optuna.logging.INFO)
     space = job.search_space()
     study = open_study(job)

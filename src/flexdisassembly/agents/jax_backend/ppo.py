@@ -19,6 +19,7 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 
 from flexdisassembly.agents.jax_backend.common import (
@@ -49,6 +50,7 @@ class PPOState(NamedTuple):
     params: Any  # {"actor", "log_std", "critic"}
     opt_state: Any
     metrics: Any  # sums of the losses of :data:`METRICS` over the logging interval (TensorBoard)
+    hp: Any  # the numeric hyperparameters as data (:meth:`PPO.hp_data`): one program trains any of them
 
 
 #: The losses PPO logs, SB3's ``train/*`` names without the prefix (means over an iteration's minibatches).
@@ -77,21 +79,23 @@ def bootstrap_timeouts(reward: jax.Array, truncated: jax.Array, v_last: jax.Arra
 
 
 def gae(reward: jax.Array, value: jax.Array, episode_start: jax.Array, last_value: jax.Array, last_start: jax.Array,
-        gamma: float, lam: float) -> tuple[jax.Array, jax.Array]:
+        gamma: float, lam: float, gamma_lam: Any = None) -> tuple[jax.Array, jax.Array]:
     """GAE(lambda) advantages and returns of a rollout, SB3's ``compute_returns_and_advantage``.
 
     ``reward``, ``value``, ``episode_start``: ``(n_steps, n_envs)``; ``episode_start[t]`` is
     1 where observation ``t`` is the first of an episode (the step before it ended one).
     ``last_value``, ``last_start``: ``(n_envs,)``, the value of the observation after the
     rollout and whether it starts an episode. Returns ``(advantages, advantages + value)``.
+    ``gamma_lam``: ``gamma * lam`` when given (data: the product rounded once, from float64).
     """
+    gamma_lam = gamma * lam if gamma_lam is None else gamma_lam
     next_non_terminal = jnp.concatenate([1.0 - episode_start[1:], (1.0 - last_start)[None]], axis=0)
     next_values = jnp.concatenate([value[1:], last_value[None]], axis=0)
     deltas = reward + gamma * next_values * next_non_terminal - value
 
     def backward(last, x):
         delta, nnt = x
-        last = delta + gamma * lam * nnt * last
+        last = delta + gamma_lam * nnt * last
         return last, last
 
     _, adv = jax.lax.scan(backward, jnp.zeros(last_value.shape, jnp.float32), (deltas, next_non_terminal), reverse=True)
@@ -102,6 +106,9 @@ class PPO:
     """The PPO agent (implements :class:`~.interface.JaxAgent`)."""
 
     Config = PPOConfig
+    #: Hyperparameters that are data of the compiled program (:meth:`hp_data`): trials that
+    #: differ only in them train in one program (``flexdis tune --backend jax``).
+    DATA_KEYS = ("learning_rate", "gamma", "gae_lambda", "clip_range", "ent_coef", "vf_coef", "max_grad_norm")
 
     def __init__(self, config: PPOConfig, env: JaxExtractionEnv, steps: int):
         self.config = config
@@ -110,11 +117,6 @@ class PPO:
         self.n_steps = config.n_steps
         self.batch_size = config.batch_size
         self.n_epochs = config.n_epochs
-        self.gamma = config.gamma
-        self.lam = config.gae_lambda
-        self.clip = config.clip_range
-        self.ent_coef = config.ent_coef
-        self.vf_coef = config.vf_coef
         self.net_arch = list(config.net_arch)
         self.normalize_obs = config.normalize_observations
         self.normalize_adv = config.normalize_advantage
@@ -126,28 +128,40 @@ class PPO:
         self.total_iters = math.ceil(steps / self.rollout_size)
         self.total_steps = self.total_iters * self.rollout_size
         self.steps = steps
-        self.opt = optax.chain(
-            optax.clip_by_global_norm(config.max_grad_norm),
-            optax.adam(self._learning_rate(), eps=1e-5),
-        )
 
-    def iteration_rate(self, i: Any) -> Any:
+    @staticmethod
+    def hp_data(config: PPOConfig) -> dict[str, np.ndarray]:
+        """The numeric hyperparameters as float32 data, with the sums and products the
+        losses use computed once in float64 (as Python computed them from constants)."""
+        c = config
+        values = {"lr0": c.learning_rate, "gamma": c.gamma, "gamma_lam": c.gamma * c.gae_lambda, "clip": c.clip_range,
+                  "clip_lo": 1.0 - c.clip_range, "clip_hi": 1.0 + c.clip_range, "ent_coef": c.ent_coef,
+                  "vf_coef": c.vf_coef, "max_grad_norm": c.max_grad_norm}
+        return {k: np.float32(v) for k, v in values.items()}
+
+    def optimizer(self, hp: dict[str, Any]) -> optax.GradientTransformation:
+        """Clip by global norm, then Adam (eps 1e-5) at :meth:`iteration_rate`."""
+        return optax.chain(optax.clip_by_global_norm(hp["max_grad_norm"]), optax.adam(self._learning_rate(hp), eps=1e-5))
+
+    def iteration_rate(self, hp: dict[str, Any], i: Any) -> Any:
         """The learning rate during iteration ``i`` (0-based): a constant, or SB3's linear
         schedule ``lr0 * max(1 - (i + 1) * rollout / steps, 0)``, SB3's progress after
         collecting that rollout."""
-        lr0 = self.config.learning_rate
+        lr0 = hp["lr0"]
         if self.config.learning_rate_schedule == "constant":
             return lr0
         return lr0 * jnp.maximum(1.0 - (i + 1) * float(self.rollout_size) / float(self.steps), 0.0)
 
-    def _learning_rate(self):
+    def _learning_rate(self, hp: dict[str, Any]):
         """Optax's rate: :meth:`iteration_rate` of the update count's iteration."""
         if self.config.learning_rate_schedule == "constant":
-            return self.config.learning_rate
+            return hp["lr0"]
         updates_per_iter = self.n_epochs * self.n_minibatches
-        return lambda count: self.iteration_rate(count // updates_per_iter)
+        return lambda count: self.iteration_rate(hp, count // updates_per_iter)
 
-    def init(self, key: jax.Array, env_params: Any = None) -> PPOState:
+    def init(self, key: jax.Array, env_params: Any = None, hp: Any = None) -> PPOState:
+        """``hp``: :meth:`hp_data` of a config of the same structure (None: this agent's)."""
+        hp = self.hp_data(self.config) if hp is None else hp
         ka, kc, ke, key = jax.random.split(key, 4)
         od, ad, h = self.env.obs_dim, self.env.action_dim, self.net_arch
         params = {
@@ -161,13 +175,14 @@ class PPO:
             rms = rms_update(rms, obs)
         return PPOState(
             key, env_state, obs, jnp.ones(self.n_envs, jnp.float32), rms, stats_init(self.n_envs), params,
-            self.opt.init(params), metrics_init(METRICS),
+            self.optimizer(hp).init(params), metrics_init(METRICS), jax.tree_util.tree_map(jnp.asarray, hp),
         )  # fmt: skip
 
     def value(self, params, obs_n):
         return mlp_apply(params["critic"], obs_n, "tanh")[..., 0]
 
     def iteration(self, s: PPOState, t: jax.Array, env_params: Any = None) -> PPOState:
+        hp, opt = s.hp, self.optimizer(s.hp)
         def env_step(carry, key):
             env_state, obs, start, rms, stats = carry
             k_a, k_e = jax.random.split(key)
@@ -184,7 +199,7 @@ class PPO:
             rms = rms_update(rms, next_obs) if self.normalize_obs else rms
             # timeout: bootstrap from the true last observation (normalised with the updated stats)
             v_last = self.value(s.params, normalize(rms, last_obs, self.normalize_obs))
-            reward_b = bootstrap_timeouts(reward, truncated, v_last, self.gamma)
+            reward_b = bootstrap_timeouts(reward, truncated, v_last, hp["gamma"])
             done = info.done.astype(jnp.float32)
             return (env_state, next_obs, done, rms, stats), Rollout(obs_n, action, reward_b, start, value, logp)
 
@@ -194,7 +209,7 @@ class PPO:
         )
         last_value = self.value(s.params, normalize(rms, obs, self.normalize_obs))
 
-        adv, returns = gae(ro.reward, ro.value, ro.episode_start, last_value, start, self.gamma, self.lam)
+        adv, returns = gae(ro.reward, ro.value, ro.episode_start, last_value, start, hp["gamma"], None, hp["gamma_lam"])
 
         flat = jax.tree_util.tree_map(lambda x: x.reshape((self.rollout_size,) + x.shape[2:]), ro)
         adv_f, ret_f = adv.reshape(-1), returns.reshape(-1)
@@ -208,16 +223,16 @@ class PPO:
             logp = gaussian_logp(mean, params["log_std"], act_b)
             log_ratio = logp - old_logp
             ratio = jnp.exp(log_ratio)
-            pg = -jnp.mean(jnp.minimum(a * ratio, a * jnp.clip(ratio, 1.0 - self.clip, 1.0 + self.clip)))
+            pg = -jnp.mean(jnp.minimum(a * ratio, a * jnp.clip(ratio, hp["clip_lo"], hp["clip_hi"])))
             v = self.value(params, obs_b)
             v_loss = jnp.mean((ret_f[idx] - v) ** 2)
             entropy = jnp.sum(params["log_std"] + 0.5 * math.log(2 * math.pi * math.e))
             aux = {  # SB3's logged values (the gradient does not flow through them)
                 "policy_loss": pg, "value_loss": v_loss, "entropy_loss": -entropy,
                 "approx_kl": jnp.mean((ratio - 1.0) - log_ratio),
-                "clip_fraction": jnp.mean((jnp.abs(ratio - 1.0) > self.clip).astype(jnp.float32)),
+                "clip_fraction": jnp.mean((jnp.abs(ratio - 1.0) > hp["clip"]).astype(jnp.float32)),
             }
-            return pg - self.ent_coef * entropy + self.vf_coef * v_loss, aux
+            return pg - hp["ent_coef"] * entropy + hp["vf_coef"] * v_loss, aux
 
         def epoch(carry, key):
             params, opt_state = carry
@@ -230,7 +245,7 @@ class PPO:
             def minibatch(carry, idx):
                 params, opt_state = carry
                 g, aux = jax.grad(loss_fn, has_aux=True)(params, idx)
-                upd, opt_state = self.opt.update(g, opt_state, params)
+                upd, opt_state = opt.update(g, opt_state, params)
                 return (optax.apply_updates(params, upd), opt_state), aux
 
             (params, opt_state), aux = jax.lax.scan(minibatch, (params, opt_state), batches)
@@ -238,9 +253,9 @@ class PPO:
 
         (params, opt_state), aux = jax.lax.scan(epoch, (s.params, s.opt_state), jax.random.split(k_perm, self.n_epochs))
         means = {k: jnp.mean(v) for k, v in aux.items()}  # over the epochs' minibatches, as SB3 logs them
-        means["learning_rate"] = jnp.asarray(self.iteration_rate(t), jnp.float32)
+        means["learning_rate"] = jnp.asarray(self.iteration_rate(hp, t), jnp.float32)
         metrics = metrics_add(s.metrics, means)
-        return PPOState(key, env_state, obs, start, rms, stats, params, opt_state, metrics)
+        return PPOState(key, env_state, obs, start, rms, stats, params, opt_state, metrics, hp)
 
     def policy(self, s: PPOState) -> dict[str, Any]:
         out = flatten_params(s.params["actor"], "actor")

@@ -132,11 +132,23 @@ def compiler_options(program: str) -> dict[str, Any] | None:
     return dict(CPU_COMPILER_OPTIONS[program]) if jax.default_backend() == "cpu" else None
 
 
+def data_keys(algo: str) -> tuple[str, ...]:
+    """The hyperparameters of ``algo`` that are data of its programs (``DATA_KEYS``): runs that
+    differ only in them (and the seed) train in one program, as a population."""
+    return tuple(getattr(AGENTS[algo], "DATA_KEYS", ()))
+
+
+def structure(rc: RunConfig) -> dict[str, Any]:
+    """``rc``'s hyperparameters without its :func:`data_keys`: what its program is built from."""
+    return {k: v for k, v in rc.hyperparameters.items() if k not in data_keys(rc.algo)}
+
+
 def program_key(rc: RunConfig, n_seeds: int, iters_per_chunk: int) -> str:
     """What the compiled programs of ``rc`` depend on: everything but the seeds, the
-    training scenario and the reward variant / ``k_ref`` (which are their arguments)."""
+    training scenario and the reward variant / ``k_ref`` (which are their arguments), and
+    the numeric hyperparameters of :func:`data_keys` (data of the state)."""
     task = dataclasses.replace(rc.task_config, reward="adaptive", k_ref=DEFAULT_K_REF)
-    static = {"algo": rc.algo, "steps": rc.steps, "hyperparameters": rc.hyperparameters,
+    static = {"algo": rc.algo, "steps": rc.steps, "hyperparameters": structure(rc),
               "task": dataclasses.asdict(task), "seeds": n_seeds, "iters_per_chunk": iters_per_chunk,
               "compiler_options": {p: compiler_options(p) for p in CPU_COMPILER_OPTIONS}}
     return json.dumps(static, sort_keys=True, default=repr)
@@ -155,8 +167,8 @@ def clear_programs() -> None:
         c.clear()
 
 
-def _programs(agent: JaxAgent, rc0: RunConfig, n: int, iters_per_chunk: int, seeds, env_params):
-    """The group's compiled ``init(seeds, env_params)`` and ``chunk(state, t0, env_params)``:
+def _programs(agent: JaxAgent, rc0: RunConfig, n: int, iters_per_chunk: int, seeds, hp, env_params):
+    """The group's compiled ``init(seeds, hp, env_params)`` and ``chunk(state, t0, env_params)``:
     this process's if it compiled them for an equal :func:`program_key`, else compiled now
     (the persistent cache may serve XLA's part). Returns ``(init, chunk, reused)``."""
     key = program_key(rc0, n, iters_per_chunk)
@@ -165,8 +177,10 @@ def _programs(agent: JaxAgent, rc0: RunConfig, n: int, iters_per_chunk: int, see
         return (*_PROGRAMS[key], True)
     total_iters = agent.total_iters
 
-    def init_fn(seeds, env_params):
-        return jax.vmap(lambda s: agent.init(jax.random.PRNGKey(s), env_params))(seeds)
+    def init_fn(seeds, hp, env_params):
+        if not hp:  # an agent without data hyperparameters
+            return jax.vmap(lambda s: agent.init(jax.random.PRNGKey(s), env_params))(seeds)
+        return jax.vmap(lambda s, h: agent.init(jax.random.PRNGKey(s), env_params, h))(seeds, hp)
 
     def chunk_fn(state, t0, env_params):
         state = state._replace(stats=stats_clear(state.stats), metrics=metrics_clear(state.metrics))
@@ -179,10 +193,10 @@ def _programs(agent: JaxAgent, rc0: RunConfig, n: int, iters_per_chunk: int, see
         state, _ = jax.lax.scan(body, state, jnp.arange(iters_per_chunk, dtype=jnp.int32))
         return state
 
-    init = jax.jit(init_fn).lower(seeds, env_params).compile(compiler_options("init"))
+    init = jax.jit(init_fn).lower(seeds, hp, env_params).compile(compiler_options("init"))
     chunk = (
         jax.jit(jax.vmap(chunk_fn, in_axes=(0, None, None)), donate_argnums=0)
-        .lower(init(seeds, env_params), jnp.asarray(0, jnp.int32), env_params)
+        .lower(init(seeds, hp, env_params), jnp.asarray(0, jnp.int32), env_params)
         .compile(compiler_options("chunk"))
     )
     _PROGRAMS[key] = (init, chunk)
@@ -202,20 +216,33 @@ def make_agent(rc: RunConfig) -> JaxAgent:
     return cls(cls.Config.from_hyperparameters(rc.hyperparameters), env, rc.steps)
 
 
+def member_hp(run_configs: list[RunConfig], groups: list[list[int]]) -> list[dict[str, Any]]:
+    """Per call group, the members' data hyperparameters stacked (``{}``: the agent has none)."""
+    cls = AGENTS[run_configs[0].algo]
+    if not data_keys(run_configs[0].algo):
+        return [{} for _ in groups]
+    each = [cls.hp_data(cls.Config.from_hyperparameters(rc.hyperparameters)) for rc in run_configs]
+    return [{k: jnp.asarray(np.stack([each[i][k] for i in g])) for k in each[0]} for g in groups]
+
+
 def _check_group(run_configs: list[RunConfig], run_dirs: list[Path]) -> None:
     if not run_configs:
         raise ValueError("train_seeds: no run configs given")
     if len(run_configs) != len(run_dirs):
         raise ValueError(f"train_seeds: {len(run_configs)} configs but {len(run_dirs)} run folders")
-    base = run_configs[0].to_dict()
-    base.pop("seed")
+    def shared(rc):  # what the group shares: all but the seed and the data hyperparameters
+        d = rc.to_dict()
+        d.pop("seed")
+        d["hyperparameters"] = structure(rc)
+        return d
+
+    base = shared(run_configs[0])
     for rc in run_configs:
         if rc.backend != "jax":
             raise ValueError(f"backend: train_seeds trains backend 'jax' runs, got {rc.backend!r}")
-        other = rc.to_dict()
-        other.pop("seed")
-        if other != base:
-            raise ValueError("train_seeds: the run configs must be identical except for the seed")
+        if shared(rc) != base:
+            raise ValueError("train_seeds: the run configs must be identical except for the seed and the hyperparameters "
+                             f"{', '.join(data_keys(rc.algo)) or '(none for this algorithm)'}")
     seeds = [rc.seed for rc in run_configs]
     if len(set(seeds)) != len(seeds):
         raise ValueError(f"train_seeds: seeds must be distinct, got {seeds}")
@@ -277,20 +304,28 @@ def _num(x: float) -> str:
     return "" if not math.isfinite(x) else f"{x:.6g}"
 
 
+def policy_kind(algo: str, normalize: bool, features: dict[str, Any] | None = None) -> dict[str, np.ndarray]:
+    """The kind keys of ``policy.npz``. ``features``: the agent config's features spec,
+    stored as JSON ("" for the paper observation)."""
+    activation, squash = POLICY_KIND[algo]
+    spec = json.dumps(features, sort_keys=True) if features and features.get("type", "paper") != "paper" else ""
+    return {"algo": np.asarray(algo), "activation": np.asarray(activation), "squash": np.asarray(squash),
+            "normalize_observations": np.asarray(normalize), "features": np.asarray(spec)}
+
+
+def _policies(agent: JaxAgent, rc0: RunConfig, state: Any) -> list[dict[str, np.ndarray]]:
+    """Every run's ``policy.npz`` arrays, kind keys included (what :func:`save_policy` writes)."""
+    arrays = jax.device_get(jax.vmap(agent.policy)(state))
+    n = next(iter(arrays.values())).shape[0]
+    kind = policy_kind(rc0.algo, agent.normalize_obs, rc0.hyperparameters.get("features"))
+    return [{**kind, **{k: np.asarray(v[i]) for k, v in arrays.items()}} for i in range(n)]
+
+
 def save_policy(path: Path, algo: str, arrays: dict[str, np.ndarray], normalize: bool,
                 features: dict[str, Any] | None = None) -> None:
-    """``features``: the agent config's features spec, stored as JSON ("" for the paper observation)."""
-    activation, squash = POLICY_KIND[algo]
+    """Write ``policy.npz``: the agent's ``arrays`` and :func:`policy_kind`'s keys."""
     buf = io.BytesIO()
-    np.savez(
-        buf,
-        algo=np.asarray(algo),
-        activation=np.asarray(activation),
-        squash=np.asarray(squash),
-        normalize_observations=np.asarray(normalize),
-        features=np.asarray(json.dumps(features, sort_keys=True) if features and features.get("type", "paper") != "paper" else ""),
-        **{k: np.asarray(v) for k, v in arrays.items()},
-    )
+    np.savez(buf, **policy_kind(algo, normalize, features), **{k: np.asarray(v) for k, v in arrays.items()})
     atomic_write_bytes(path, buf.getvalue())
 
 
@@ -302,8 +337,10 @@ def train_seeds(
     checkpoint_every_s: float = DEFAULT_CHECKPOINT_EVERY_S,
     progress: Callable[[str], None] | None = None,
     checkpoint_every: int | None = None,
-) -> list[dict[str, Any]]:
-    """Train all ``run_configs`` (identical except ``seed``) in one jit+vmap program.
+    on_chunk: Callable[[int, list[dict[str, np.ndarray]]], bool] | None = None,
+) -> list[dict[str, Any] | None]:
+    """Train all ``run_configs`` (identical except ``seed`` and the :func:`data_keys`
+    hyperparameters) in one jit+vmap program.
 
     Writes each seed's run folder (``run.yaml``, ``policy.npz``, ``curve.csv``,
     ``result.json``) and returns the results, in order. Finished runs (``result.json``
@@ -313,29 +350,35 @@ def train_seeds(
     ``checkpoint_every``: env steps per seed between checkpoints (the SB3 backend's
     meaning, checked at the end of each chunk); None: every ``checkpoint_every_s`` seconds.
     One writer per run folder (:mod:`flexdisassembly.runlock`).
+    ``on_chunk(step, policies)``: called after each chunk but the last with the step per run
+    and each run's current ``policy.npz`` arrays (kind keys included), in order;
+    returning False stops the group there: nothing is saved and every result is None
+    (a tuning population whose members were all pruned).
     """
     run_dirs = [Path(d) for d in run_dirs]
     _check_group(run_configs, run_dirs)
     with ExitStack() as locks:
         for d in run_dirs:
             locks.enter_context(folder_lock(d))
-        return _train_seeds_locked(run_configs, run_dirs, log_every, checkpoint_every_s, progress, checkpoint_every)
+        return _train_seeds_locked(run_configs, run_dirs, log_every, checkpoint_every_s, progress, checkpoint_every,
+                                   on_chunk)
 
 
-def _train_seeds_locked(run_configs, run_dirs, log_every, checkpoint_every_s, progress, checkpoint_every):
+def _train_seeds_locked(run_configs, run_dirs, log_every, checkpoint_every_s, progress, checkpoint_every, on_chunk):
     for rc, d in zip(run_configs, run_dirs):
         check_same_run(d, rc)
     todo = [i for i, d in enumerate(run_dirs) if not is_finished(d)]
     results: list[Any] = [None if i in todo else read_result(d) for i, d in enumerate(run_dirs)]
     if todo:
         trained = _train_group([run_configs[i] for i in todo], [run_dirs[i] for i in todo], log_every,
-                               checkpoint_every_s, progress, checkpoint_every)
+                               checkpoint_every_s, progress, checkpoint_every, on_chunk)
         for i, r in zip(todo, trained):
             results[i] = r
     return results
 
 
-def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress, checkpoint_every=None) -> list[dict[str, Any]]:
+def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress, checkpoint_every=None,
+                 on_chunk=None) -> list[dict[str, Any] | None]:
     say = progress or (lambda line: None)
     cache = enable_compilation_cache()
     rc0 = run_configs[0]
@@ -350,12 +393,13 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
     size, groups = seed_groups(n, SEEDS_PER_CALL.get(rc0.algo, n))
     all_seeds = [rc.seed for rc in run_configs]
     group_seeds = [jnp.asarray([all_seeds[i] for i in g], jnp.uint32) for g in groups]
+    group_hp = member_hp(run_configs, groups)
     env_params = agent.env.params  # the scenario and reward variant: arguments, not constants
     say(f"{rc0.algo} {rc0.scenario}: compiling the training program for {size} seeds"
         + (f" ({len(groups)} calls per chunk)" if len(groups) > 1 else "")
         + (f" (compilation cache: {cache})" if cache else " (compilation cache off)"))
-    init, compiled, reused = _programs(agent, rc0, size, iters_per_chunk, group_seeds[0], env_params)
-    states = [init(gs, env_params) for gs in group_seeds]
+    init, compiled, reused = _programs(agent, rc0, size, iters_per_chunk, group_seeds[0], group_hp[0], env_params)
+    states = [init(gs, gh, env_params) for gs, gh in zip(group_seeds, group_hp)]
     compile_s = time.perf_counter() - t_start
 
     curves: list[list[tuple]] = [[] for _ in range(n)]
@@ -407,6 +451,10 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
         tb.add(step, st, steps_this_session / max(elapsed, 1e-9), losses)
         say(f"  {rc0.algo} {rc0.scenario} step {step}/{agent.total_steps} per seed, {n * steps_this_session / max(elapsed, 1e-9):,.0f} "
             f"env steps/s, training success {mean_sr}")
+        if on_chunk is not None and c + 1 < n_chunks and not on_chunk(step, _policies(agent, rc0, _merge(states, n))):
+            bar.close()
+            tb.close()
+            return [None] * n
     jax.block_until_ready(states)
     state = _merge(states, n)
     bar.close()

@@ -1,0 +1,166 @@
+"""``flexdis tune --backend jax``: a batch of trials trained as one population per program.
+
+A worker takes the study's lock, asks Optuna for up to ``--population`` trials (what
+:func:`~flexdisassembly.tuning.study.plan` says the study needs: the queue, retries, new
+trials up to ``--trials``), releases the lock and groups the trials by their *structure*
+(the hyperparameters that shape the compiled program: ``n_steps``, ``batch_size``,
+``n_epochs``, ``net_arch``, ...). Each group trains in one call of the JAX trainer
+(:func:`~flexdisassembly.agents.jax_backend.train_seeds`): the numeric hyperparameters
+(``DATA_KEYS`` of the agent, e.g. PPO's learning rate, gamma, gae_lambda, clip_range,
+ent_coef, vf_coef, max_grad_norm) are data of the training state, vmapped over the
+members with their seeds, so one program compiled once per structure trains them all.
+
+Pruning: after every chunk of ``eval_every`` steps, each live member's current policy
+plays the validation episodes of the SB3 path (:data:`~.objective.VALIDATION_SEED`, the
+same env settings), the score is reported and the space file's pruner decides. A pruned
+member is told PRUNED at once; its slot is **not refilled**: the members share the
+iteration counter (warm-up, learning-rate schedule) and one compiled batch, so a
+newcomer would start mid-schedule. The program goes on for the others and stops as soon
+as every member is pruned (the steps saved are those). Pruned members' folders keep
+``pruned.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from contextlib import ExitStack
+from typing import Any
+
+from flexdisassembly.agents.jax_backend.policy import JaxPolicy
+from flexdisassembly.agents.run_config import RunConfig
+from flexdisassembly.evaluation.evaluate import evaluate_policy
+from flexdisassembly.evaluation.runs import evaluation_config
+from flexdisassembly.io import atomic_write_json
+from flexdisassembly.progress import Progress, is_quiet
+from flexdisassembly.tuning.objective import (
+    PRUNED_FILE,
+    RETRY_OF,
+    VALIDATION_SEED,
+    objective_value,
+    root_number,
+    score_run,
+    trial_dir,
+)
+from flexdisassembly.tuning.storage import study_lock
+
+DEFAULT_POPULATION = 8
+
+
+def ask_batch(study: Any, job: Any, space: Any, plan_fn: Any) -> list[tuple[Any, dict[str, Any]]]:
+    """Up to ``job.population`` trials the study needs, asked now (call with the study lock held)."""
+    batch = []
+    while len(batch) < job.population:
+        nxt = plan_fn(study.get_trials(deepcopy=False), job.trials)
+        if nxt is None:
+            break
+        if nxt.action == "retry":
+            study.enqueue_trial(nxt.params, user_attrs={RETRY_OF: nxt.root, "attempt": nxt.attempt})
+        with warnings.catch_warnings():  # "heartbeat is supposed to be used with optimize": train_group runs them
+            warnings.filterwarnings("ignore", message="Heartbeat of storage")
+            trial = study.ask()
+        batch.append((trial, space.suggest(trial)))
+    return batch
+
+
+def _structure_key(rc: RunConfig) -> str:
+    from flexdisassembly.agents.jax_backend.trainer import structure  # lazy: the JAX backend (XLA_FLAGS first)
+
+    return json.dumps(structure(rc), sort_keys=True, default=repr)
+
+
+def member_config(job: Any, trial: Any, hp: dict[str, Any]) -> RunConfig:
+    """The run of a trial: seed ``job.seed + slot``, backend jax (what ``--export`` + ``train`` reproduce)."""
+    return RunConfig(algo=job.algo, scenario=job.scenario, steps=job.steps, seed=job.seed + root_number(trial),
+                     backend="jax", hyperparameters=hp, task=dict(job.task))
+
+
+def run_batch(study: Any, job: Any, batch: list[tuple[Any, dict[str, Any]]]) -> None:
+    """Train ``batch`` (grouped by structure), score and tell each trial."""
+    groups: dict[str, list[tuple[Any, RunConfig]]] = {}
+    for trial, hp in batch:
+        rc = member_config(job, trial, hp)
+        trial.set_user_attr("run_dir", str(trial_dir(job.out, root_number(trial))))
+        trial.set_user_attr("seed", rc.seed)
+        groups.setdefault(_structure_key(rc), []).append((trial, rc))
+    for members in groups.values():
+        train_group(study, job, members)
+
+
+def train_group(study: Any, job: Any, members: list[tuple[Any, RunConfig]]) -> None:
+    """One program: the members train together; pruned ones are told at once, the rest at the end."""
+    import optuna
+    from optuna.storages._heartbeat import get_heartbeat_thread  # lazy: optuna; what study.optimize uses per trial
+
+    from flexdisassembly.agents.jax_backend import train_seeds  # lazy: the JAX backend (XLA_FLAGS first)
+
+    dirs = [trial_dir(job.out, root_number(t)) for t, _ in members]
+    live = [True] * len(members)
+    cfg = evaluation_config(members[0][1])
+
+    def on_chunk(step: int, policies: list[dict[str, Any]]) -> bool:
+        for i, ((trial, rc), arrays) in enumerate(zip(members, policies)):
+            if not live[i]:
+                continue
+            metrics, _ = evaluate_policy(JaxPolicy(arrays, rc.task_config.horizon), rc.scenario_obj, job.eval_episodes,
+                                         seed=VALIDATION_SEED, config=cfg)
+            value = objective_value(metrics)
+            trial.report(value, step)
+            if trial.should_prune():
+                live[i] = False
+                atomic_write_json(dirs[i] / PRUNED_FILE, {"step": step, "score": value, "trial": trial.number})
+                study.tell(trial, state=optuna.trial.TrialState.PRUNED)
+        return any(live)
+
+    with ExitStack() as beats:
+        for trial, _ in members:  # heartbeats, so a killed worker's trials are failed and retried
+            beats.enter_context(get_heartbeat_thread(trial._trial_id, study._storage))
+        try:
+            train_seeds([rc for _, rc in members], dirs, log_every=job.eval_every, progress=_quiet, on_chunk=on_chunk)
+        except Exception as exc:  # the group's trials fail with the reason (kept, not retried); the batch goes on
+            for i, (trial, _) in enumerate(members):
+                if live[i]:
+                    trial.set_user_attr("error", f"{type(exc).__name__}: {exc}"[:2000])
+                    study.tell(trial, state=optuna.trial.TrialState.FAIL)
+            return
+        for i, (trial, rc) in enumerate(members):
+            if live[i]:
+                value = score_run(trial, dirs[i], rc, job)
+                if math.isfinite(value):
+                    study.tell(trial, value)
+                else:
+                    trial.set_user_attr("error", f"ValueError: objective: the score is {value} (not finite)")
+                    study.tell(trial, state=optuna.trial.TrialState.FAIL)
+
+
+def _quiet(line: str) -> None:
+    """The trainer's per-chunk lines are not shown: the worker's bar counts trials."""
+
+
+def run_population_worker(job: Any, open_study: Any, fail_stale: Any, plan_fn: Any) -> dict[str, Any]:
+    """Populations of ``job``'s study until it needs no more trials; what this worker ran."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING if is_quiet() else optuna.logging.INFO)
+    space = job.search_space()
+    study = open_study(job)
+    lock = study_lock(job.storage, job.study)
+    ran: list[int] = []
+    finished = sum(1 for t in study.get_trials(deepcopy=False) if t.state.is_finished())
+    bar = Progress(f"tune {job.study}" + (f" worker {job.worker}" if job.worker else ""), job.trials, unit="trials",
+                   every_s=0.0, start=finished)
+    try:
+        while True:
+            with lock.held():
+                fail_stale(study)
+                batch = ask_batch(study, job, space, plan_fn)
+            if not batch:
+                break
+            ran += [t.number for t, _ in batch]
+            run_batch(study, job, batch)
+            bar.update(sum(1 for t in study.get_trials(deepcopy=False) if t.state.is_finished()))
+    finally:
+        bar.close()
+        lock.close()
+    return {"worker": job.worker, "trials": ran}
