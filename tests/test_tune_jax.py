@@ -47,3 +47,116 @@ def test_jax_runs_log_their_losses_under_sb3_names(tmp_path, algo, steps, hp):
         assert first > 100 and all(v >= 0 for _, v in scalars["train/critic_loss"])
     if algo == "sac":
         assert all(0 < v <= 1.0 for _, v in scalars["train/ent_coef"])  # starts at 1 and is tuned down
+
+
+# -- populations of trials -----------------------------------------------------------------
+def _ppo(seed, tmp, name, **hp):
+    base = {"n_steps": 64, "learning_rate_schedule": "constant"}
+    return RunConfig(algo="ppo", scenario="S", steps=1_024, seed=seed, backend="jax", hyperparameters={**base, **hp}), tmp / name
+
+
+def test_members_are_independent_of_one_another(tmp_path):
+    """Member x trains the same bits whatever its neighbour's hyperparameters; the neighbours differ."""
+    import numpy as np
+
+    x, dx = _ppo(3, tmp_path, "x1", learning_rate=1e-3, gamma=0.95)
+    y, dy = _ppo(4, tmp_path, "y", learning_rate=5e-3, clip_range=0.3)
+    x2, dx2 = _ppo(3, tmp_path, "x2", learning_rate=1e-3, gamma=0.95)
+    z, dz = _ppo(4, tmp_path, "z", learning_rate=2e-4, ent_coef=0.01, vf_coef=0.2, max_grad_norm=0.3)
+    train_seeds([x, y], [dx, dy])
+    train_seeds([x2, z], [dx2, dz])
+    px, px2 = np.load(dx / "policy.npz"), np.load(dx2 / "policy.npz")
+    for k in px.files:
+        assert np.array_equal(px[k], px2[k]), k
+    py, pz = np.load(dy / "policy.npz"), np.load(dz / "policy.npz")
+    assert not np.allclose(py["actor/0/w"], pz["actor/0/w"])  # same seed, other hyperparameters: other training
+
+
+def _tune_argv(tmp_path, out, trials, population, pruner="{n_startup_trials: 0, n_warmup_evaluations: 0}"):
+    space = tmp_path / "space.yaml"
+    space.write_text("params:\n  learning_rate: {type: float, low: 1.0e-4, high: 1.0e-2, log: true}\n"
+                     "  gamma: {type: float, low: 0.9, high: 0.999}\n  clip_range: {type: float, low: 0.1, high: 0.4}\n"
+                     "fixed: {n_steps: 64, learning_rate_schedule: constant}\n"
+                     f"sampler: {{n_startup_trials: 5}}\npruner: {pruner}\n")
+    return ["tune", "--algo", "ppo", "--scenario", "S", "--trials", str(trials), "--steps", "1024", "--eval-every", "512",
+            "--eval-episodes", "4", "--episodes", "6", "--space", str(space), "--population", str(population),
+            "--backend", "jax", "--out", str(out)]
+
+
+def test_tune_without_torch_and_a_member_equals_its_exported_config_trained_alone(tmp_path):
+    """`tune --backend jax` runs with torch and SB3 blocked; the best trial, exported and
+    trained alone by `flexdis train --backend jax`, gives its policy. Not bit for bit: XLA:CPU
+    picks its kernels (and so the summation order of the matrix products) by the batch size,
+    3 members here and 1 alone, so the weights agree to float32 rounding (as seeds alone or in a
+    group: tests/test_jax_training.py), which the tolerance checks."""
+    import subprocess
+    import sys
+
+    import numpy as np
+    import yaml
+
+    out, cfg = tmp_path / "study", tmp_path / "best.yaml"
+    argv = _tune_argv(tmp_path, out, 3, 3) + ["--export", str(cfg)]
+    code = ("import sys; sys.modules['torch'] = None; sys.modules['stable_baselines3'] = None\n"
+            "from flexdisassembly.cli.main import main\nrc = main(%r)\n"
+            "assert 'torch' not in [m for m in sys.modules if sys.modules[m] is not None], 'torch imported'\n"
+            "sys.exit(rc)" % (argv,))
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    trials = sorted((out / "trials").iterdir())
+    assert len(trials) == 3 and all((d / "result.json").is_file() for d in trials)  # run folders evaluate reads
+    hp = yaml.safe_load(cfg.read_text())
+    header = cfg.read_text().splitlines()[1]
+    best = int(header.split("trial ")[1].split()[0].rstrip(":(,"))
+    from flexdisassembly.cli.main import main
+
+    alone = tmp_path / "alone"
+    seed = yaml.safe_load((trials[best] / "run.yaml").read_text())["seed"]
+    assert main(["train", "--algo", "ppo", "--backend", "jax", "--config", str(cfg), "--scenario", "S", "--steps", "1024",
+                 "--seed", str(seed), "--out", str(alone), "--quiet"]) == 0
+    a, b = np.load(trials[best] / "policy.npz"), np.load(alone / "policy.npz")
+    assert set(hp) >= {"learning_rate", "gamma", "clip_range"}
+    for k in a.files:
+        if a[k].dtype.kind == "f":
+            np.testing.assert_allclose(a[k], b[k], rtol=1e-4, atol=1e-6, err_msg=k)
+
+
+class _PruneNumbers:
+    """An Optuna pruner that prunes the given trial numbers at their first report."""
+
+    def __init__(self, numbers):
+        self.numbers = set(numbers)
+
+    def prune(self, study, trial):
+        return trial.number in self.numbers
+
+
+@pytest.mark.parametrize("pruned", [{1}, {0, 1}], ids=["one-member", "all-members"])
+def test_a_pruned_member_is_told_at_once_and_the_program_stops_when_all_are(tmp_path, monkeypatch, pruned):
+    pytest.importorskip("optuna")
+    from optuna.pruners import BasePruner
+
+    from flexdisassembly.cli.main import main
+    from flexdisassembly.tuning import study as study_mod
+
+    pruner = type("P", (_PruneNumbers, BasePruner), {})(pruned)
+    monkeypatch.setattr(study_mod, "_pruner", lambda job, space: pruner)
+    out = tmp_path / "s"
+    assert main(_tune_argv(tmp_path, out, 2, 2)) == 0
+    st = study_mod.open_study(_job(tmp_path, out))
+    states = {t.number: t.state.name for t in st.get_trials(deepcopy=False)}
+    assert states == {n: "PRUNED" if n in pruned else "COMPLETE" for n in (0, 1)}
+    for n in (0, 1):
+        d = out / "trials" / f"trial_{n:04d}"
+        assert (d / "pruned.json").is_file() == (n in pruned)
+        # the slot is not refilled; one pruned member's program goes on, all pruned: it stops (no result)
+        assert (d / "result.json").is_file() == (pruned != {0, 1})
+    assert all(t.intermediate_values == {512: t.intermediate_values[512]} for t in st.get_trials(deepcopy=False)
+               if t.state.name == "PRUNED")
+
+
+def _job(tmp_path, out):
+    from flexdisassembly.cli.cmd_tune import build_job
+    from flexdisassembly.cli.main import build_parser
+
+    return build_job(build_parser().parse_args(_tune_argv(tmp_path, out, 2, 2)))

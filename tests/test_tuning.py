@@ -38,7 +38,7 @@ def tune_args(tmp_path, *extra, trials=3, steps=1024, study="s"):
         space.write_text(yaml.safe_dump(SPACE))
     return ["tune", "--algo", "ppo", "--scenario", "SS", "--trials", str(trials), "--steps", str(steps),
             "--eval-every", "512", "--eval-episodes", "5", "--episodes", "10", "--space", str(space),
-            "--study", study, *extra]
+            "--study", study, "--backend", "sb3", *extra]  # this file tests the SB3 path (test_tune_jax.py: jax)
 
 
 def make_job(argv):
