@@ -160,3 +160,16 @@ def _job(tmp_path, out):
     from flexdisassembly.cli.main import build_parser
 
     return build_job(build_parser().parse_args(_tune_argv(tmp_path, out, 2, 2)))
+
+
+def test_a_space_key_the_jax_backend_cannot_vary_is_refused_by_name():
+    """SAC's learning_rate_schedule: the SB3 path reads it, the JAX SAC does not."""
+    from flexdisassembly.tuning.space import SearchSpace
+
+    data = {"params": {"learning_rate_schedule": {"type": "categorical", "choices": ["constant", "linear"]}}}
+    with pytest.raises(ValueError, match=r"params\.learning_rate_schedule: not a sac setting the jax backend reads; allowed: "):
+        SearchSpace.from_dict("sac", data, "s.yaml", "jax")
+    try:  # the SB3 path reads the key (it may refuse the space for another reason, never for the key)
+        SearchSpace.from_dict("sac", data, "s.yaml", "sb3")
+    except ValueError as exc:
+        assert "not a sac setting" not in str(exc)
