@@ -167,7 +167,7 @@ def test_a_space_key_the_jax_backend_cannot_vary_is_refused_by_name():
     from flexdisassembly.tuning.space import SearchSpace
 
     data = {"params": {"learning_rate_schedule": {"type": "categorical", "choices": ["constant", "linear"]}}}
-    with pytest.raises(ValueError, match=r"params\.learning_rate_schedule: not a sac setting the jax backend reads; allowed: "):
+    with pytest.raises(ValueError, match=r"params\.learning_rate_schedule: not a sac setting; allowed: .* \(what the jax backend reads"):
         SearchSpace.from_dict("sac", data, "s.yaml", "jax")
     try:  # the SB3 path reads the key (it may refuse the space for another reason, never for the key)
         SearchSpace.from_dict("sac", data, "s.yaml", "sb3")

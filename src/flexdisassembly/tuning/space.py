@@ -161,7 +161,8 @@ def _parse(algo: str, data: Any, source: str, backend: str = TUNING_BACKEND) -> 
     for name, spec in raw.items():
         where = f"search space {source}: params.{name}"
         if name not in allowed:
-            raise ValueError(f"{where}: not a {algo} setting the {backend} backend reads; allowed: {', '.join(allowed)}")
+            raise ValueError(f"{where}: not a {algo} setting; allowed: {', '.join(allowed)} (what the {backend} backend "
+                             "reads: --backend)")
         if not isinstance(spec, dict):
             raise ValueError(f"{where}: must be a mapping like {{type: float, low: 0.1, high: 1}}")
         kind = spec.get("type")
