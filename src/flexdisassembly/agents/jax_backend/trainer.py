@@ -19,6 +19,12 @@ trainer logs the learning curve and, every ``checkpoint_every_s`` seconds, saves
 seed's full training state into its run folder so an interrupted run resumes from the
 last checkpoint (``jax_checkpoint.npz``, removed when the run finishes).
 
+Populations: an agent's ``DATA_KEYS`` hyperparameters (PPO's learning rate, gamma,
+gae_lambda, clip_range, ent_coef, vf_coef, max_grad_norm) are data of its training state
+too, so runs that differ only in them and the seed train in one program (``flexdis tune
+--backend jax``); ``on_chunk`` lets the caller look at every run's policy between chunks
+and stop the group (pruning).
+
 Each seed's run folder follows the contract of :mod:`flexdisassembly.agents.run_folder`:
 ``run.yaml``, ``policy.npz``, ``curve.csv`` and, last and atomically, ``result.json``
 (the schema both backends write).
