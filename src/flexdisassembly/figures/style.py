@@ -50,7 +50,7 @@ def seed_band(values, axis: int = 0):
     v = np.asarray(values, dtype=float)
     n = v.shape[axis]
     if n < MIN_SEEDS_FOR_SPREAD:
-        return v.min(axis), v.max(axis), f"range of the {n} seed{'s' if n != 1 else ''} ({n} seeds: no spread shown)"
+        return v.min(axis), v.max(axis), f"range of the {n} seed{'s' if n != 1 else ''} (too few for a standard deviation)"
     m, s = v.mean(axis), v.std(axis)
     return m - s, m + s, f"mean ± 1 std over {n} seeds"
 
