@@ -159,7 +159,7 @@ def test_noise_changes_sensed_force_only():
 
 
 def test_bad_settings_are_refused_by_name():
-    with pytest.raises(ValueError, match="^horizon: must be an integer >= 1"):
+    with pytest.raises(ValueError, match=r"^horizon: 0 is out of range; allowed: \[1, 10,000\]"):
         FlexibleExtractionEnv("S", horizon=0)
     with pytest.raises(ValueError, match="^max_step"):
         FlexibleExtractionEnv("S", max_step=-1)

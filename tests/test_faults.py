@@ -132,7 +132,7 @@ def test_unsigned_checkpoint_is_not_unpickled(files, capsys):
 
 def test_negative_seed_on_baseline(capsys):
     rc, line = run_cli(["baseline", "--seed", "-3"], capsys)
-    assert rc == 2 and line.endswith("argument --seed: --seed: -3 is out of range; allowed: >= 0")
+    assert rc == 2 and line.endswith("argument --seed: --seed: -3 is out of range; allowed: [0, 1,073,741,824]")
 
 
 @pytest.mark.parametrize("url, expected", [
@@ -170,8 +170,8 @@ def test_out_naming_a_file(files, capsys, cmd, expected):
 
 
 @pytest.mark.parametrize("text, expected", [
-    ("k=-5", "k: -5 is out of range; allowed: k in (0, 100000] (N/m)"),
-    ("k=1e300,phi=0", "k: 1e+300 is out of range; allowed: k in (0, 100000] (N/m)"),
+    ("k=-5", "k: -5 is out of range; allowed: k in (0, 1500] (N/m)"),
+    ("k=1e300,phi=0", "k: 1e+300 is out of range; allowed: k in (0, 1500] (N/m)"),
     ("phi=banana", "phi: 'banana' is not understood"),
 ])
 def test_scenario_values_are_named_before_missing_keys(capsys, text, expected):
@@ -378,7 +378,7 @@ def _fuzz_actions(rng, n):
     return a
 
 
-@pytest.mark.parametrize("scenario", ["SS", "UU", "k=1e5,phi=-90", "k=0.001,phi=90"])
+@pytest.mark.parametrize("scenario", ["SS", "UU", "k=1500,phi=-90", "k=0.001,phi=90"])
 def test_fuzz_analytic_and_vector_envs(scenario):
     from flexdisassembly.envs import FlexibleExtractionEnv
     from flexdisassembly.envs.vector import FlexibleExtractionVectorEnv

@@ -37,10 +37,10 @@ def test_canonical_text_round_trips():
 @pytest.mark.parametrize(
     "text, field, allowed",
     [
-        ("k=0,phi=0", "k", "k in (0, 100000] (N/m)"),
-        ("k=-5,phi=0", "k", "k in (0, 100000] (N/m)"),
-        ("k=1e300,phi=0", "k", "k in (0, 100000] (N/m)"),
-        ("k=-5", "k", "k in (0, 100000] (N/m)"),
+        ("k=0,phi=0", "k", "k in (0, 1500] (N/m)"),
+        ("k=-5,phi=0", "k", "k in (0, 1500] (N/m)"),
+        ("k=1e300,phi=0", "k", "k in (0, 1500] (N/m)"),
+        ("k=-5", "k", "k in (0, 1500] (N/m)"),
         ("k=700:200,phi=0", "k", "lo <= hi"),
         ("k=200,phi=200", "phi", "[-90, 90]"),
         ("k=200,phi=10:-10", "phi", "lo <= hi"),

@@ -152,9 +152,11 @@ def _check_range(field: str, r: Range, *, low: float, low_open: bool, high: floa
         raise ScenarioError(f"{field}: range {r.lo:g}:{r.hi:g} has lo > hi; allowed: lo <= hi")
 
 
-#: Largest element stiffness accepted (N/m): stiffer than any seal or cable (the presets
-#: span 200-1,000 and the held-out set 10-1,500), far below where forces overflow.
-K_MAX = 1e5
+#: Largest element stiffness accepted (N/m): the physical range the task is documented
+#: for (docs/task.md: the presets span 200-1,000, the held-out set and the universal
+#: policy's training range 10-1,500). Beyond it nothing was validated: the MuJoCo arm
+#: goes unstable from about 5,000 N/m, and k = 1e5 starts the analytic task at 1,582 N.
+K_MAX = 1500.0
 
 #: Per-field preset values, by letter (paper section 4.2.1).
 PRESET_K = {"S": Range(200.0, 200.0), "O": Range(200.0, 700.0), "U": Range(1000.0, 1000.0)}

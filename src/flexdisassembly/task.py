@@ -22,6 +22,7 @@ from flexdisassembly.rewards import (
     REWARD_MODES,
     RewardSpec,
 )
+from flexdisassembly.validation import HORIZON_MAX, check_count
 
 OBSERVATION_NAMES = ("ex", "ey", "ez", "force", "distance")
 
@@ -31,7 +32,7 @@ class TaskConfig:
     """Settings of the extraction task (SPEC.md), every one with the paper's default.
 
     Args:
-        horizon: steps per episode; the episode is truncated there.
+        horizon: steps per episode; the episode is truncated there (at most ``HORIZON_MAX``, 10,000).
         max_step: largest displacement per axis per step (m); actions in [-1, 1] scale to it.
         workspace_radius: the end effector is kept within this distance of G (m).
         start_offset: reset puts the end effector at G plus U[-offset, offset] per axis (m).
@@ -65,7 +66,7 @@ class TaskConfig:
     k_ref: float = DEFAULT_K_REF
 
     def __post_init__(self) -> None:
-        _check_int("horizon", self.horizon, 1)
+        check_count("horizon", self.horizon, 1, HORIZON_MAX)
         _check_positive("max_step", self.max_step)
         _check_positive("workspace_radius", self.workspace_radius)
         _check_nonnegative("start_offset", self.start_offset)
@@ -125,11 +126,6 @@ def _check_positive(name: str, value: Any) -> None:
 def _check_nonnegative(name: str, value: Any) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (value >= 0 and math.isfinite(value)):
         raise ValueError(f"{name}: must be a finite number >= 0, got {value!r}")
-
-
-def _check_int(name: str, value: Any, lo: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-        raise ValueError(f"{name}: must be an integer >= {lo}, got {value!r}")
 
 
 def move(ex: Any, ey: Any, ez: Any, ax: Any, ay: Any, az: Any, max_step: float, radius: float) -> tuple[Any, Any, Any]:

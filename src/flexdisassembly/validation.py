@@ -8,7 +8,10 @@ assert.
   :mod:`flexdisassembly.agents.hyperparams`;
 * :func:`finite_actions`: a NaN or infinite action is refused
   (:class:`NonFiniteActionError`, a ``ValueError``) by every env, so it can never
-  poison an episode's state.
+  poison an episode's state;
+* the documented maxima of counts (:data:`SEED_MAX`, :data:`EPISODES_MAX`, ...) and
+  :func:`check_count`: a count beyond what memory or an RNG can hold is one line, never
+  a ``MemoryError`` or ``OverflowError`` from deep inside.
 """
 
 from __future__ import annotations
@@ -63,3 +66,27 @@ def finite_actions(action: Any, shape: tuple[int, ...] | None = None) -> np.ndar
             "action: NaN or infinite components are refused; allowed: finite numbers (clipped to [-1, 1])"
         )
     return a
+
+
+# -- counts -------------------------------------------------------------------------------
+#: Seeds, everywhere (``--seed``, ``run.yaml``): 2**30, so that every generator takes
+#: them (SB3 wants < 2**32, JAX int32) with room for seed + episode or seed index.
+SEED_MAX = 2**30
+#: Test episodes of one evaluation, and steps of one episode (``horizon``).
+EPISODES_MAX = 1_000_000
+HORIZON_MAX = 10_000
+#: ``episodes * (horizon + 1)`` of one rollout: its traces are kept per step (about 80
+#: bytes each), so this caps them at about 1.6 GB.
+ROLLOUT_STEPS_MAX = 20_000_000
+#: Training steps of one run, and seeds of one configuration (``reproduce``, ``bench``).
+STEPS_MAX = 10**9
+SEEDS_MAX = 1_000
+
+
+def check_count(name: str, value: Any, lo: int, hi: int) -> int:
+    """``value`` as an int in ``[lo, hi]``, else ``ValueError("NAME: ... allowed: [lo, hi]")``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name}: must be an integer in [{lo:,}, {hi:,}], got {value!r}")
+    if not lo <= value <= hi:
+        raise ValueError(f"{name}: {int(value):,} is out of range; allowed: [{lo:,}, {hi:,}]")
+    return int(value)

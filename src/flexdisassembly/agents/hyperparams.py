@@ -40,6 +40,17 @@ _DDPG = frozenset({"ddpg"})
 _NONE: frozenset[str] = frozenset()
 _INF = math.inf
 
+#: Size caps, checked before anything is built or opened: parallel envs per seed (SB3
+#: opens a monitor file per env), hidden layers and their width, replay transitions,
+#: minibatch, PPO rollout length and epochs.
+N_ENVS_MAX = 256
+LAYERS_MAX = 8
+WIDTH_MAX = 4096
+BUFFER_MAX = 10_000_000
+BATCH_MAX = 65_536
+N_STEPS_MAX = 100_000
+N_EPOCHS_MAX = 1_000
+
 
 # -- value checks (one line naming the key and the allowed range) ---------------------------
 def _number(key: str, v: Any) -> float:
@@ -54,9 +65,11 @@ def _number(key: str, v: Any) -> float:
     return x
 
 
-def _int(key: str, v: Any, lo: int) -> int:
+def _int(key: str, v: Any, lo: int, hi: int | None = None) -> int:
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
         raise ValueError(f"hyperparameters: {key} must be an integer >= {lo}, got {v!r}")
+    if hi is not None and v > hi:
+        raise ValueError(f"hyperparameters: {key} must be an integer in [{lo}, {hi:,}], got {v!r}")
     return int(v)
 
 
@@ -69,9 +82,9 @@ def _interval(lo: float, hi: float, lo_open: bool, text: str) -> Callable[[str, 
     return check
 
 
-def _integer(lo: int) -> Callable[[str, Any, str], None]:
+def _integer(lo: int, hi: int | None = None) -> Callable[[str, Any, str], None]:
     def check(key: str, v: Any, algo: str) -> None:
-        _int(key, v, lo)
+        _int(key, v, lo, hi)
 
     return check
 
@@ -98,7 +111,7 @@ def _noise_level(key: str, v: Any, algo: str) -> None:
 
 def _batch_size(key: str, v: Any, algo: str) -> None:
     # SB3's PPO normalises advantages per minibatch: it needs at least 2 samples
-    _int(key, v, 2 if algo == "ppo" else 1)
+    _int(key, v, 2 if algo == "ppo" else 1, BATCH_MAX)
 
 
 def _ent_coef(key: str, v: Any, algo: str) -> None:
@@ -123,6 +136,9 @@ def _gradient_steps(key: str, v: Any, algo: str) -> None:
 def _net_arch(key: str, v: Any, algo: str) -> None:
     if not isinstance(v, (list, tuple)) or not v or any(isinstance(w, bool) or not isinstance(w, int) or w < 1 for w in v):
         raise ValueError(f"hyperparameters: net_arch must be a list of integers >= 1, got {v!r}")
+    if len(v) > LAYERS_MAX or max(v) > WIDTH_MAX:
+        raise ValueError(f"hyperparameters: net_arch must have at most {LAYERS_MAX} layers of at most {WIDTH_MAX:,} "
+                         f"units, got {v!r}")
 
 
 def _boolean(key: str, v: Any, algo: str) -> None:
@@ -184,16 +200,18 @@ KEYS: tuple[HyperparameterKey, ...] = (
     _key("learning_rate_schedule", _ALL, _PPO, "str", "constant, linear",
          "constant, or SB3's linear decay to 0 over the run (JAX: PPO only)", _schedule),
     _key("gamma", _ALL, _ALL, "float", "(0, 1]", "discount factor", _interval(0.0, 1.0, True, "(0, 1]")),
-    _key("batch_size", _ALL, _ALL, "int", ">= 1 (PPO: >= 2)", "off-policy: samples per gradient step; PPO: minibatch size",
+    _key("batch_size", _ALL, _ALL, "int", "1 to 65,536 (PPO: >= 2)", "off-policy: samples per gradient step; PPO: minibatch size",
          _batch_size),
-    _key("n_envs", _ALL, _ALL, "int", ">= 1", "parallel training envs per seed", _integer(1)),
-    _key("net_arch", _ALL, _ALL, "list[int]", "non-empty, each >= 1", "hidden layer widths of every network", _net_arch),
+    _key("n_envs", _ALL, _ALL, "int", "1 to 256", "parallel training envs per seed", _integer(1, N_ENVS_MAX)),
+    _key("net_arch", _ALL, _ALL, "list[int]", "1 to 8 layers, each 1 to 4,096", "hidden layer widths of every network",
+         _net_arch),
     _key("normalize_observations", _ALL, _ALL, "bool", "true, false",
          "running observation normalisation (SB3's VecNormalize, rewards untouched)", _boolean),
     _key("features", _ALL, _ALL, "mapping or null", "a features spec (agents/features.py)",
          "agent-side observation features (null: the paper's 5-D observation)", _features),
     # off-policy
-    _key("buffer_size", _OFF, _OFF, "int", ">= 1", "replay buffer size (transitions)", _integer(1)),
+    _key("buffer_size", _OFF, _OFF, "int", "1 to 10,000,000", "replay buffer size (transitions)",
+         _integer(1, BUFFER_MAX)),
     _key("tau", _OFF, _OFF, "float", "(0, 1]", "Polyak coefficient of the target networks",
          _interval(0.0, 1.0, True, "(0, 1]")),
     _key("learning_starts", _OFF, _OFF, "int", ">= 0", "env steps of uniform random actions before training",
@@ -211,8 +229,9 @@ KEYS: tuple[HyperparameterKey, ...] = (
     _key("action_noise_std", _DDPG, _DDPG, "float", "[0, inf)", "sigma of DDPG's Gaussian exploration noise",
          _interval(0.0, _INF, False, "[0, inf)")),
     # PPO
-    _key("n_steps", _PPO, _PPO, "int", ">= 1 (n_steps * n_envs >= 2)", "rollout length per env", _integer(1)),
-    _key("n_epochs", _PPO, _PPO, "int", ">= 1", "passes over each rollout", _integer(1)),
+    _key("n_steps", _PPO, _PPO, "int", "1 to 100,000 (n_steps * n_envs >= 2)", "rollout length per env",
+         _integer(1, N_STEPS_MAX)),
+    _key("n_epochs", _PPO, _PPO, "int", "1 to 1,000", "passes over each rollout", _integer(1, N_EPOCHS_MAX)),
     _key("gae_lambda", _PPO, _PPO, "float", "[0, 1]", "GAE lambda", _interval(0.0, 1.0, False, "[0, 1]")),
     _key("clip_range", _PPO, _PPO, "float", "(0, inf)", "PPO's surrogate clipping", _interval(0.0, _INF, True, "(0, inf)")),
     _key("vf_coef", _PPO, _PPO, "float", "[0, inf)", "value-loss weight", _interval(0.0, _INF, False, "[0, inf)")),

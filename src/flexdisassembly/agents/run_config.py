@@ -21,7 +21,7 @@ from flexdisassembly.agents.hyperparams import ALGOS
 from flexdisassembly.agents.run_folder import CURVE_COLUMNS, CURVE_FILE, RESULT_FILE, RUN_FILE, is_finished
 from flexdisassembly.io import atomic_write_text
 from flexdisassembly.task import TaskConfig
-from flexdisassembly.validation import load_yaml
+from flexdisassembly.validation import SEED_MAX, STEPS_MAX, check_count, load_yaml
 
 #: Agent backends (who trains): Stable-Baselines3 or the JAX one. Not the simulator an
 #: evaluation runs on (``analytic`` / ``mujoco``: :mod:`flexdisassembly.envs.simulators`).
@@ -109,10 +109,8 @@ class RunConfig:
             raise ValueError(f"algo: unknown algorithm {self.algo!r}; allowed: {', '.join(ALGOS)}")
         if self.backend not in BACKENDS:
             raise ValueError(f"backend: unknown agent backend {self.backend!r}; allowed: {', '.join(BACKENDS)}")
-        if isinstance(self.steps, bool) or not isinstance(self.steps, int) or self.steps < 1:
-            raise ValueError(f"steps: must be an integer >= 1, got {self.steps!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed: must be an integer >= 0, got {self.seed!r}")
+        check_count("steps", self.steps, 1, STEPS_MAX)
+        check_count("seed", self.seed, 0, SEED_MAX)
         self._scenario = scenarios.parse(self.scenario)
         self.scenario = self._scenario.canonical()
         TaskConfig.from_kwargs(**self.task)  # validates

@@ -6,10 +6,10 @@ from flexdisassembly import scenarios
 from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
 from flexdisassembly.cli.common import (
     add_task_options,
-    nonnegative_int,
-    positive_int,
+    episodes_int,
     print_table,
     scenarios_arg,
+    seed_int,
     task_settings,
 )
 from flexdisassembly.cli.shield import add_shield_option, apply_shield
@@ -25,8 +25,8 @@ def register(sub) -> None:
     p.add_argument("name", choices=CONTROLLERS, help="controller")
     p.add_argument("--scenario", type=scenarios_arg, action="extend", default=None,
                    help="test scenario text or set name (table2, heldout; repeatable; default S, O and U)")
-    p.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="test episodes (100)")
-    p.add_argument("--seed", type=nonnegative_int("--seed"), default=TEST_SEED, help=f"seed of the first episode ({TEST_SEED})")
+    p.add_argument("--episodes", type=episodes_int(), default=100, help="test episodes (100)")
+    p.add_argument("--seed", type=seed_int(), default=TEST_SEED, help=f"seed of the first episode ({TEST_SEED})")
     p.add_argument("--json", default=None, help="also write the metrics to this JSON file")
     add_simulator_option(p, help="simulator: analytic (the paper's task) or mujoco (the simulated iiwa 14)")
     add_shield_option(p)

@@ -9,7 +9,16 @@ from __future__ import annotations
 
 from flexdisassembly.agents.run_config import ALGOS
 from flexdisassembly.benchmarking.training import bench_training
-from flexdisassembly.cli.common import positive_int, print_table, scenario_arg
+from flexdisassembly.cli.common import (
+    episodes_int,
+    name_list,
+    out_path,
+    positive_int,
+    print_table,
+    scenario_arg,
+    seeds_int,
+    steps_int,
+)
 from flexdisassembly.io import atomic_write_json
 
 
@@ -18,28 +27,25 @@ def register(sub) -> None:
     bsub = p.add_subparsers(dest="bench", metavar="WHAT", required=True)
     t = bsub.add_parser("training", help="train one configuration with the JAX and the SB3 backend; compare")
     t.add_argument("--algo", choices=ALGOS, required=True)
-    t.add_argument("--seeds", type=positive_int("--seeds"), default=50, help="seeds (50)")
-    t.add_argument("--steps", type=positive_int("--steps"), default=300_000, help="env steps per seed (300000)")
+    t.add_argument("--seeds", type=seeds_int(), default=50, help="seeds (50)")
+    t.add_argument("--steps", type=steps_int(), default=300_000, help="env steps per seed (300000)")
     t.add_argument("--scenario", type=scenario_arg, default="SS", help="training scenario (SS)")
-    t.add_argument("--sb3-seeds", type=positive_int("--sb3-seeds"), default=None,
+    t.add_argument("--sb3-seeds", type=seeds_int("--sb3-seeds"), default=None,
                    help="train only the first N seeds with SB3 (default: all); its aggregate steps/s does not "
                         "depend on the seed count beyond --workers, and the output says when this is used")
-    t.add_argument("--backends", default="jax,sb3", help="comma-separated subset of jax,sb3 (both)")
+    t.add_argument("--backends", type=name_list("--backends", ("jax", "sb3")), default=("jax", "sb3"), help="comma-separated subset of jax,sb3 (both)")
     t.add_argument("--workers", type=positive_int("--workers"), default=None,
                    help="SB3 processes (all cores); with 1, the JAX program also runs on one XLA thread, so each "
                         "backend uses one core (a fair comparison on a loaded machine)")
-    t.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="test episodes per agent and test (100)")
-    t.add_argument("--out", default=None, help="keep the run folders here (default: a temporary folder)")
+    t.add_argument("--episodes", type=episodes_int(), default=100, help="test episodes per agent and test (100)")
+    t.add_argument("--out", type=out_path(), default=None, help="keep the run folders here (default: a temporary folder)")
     t.add_argument("--json", default=None, metavar="FILE", help="write the measurements to FILE")
     t.add_argument("--debug", action="store_true", help="show tracebacks")
     t.set_defaults(func=run)
 
 
 def run(args) -> int:
-    backends = tuple(x.strip() for x in args.backends.split(",") if x.strip())
-    for b in backends:
-        if b not in ("jax", "sb3"):
-            raise ValueError(f"--backends: unknown backend {b!r}; allowed: jax, sb3")
+    backends = args.backends
     scen = args.scenario.canonical()
     report = bench_training(args.algo, args.seeds, args.steps, scen, sb3_seeds=args.sb3_seeds, backends=backends,
                             workers=args.workers, episodes=args.episodes, out=args.out)

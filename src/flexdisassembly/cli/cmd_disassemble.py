@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from flexdisassembly.baselines.controllers import CONTROLLERS
-from flexdisassembly.cli.common import print_table
+from flexdisassembly.cli.common import pixels, print_table
 from flexdisassembly.cli.shield import add_shield_option
 from flexdisassembly.extras import require, require_gl
 from flexdisassembly.io import atomic_write_json
@@ -35,8 +35,8 @@ def register(sub) -> None:
     p.add_argument("--frames", default=None, help="also save a strip of frames of the run (.png)")
     p.add_argument("--json", default=None, help="write the results (per point and for the door) to this JSON file")
     p.add_argument("--camera", choices=("overview", "top"), default="overview", help="video camera (overview)")
-    p.add_argument("--width", type=int, default=640, help="video width, pixels (640)")
-    p.add_argument("--height", type=int, default=480, help="video height, pixels (480)")
+    p.add_argument("--width", type=pixels("--width"), default=640, help="video width, pixels (640)")
+    p.add_argument("--height", type=pixels("--height"), default=480, help="video height, pixels (480)")
     p.add_argument("--speed", type=float, default=4.0,
                    help="video playback speed over simulated time (4: one frame every 0.2 s simulated, at 20 fps)")
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from flexdisassembly.agents.pretrained import resolve_run_dir
 from flexdisassembly.agents.run_config import RunConfig
-from flexdisassembly.cli.common import nonnegative_int, positive_int, print_table, scenario_arg, scenarios_arg
+from flexdisassembly.cli.common import episodes_int, print_table, scenario_arg, scenarios_arg, seed_int
 from flexdisassembly.cli.shield import add_shield_option, evaluate_shielded
 from flexdisassembly.envs.simulators import add_simulator_option
 from flexdisassembly.evaluation.evaluate import TEST_SEED
@@ -22,8 +22,8 @@ def register(sub) -> None:
     p.add_argument("runs", nargs="+", help="run folders (or folders holding run folders, or pretrained:NAME)")
     p.add_argument("--test", type=scenarios_arg, action="extend", default=None,
                    help="test scenario or set name (table2, heldout; repeatable; default SS)")
-    p.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="test episodes per run (100)")
-    p.add_argument("--seed", type=nonnegative_int("--seed"), default=TEST_SEED, help=f"seed of the first test episode ({TEST_SEED})")
+    p.add_argument("--episodes", type=episodes_int(), default=100, help="test episodes per run (100)")
+    p.add_argument("--seed", type=seed_int(), default=TEST_SEED, help=f"seed of the first test episode ({TEST_SEED})")
     add_simulator_option(p)
     p.add_argument("--reward", choices=("adaptive", "fixed"), default="adaptive", help="reward used to score (adaptive)")
     p.add_argument("--json", default=None, help="write per-run and aggregated metrics here")

@@ -6,7 +6,16 @@ from pathlib import Path
 
 from flexdisassembly.agents import load_policy as load_agent
 from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
-from flexdisassembly.cli.common import add_quiet_option, add_task_options, nonnegative_int, scenario_arg, task_settings
+from flexdisassembly.cli.common import (
+    add_quiet_option,
+    add_task_options,
+    out_path,
+    pixels,
+    positive_int,
+    scenario_arg,
+    seed_int,
+    task_settings,
+)
 from flexdisassembly.cli.shield import add_shield_option, apply_shield
 from flexdisassembly.envs.film import film_episode
 from flexdisassembly.envs.simulators import add_simulator_option
@@ -21,13 +30,13 @@ def register(sub) -> None:
     p.add_argument("policy", help=f"a run folder (RUN_DIR), pretrained:NAME or a scripted controller ({', '.join(CONTROLLERS)})")
     p.add_argument("--scenario", type=scenario_arg, default=scenario_arg("S"), help="scenario text (S)")
     add_simulator_option(p, default="mujoco", help="simulator (mujoco: the robot; analytic: a top view)")
-    p.add_argument("--out", required=True, help="video file, .mp4 or .gif")
-    p.add_argument("--seed", type=nonnegative_int("--seed"), default=0, help="episode seed (0)")
+    p.add_argument("--out", type=out_path(), required=True, help="video file, .mp4 or .gif")
+    p.add_argument("--seed", type=seed_int(), default=0, help="episode seed (0)")
     p.add_argument("--camera", choices=("overview", "top"), default="overview", help="MuJoCo camera (overview)")
-    p.add_argument("--width", type=int, default=640, help="frame width, pixels (640)")
-    p.add_argument("--height", type=int, default=480, help="frame height, pixels (480)")
-    p.add_argument("--substeps", type=int, default=4,
-                   help="frames per control step on the robot, for smooth video (4)")
+    p.add_argument("--width", type=pixels("--width"), default=640, help="frame width, pixels (640)")
+    p.add_argument("--height", type=pixels("--height"), default=480, help="frame height, pixels (480)")
+    p.add_argument("--substeps", type=positive_int("--substeps", 10), default=4,
+                   help="frames per control step on the robot, for smooth video, 1 to 10 (4)")
     add_shield_option(p)
     add_task_options(p)
     add_quiet_option(p)
@@ -48,8 +57,6 @@ def run(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in VIDEO_SUFFIXES:
         raise ValueError(f"--out: {args.out!r} has suffix {out.suffix!r}; allowed: {', '.join(VIDEO_SUFFIXES)}")
-    if args.substeps < 1:
-        raise ValueError(f"--substeps: {args.substeps} is out of range; allowed: >= 1")
 
     require("video")
     if out.suffix.lower() == ".mp4":

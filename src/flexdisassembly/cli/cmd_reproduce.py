@@ -12,8 +12,12 @@ from flexdisassembly.cli.common import (
     add_executor_options,
     add_quiet_option,
     agent_config_arg,
+    episodes_int,
     executor_from_args,
-    positive_int,
+    name_list,
+    out_path,
+    seeds_int,
+    steps_int,
 )
 from flexdisassembly.experiments.protocol import TARGETS, Protocol
 from flexdisassembly.experiments.report import write_report
@@ -24,11 +28,11 @@ from flexdisassembly.runlock import folder_lock
 def register(sub) -> None:
     p = sub.add_parser("reproduce", help="run the paper's protocol: Table 2, Figures 2, 6-10, a report")
     p.add_argument("target", choices=TARGETS + ("all",), help="what to reproduce")
-    p.add_argument("--out", required=True, help="output folder (runs, tables, figures, report.md)")
-    p.add_argument("--seeds", type=positive_int("--seeds"), default=None, help="seeds per configuration (50; quick 2)")
-    p.add_argument("--steps", type=positive_int("--steps"), default=None, help="training steps per run (300000; quick 30000)")
-    p.add_argument("--episodes", type=positive_int("--episodes"), default=None, help="test episodes per run and test (100; quick 20)")
-    p.add_argument("--algos", default=None, help=f"comma-separated subset of {','.join(ALGOS)} (all)")
+    p.add_argument("--out", type=out_path(), required=True, help="output folder (runs, tables, figures, report.md)")
+    p.add_argument("--seeds", type=seeds_int(), default=None, help="seeds per configuration (50; quick 2)")
+    p.add_argument("--steps", type=steps_int(), default=None, help="training steps per run (300000; quick 30000)")
+    p.add_argument("--episodes", type=episodes_int(), default=None, help="test episodes per run and test (100; quick 20)")
+    p.add_argument("--algos", type=name_list("--algos", ALGOS), default=None, help=f"comma-separated subset of {','.join(ALGOS)} (all)")
     p.add_argument("--backend", choices=BACKENDS, default=None,
                    help="agent backend (default: the fastest installed: jax if JAX is installed, else sb3)")
     p.add_argument("--config", type=agent_config_arg, action="append", default=[], metavar="ALGO=FILE",
@@ -43,7 +47,7 @@ def register(sub) -> None:
 def build_protocol(args):
     if args.backend is None:
         args.backend = fastest_backend()
-    algos = tuple(a.strip() for a in args.algos.split(",")) if args.algos else None
+    algos = args.algos
     sizes = {"seeds": args.seeds, "steps": args.steps, "episodes": args.episodes, "algos": algos, "backend": args.backend,
              "hyperparameters": dict(args.config) or None}
     for algo, hp in args.config:  # each --config against the chosen agent backend's keys

@@ -9,9 +9,10 @@ from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, agent_
 from flexdisassembly.cli.common import (
     add_quiet_option,
     add_task_options,
-    nonnegative_int,
-    positive_int,
+    out_path,
     scenario_arg,
+    seed_int,
+    steps_int,
     task_settings,
 )
 from flexdisassembly.extras import require_backend
@@ -22,19 +23,19 @@ def register(sub) -> None:
     p = sub.add_parser("train", help="train SAC, DDPG or PPO on a scenario")
     p.add_argument("--algo", choices=ALGOS, default=None, help="algorithm (required unless --config is a run.yaml)")
     p.add_argument("--scenario", type=scenario_arg, default=None, help="training scenario (SS)")
-    p.add_argument("--steps", type=positive_int("--steps"), default=None, help="env steps (300000)")
-    p.add_argument("--seed", type=nonnegative_int("--seed"), default=None, help="seed (0)")
+    p.add_argument("--steps", type=steps_int(), default=None, help="env steps (300000)")
+    p.add_argument("--seed", type=seed_int(), default=None, help="seed (0)")
     p.add_argument("--backend", choices=BACKENDS, default=None, help="agent backend: sb3 or jax (sb3); the simulator is always the analytic task")
     p.add_argument("--config", default=None,
                    help="a run.yaml to repeat, an agent config YAML (hyperparameters, e.g. from `flexdis tune --export`), "
                         "or a shipped agent config's name (ppo, ppo_memory, ...; the algorithm then defaults to its prefix)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override one hyperparameter (YAML value), e.g. --set learning_rate=0.001")
-    p.add_argument("--checkpoint-every", type=positive_int("--checkpoint-every"), default=None,
+    p.add_argument("--checkpoint-every", type=steps_int("--checkpoint-every"), default=None,
                    help="env steps (per seed) between checkpoints, both backends (sb3: 50000; jax: every 600 s)")
     p.add_argument("--trust-checkpoint", action="store_true",
                    help="sb3: resume from a checkpoint this user did not write (loads its pickles; docs/reliability.md)")
-    p.add_argument("--out", required=True, help="run folder")
+    p.add_argument("--out", type=out_path(), required=True, help="run folder")
     add_task_options(p)
     add_quiet_option(p)
     p.set_defaults(func=run)

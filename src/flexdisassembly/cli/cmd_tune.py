@@ -17,11 +17,14 @@ from flexdisassembly.agents.run_config import ALGOS
 from flexdisassembly.cli.common import (
     add_executor_options,
     add_task_options,
+    episodes_int,
     executor_from_args,
-    nonnegative_int,
+    out_path,
     positive_int,
     print_table,
     scenario_arg,
+    seed_int,
+    steps_int,
     task_settings,
 )
 from flexdisassembly.experiments import paper
@@ -40,23 +43,23 @@ def register(sub) -> None:
     p.add_argument("--scenario", type=scenario_arg, required=True, help="tuning scenario (e.g. OO)")
     p.add_argument("--trials", type=positive_int("--trials"), required=True,
                    help="trials of the study in all (however many workers, however many reruns)")
-    p.add_argument("--steps", type=positive_int("--steps"), default=paper.STEPS,
+    p.add_argument("--steps", type=steps_int(), default=paper.STEPS,
                    help=f"training steps per trial ({paper.STEPS})")
     p.add_argument("--storage", default=None, metavar="URL",
                    help="SQLAlchemy URL of the study (default: sqlite:///OUT/study.db); "
                         "postgresql+psycopg2://USER:PW@HOST:PORT/DB for many machines")
     p.add_argument("--study", default=None, help="study name (ALGO-SCENARIO)")
-    p.add_argument("--out", default=None,
+    p.add_argument("--out", type=out_path(), default=None,
                    help="folder of the trials' run folders (tuning/STUDY, or beside an SQLite --storage)")
     p.add_argument("--space", default=None, metavar="FILE", help="search space (default: the shipped flexdisassembly/data/tuning/ALGO.yaml)")
     p.add_argument("--export", default=None, metavar="FILE",
                    help="write the best trial as an agent config (for train --config / reproduce --config)")
-    p.add_argument("--seed", type=nonnegative_int("--seed"), default=0, help="study seed: sampler and the trials' training seeds (0)")
+    p.add_argument("--seed", type=seed_int(), default=0, help="study seed: sampler and the trials' training seeds (0)")
     p.add_argument("--eval-every", type=positive_int("--eval-every"), default=None,
                    help="steps between the evaluations reported to the pruner (steps / 5)")
-    p.add_argument("--eval-episodes", type=positive_int("--eval-episodes"), default=10,
+    p.add_argument("--eval-episodes", type=episodes_int("--eval-episodes"), default=10,
                    help="episodes per intermediate evaluation (10)")
-    p.add_argument("--episodes", type=positive_int("--episodes"), default=50,
+    p.add_argument("--episodes", type=episodes_int(), default=50,
                    help="validation episodes of a trial's final score (50)")
     add_executor_options(p, "tuning workers sharing the study (1)")
     add_task_options(p)

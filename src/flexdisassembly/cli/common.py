@@ -10,7 +10,7 @@ from flexdisassembly import scenarios
 from flexdisassembly.agents import hyperparams
 from flexdisassembly.agents.run_config import ALGOS, agent_config_path
 from flexdisassembly.experiments.executors import EXECUTORS, make_executor
-from flexdisassembly.validation import load_yaml
+from flexdisassembly.validation import EPISODES_MAX, HORIZON_MAX, SEED_MAX, SEEDS_MAX, STEPS_MAX, load_yaml
 
 
 def scenario_arg(text: str):
@@ -30,26 +30,86 @@ def scenarios_arg(text: str):
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def int_at_least(name: str, lo: int):
-    """argparse type: an integer >= ``lo``, refused with one line naming ``name``."""
+#: The largest integer an option takes unless it names a tighter maximum (validation's
+#: SEED_MAX, EPISODES_MAX, ...): what every library's int32 holds.
+INT_MAX = 2**31 - 1
+
+
+def int_at_least(name: str, lo: int, hi: int = INT_MAX):
+    """argparse type: an integer in ``[lo, hi]``, refused with one line naming ``name``."""
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: {text!r} is not an integer; allowed: >= {lo}") from None
-        if value < lo:
-            raise argparse.ArgumentTypeError(f"{name}: {value} is out of range; allowed: >= {lo}")
+            raise argparse.ArgumentTypeError(f"{name}: {text!r} is not an integer; allowed: [{lo:,}, {hi:,}]") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"{name}: {value:,} is out of range; allowed: [{lo:,}, {hi:,}]")
         return value
 
     return parse
 
 
-def positive_int(name: str):
-    return int_at_least(name, 1)
+def positive_int(name: str, hi: int = INT_MAX):
+    return int_at_least(name, 1, hi)
 
 
-def nonnegative_int(name: str):
-    return int_at_least(name, 0)
+def nonnegative_int(name: str, hi: int = INT_MAX):
+    return int_at_least(name, 0, hi)
+
+
+def seed_int(name: str = "--seed"):
+    """argparse type of every ``--seed``: [0, SEED_MAX]."""
+    return int_at_least(name, 0, SEED_MAX)
+
+
+def episodes_int(name: str = "--episodes"):
+    """argparse type of every ``--episodes`` of an evaluation: [1, EPISODES_MAX]."""
+    return int_at_least(name, 1, EPISODES_MAX)
+
+
+def steps_int(name: str = "--steps"):
+    """argparse type of training steps (``--steps``, ``--checkpoint-every``): [1, STEPS_MAX]."""
+    return int_at_least(name, 1, STEPS_MAX)
+
+
+def seeds_int(name: str = "--seeds"):
+    """argparse type of seed counts (``reproduce --seeds``, ``bench --seeds``): [1, SEEDS_MAX]."""
+    return int_at_least(name, 1, SEEDS_MAX)
+
+
+def pixels(name: str):
+    """argparse type of a frame's ``--width`` / ``--height``: [16, 4096] pixels, on every simulator."""
+    return int_at_least(name, 16, 4096)
+
+
+def out_path(name: str = "--out"):
+    """argparse type of an output path: refused when empty (``--out ""`` would write
+    into the current folder) or only blanks."""
+    def parse(text: str) -> str:
+        if not text.strip():
+            raise argparse.ArgumentTypeError(f"{name}: is empty; allowed: a file or folder path")
+        return text
+
+    return parse
+
+
+def name_list(name: str, allowed: tuple[str, ...]):
+    """argparse type of a comma-separated subset of ``allowed`` (``--algos``, ``--backends``):
+    at least one name, each known, none twice."""
+    def parse(text: str) -> tuple[str, ...]:
+        names = tuple(x.strip() for x in text.split(","))
+        if not text.strip() or "" in names:
+            raise argparse.ArgumentTypeError(f"{name}: {text!r} has an empty name; allowed: a comma-separated subset "
+                                             f"of {','.join(allowed)}")
+        for x in names:
+            if x not in allowed:
+                raise argparse.ArgumentTypeError(f"{name}: unknown name {x!r}; allowed: {', '.join(allowed)}")
+        if len(set(names)) != len(names):
+            raise argparse.ArgumentTypeError(f"{name}: {text!r} names one twice; allowed: each of "
+                                             f"{', '.join(allowed)} at most once")
+        return names
+
+    return parse
 
 
 def add_executor_options(parser: argparse.ArgumentParser, workers_help: str = "parallel processes (all cores)") -> None:
@@ -97,7 +157,7 @@ def agent_config_arg(text: str) -> tuple[str, dict[str, Any]]:
 def add_task_options(parser: argparse.ArgumentParser) -> None:
     """Task settings that commands expose (the rest keep SPEC.md defaults)."""
     g = parser.add_argument_group("task settings")
-    g.add_argument("--horizon", type=positive_int("--horizon"), default=None, help="steps per episode (50)")
+    g.add_argument("--horizon", type=positive_int("--horizon", HORIZON_MAX), default=None, help="steps per episode (50)")
     g.add_argument("--force-noise", type=float, default=None, dest="force_noise_std", help="force sensor noise sigma, N (0)")
     g.add_argument("--reward", choices=("adaptive", "fixed"), default=None, help="reward (adaptive)")
     g.add_argument("--r-min", choices=("symmetric", "zero", "workspace"), default=None, dest="r_min", help="R_min strategy")

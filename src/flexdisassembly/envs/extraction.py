@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from flexdisassembly import scenarios
-from flexdisassembly.envs.sampling import EpisodeSampler
+from flexdisassembly.envs.sampling import EpisodeSampler, override_draws
 from flexdisassembly.figures.topview import render_top_view
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.scenarios import Scenario
@@ -90,6 +90,8 @@ class FlexibleExtractionEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    #: ``(width, height)`` of ``render()``'s top view, pixels (``flexdis render --width``).
+    render_size = (320, 320)
 
     def __init__(self, scenario: Any = "S", *, render_mode: str | None = None, **task_settings: Any):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -114,7 +116,7 @@ class FlexibleExtractionEnv(gym.Env):
         draws = self._sampler.draw(np.zeros(1, dtype=np.int64))
         k, phi_deg, offset = float(draws.k[0]), float(draws.phi_deg[0]), draws.offset[0]
         if options:
-            k, phi_deg, offset = _apply_overrides(options, k, phi_deg, offset)
+            k, phi_deg, offset = _apply_overrides(options, k, phi_deg, offset, self.config.workspace_radius)
         p = preferred_direction(np.radians(np.array([phi_deg])))[0]
         self._p = (float(p[0]), float(p[1]), float(p[2]))
         self._k = k
@@ -162,22 +164,10 @@ class FlexibleExtractionEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        return render_top_view(np.asarray(self._trace), self._p, self.config)
+        return render_top_view(np.asarray(self._trace), self._p, self.config, self.render_size)
 
 
-def _apply_overrides(options: dict[str, Any], k: float, phi_deg: float, offset: np.ndarray):
-    allowed = {"k", "phi_deg", "offset"}
-    for key in options:
-        if key not in allowed:
-            raise ValueError(f"reset options: unknown key {key!r}; allowed: {', '.join(sorted(allowed))}")
-    if "k" in options:
-        k = float(options["k"])
-        if not 0 < k <= scenarios.K_MAX:
-            raise ValueError(f"reset options: k must be in (0, {scenarios.K_MAX:g}] (N/m), got {options['k']!r}")
-    if "phi_deg" in options:
-        phi_deg = float(options["phi_deg"])
-        if not -180 <= phi_deg <= 180:
-            raise ValueError(f"reset options: phi_deg must be in [-180, 180], got {options['phi_deg']!r}")
-    if "offset" in options:
-        offset = np.asarray(options["offset"], dtype=np.float64).reshape(3)
-    return k, phi_deg, offset
+def _apply_overrides(options: dict[str, Any], k: float, phi_deg: float, offset: np.ndarray, radius: float):
+    """One episode's ``reset(options=...)`` (:func:`~flexdisassembly.envs.sampling.override_draws`)."""
+    ks, phis, offsets = override_draws(options, np.array([k]), np.array([phi_deg]), np.asarray(offset)[None, :], radius)
+    return float(ks[0]), float(phis[0]), offsets[0]

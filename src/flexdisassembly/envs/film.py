@@ -35,6 +35,7 @@ def film_episode(policy: Any, scenario: Any, out: str | Path, *, env: str = "muj
         fps = substeps / sim.robot.control_dt
     elif env == "analytic":
         sim = FlexibleExtractionEnv(scenario, render_mode="rgb_array", **task_settings)
+        sim.render_size = (width, height)
         fps = float(sim.metadata["render_fps"])
     else:
         raise ValueError(f"env: unknown simulator {env!r}; allowed: analytic, mujoco")

@@ -207,7 +207,7 @@ class FlexibleExtractionMujocoEnv(gym.Env):
         draws = self._sampler.draw(np.zeros(1, dtype=np.int64))
         k, phi_deg, offset = float(draws.k[0]), float(draws.phi_deg[0]), draws.offset[0]
         if options:
-            k, phi_deg, offset = _apply_overrides(options, k, phi_deg, offset)
+            k, phi_deg, offset = _apply_overrides(options, k, phi_deg, offset, self.config.workspace_radius)
         p = preferred_direction(np.radians(np.array([phi_deg])))[0]
         self._p = (float(p[0]), float(p[1]), float(p[2]))
         self._k, self._phi_deg = k, phi_deg

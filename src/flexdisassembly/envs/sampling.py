@@ -10,11 +10,11 @@ same seed consumes exactly the same numbers.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from flexdisassembly.scenarios import Scenario
+from flexdisassembly.scenarios import K_MAX, PHI_LIMIT_DEG, Scenario
 from flexdisassembly.task import TaskConfig
 
 #: Episodes drawn per generator call. Part of the random stream's definition: the
@@ -71,3 +71,42 @@ class EpisodeSampler:
         offset = self.config.start_offset * (2.0 * u[:, 2:5] - 1.0)
         noise = self._normal[idx, slot] if self._with_noise else None
         return EpisodeDraws(np.asarray(k, dtype=np.float64), np.asarray(phi, dtype=np.float64), offset, noise)
+
+
+#: Keys of ``reset(options=...)`` that fix an episode's element or start.
+OVERRIDE_KEYS = ("k", "offset", "phi_deg")
+
+
+def override_draws(options: dict[str, Any], k: np.ndarray, phi_deg: np.ndarray, offset: np.ndarray,
+                   radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``reset(options=...)`` applied to a batch of ``n`` draws (``k``, ``phi_deg``: ``(n,)``,
+    ``offset``: ``(n, 3)``), each value checked against what the task admits (the
+    scenario's ranges, a finite start inside the workspace ball of ``radius``): one
+    line naming the key and the range, for the single and the vector envs alike."""
+    for key in options:
+        if key not in OVERRIDE_KEYS:
+            raise ValueError(f"reset options: unknown key {key!r}; allowed: {', '.join(OVERRIDE_KEYS)}")
+    n = len(k)
+
+    def values(key: str, shape: tuple[int, ...]) -> np.ndarray:
+        try:
+            return np.broadcast_to(np.asarray(options[key], dtype=np.float64), shape).copy()
+        except (TypeError, ValueError):
+            raise ValueError(f"reset options: {key} must be numbers of shape {shape[1:] or '()'} or {shape}, "
+                             f"got {options[key]!r}") from None
+
+    if "k" in options:
+        k = values("k", (n,))
+        if not np.all((k > 0) & (k <= K_MAX)):  # NaN fails too
+            raise ValueError(f"reset options: k must be in (0, {K_MAX:g}] (N/m), got {options['k']!r}")
+    if "phi_deg" in options:
+        phi_deg = values("phi_deg", (n,))
+        if not np.all(np.abs(phi_deg) <= PHI_LIMIT_DEG):
+            raise ValueError(f"reset options: phi_deg must be in [-{PHI_LIMIT_DEG:g}, {PHI_LIMIT_DEG:g}] (deg), "
+                             f"got {options['phi_deg']!r}")
+    if "offset" in options:
+        offset = values("offset", (n, 3))
+        if not np.all(np.linalg.norm(offset, axis=-1) <= radius):  # NaN fails too
+            raise ValueError(f"reset options: offset must be 3 finite numbers with |offset| <= {radius:g} m "
+                             f"(the workspace radius), got {options['offset']!r}")
+    return k, phi_deg, offset

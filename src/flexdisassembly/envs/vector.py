@@ -11,7 +11,7 @@ from gymnasium.vector.utils import batch_space
 
 from flexdisassembly import scenarios
 from flexdisassembly.envs.extraction import action_space, observation_space
-from flexdisassembly.envs.sampling import EpisodeSampler
+from flexdisassembly.envs.sampling import EpisodeSampler, override_draws
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.rewards import RewardCoefficients
 from flexdisassembly.task import TaskConfig, guarded_move, success
@@ -87,7 +87,7 @@ class FlexibleExtractionVectorEnv(VectorEnv):
         draws = self._sampler.draw(idx)
         k, phi_deg, offset = draws.k, draws.phi_deg, draws.offset
         if options:
-            k, phi_deg, offset = _apply_overrides(options, idx, k, phi_deg, offset)
+            k, phi_deg, offset = override_draws(options, k, phi_deg, offset, self.config.workspace_radius)
         p = preferred_direction(np.radians(phi_deg))
         self._px[idx], self._py[idx], self._pz[idx] = p[:, 0], p[:, 1], p[:, 2]
         self._ex[idx], self._ey[idx], self._ez[idx] = offset[:, 0], offset[:, 1], offset[:, 2]
@@ -186,22 +186,3 @@ class FlexibleExtractionVectorEnv(VectorEnv):
 
 def _masked(info: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
     return {key: (mask if key.startswith("_") else value) for key, value in info.items()}
-
-
-def _apply_overrides(options: dict[str, Any], idx: np.ndarray, k, phi_deg, offset):
-    allowed = {"k", "phi_deg", "offset"}
-    for key in options:
-        if key not in allowed:
-            raise ValueError(f"reset options: unknown key {key!r}; allowed: {', '.join(sorted(allowed))}, reset_mask")
-    n = len(idx)
-    if "k" in options:
-        k = np.broadcast_to(np.asarray(options["k"], dtype=np.float64), (n,)).copy()
-        if not np.all(k > 0):
-            raise ValueError("reset options: k must be > 0 (N/m)")
-    if "phi_deg" in options:
-        phi_deg = np.broadcast_to(np.asarray(options["phi_deg"], dtype=np.float64), (n,)).copy()
-        if not np.all((phi_deg >= -180) & (phi_deg <= 180)):
-            raise ValueError("reset options: phi_deg must be in [-180, 180] (deg)")
-    if "offset" in options:
-        offset = np.broadcast_to(np.asarray(options["offset"], dtype=np.float64), (n, 3)).copy()
-    return k, phi_deg, offset

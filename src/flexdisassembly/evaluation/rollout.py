@@ -18,6 +18,7 @@ from flexdisassembly import scenarios
 from flexdisassembly.envs.vector import FlexibleExtractionVectorEnv
 from flexdisassembly.io import atomic_write_bytes
 from flexdisassembly.task import TaskConfig
+from flexdisassembly.validation import EPISODES_MAX, ROLLOUT_STEPS_MAX, check_count
 
 
 @dataclass
@@ -98,7 +99,8 @@ def rollout(
     Args:
         policy: batched policy (``reset(n)``, ``__call__(obs, info)``).
         scenario: any scenario form.
-        episodes: number of episodes (>= 1).
+        episodes: number of episodes, in [1, ``EPISODES_MAX``] with ``episodes * (horizon + 1)``
+            at most ``ROLLOUT_STEPS_MAX`` (the traces are kept).
         seed: episode ``i`` uses seed ``seed + i``.
         config: task settings (default: SPEC.md's).
         make_env: ``None`` for the analytic task (all episodes at once in the vector
@@ -106,12 +108,14 @@ def rollout(
             single env with the same observation and info keys (the MuJoCo robot);
             its episodes run one after another.
     """
-    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
-        raise ValueError(f"episodes: must be an integer >= 1, got {episodes!r}")
+    check_count("episodes", episodes, 1, EPISODES_MAX)
     scen = scenarios.parse(scenario)
     cfg = config or TaskConfig()
     settings = cfg.to_dict()
     n, horizon = int(episodes), cfg.horizon
+    if n * (horizon + 1) > ROLLOUT_STEPS_MAX:  # the traces below are allocated up front
+        raise ValueError(f"episodes: {n:,} episodes of horizon {horizon:,} keep {n * (horizon + 1):,} steps of traces; "
+                         f"allowed: episodes * (horizon + 1) <= {ROLLOUT_STEPS_MAX:,}")
     buf = _allocate(n, horizon)
     if make_env is None:
         k, phi = _rollout_vector(policy, scen, n, seed, settings, buf)

@@ -8,11 +8,13 @@ from flexdisassembly.figures.style import setup_matplotlib
 from flexdisassembly.task import TaskConfig
 
 
-def render_top_view(trace: np.ndarray, p: tuple[float, float, float], config: TaskConfig, size: int = 320) -> np.ndarray:
-    """RGB image ``(size, size, 3)`` uint8: G, the preferred direction, the success arc
-    and the end-effector path (x right, y up, metres scaled to the workspace)."""
+def render_top_view(trace: np.ndarray, p: tuple[float, float, float], config: TaskConfig,
+                    size: tuple[int, int] = (320, 320)) -> np.ndarray:
+    """RGB image ``(height, width, 3)`` uint8 for ``size = (width, height)``: G, the
+    preferred direction, the success arc and the end-effector path (x right, y up,
+    metres scaled to the workspace)."""
     plt = setup_matplotlib()
-    fig, ax = plt.subplots(figsize=(size / 100, size / 100), dpi=100)
+    fig, ax = plt.subplots(figsize=(size[0] / 100, size[1] / 100), dpi=100)
     r = config.workspace_radius
     ax.set_xlim(-r, r)
     ax.set_ylim(-r, r)

@@ -16,6 +16,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from flexdisassembly.scenarios import K_MAX
+
 SEAL_MODELS = ("analytic", "deformable")
 POINT_KINDS = ("straight", "corner")
 
@@ -59,7 +61,7 @@ class Element:
     phi_deg: float = 0.0
 
     def check(self, where: str) -> None:
-        _number(f"{where}.k", self.k, 10.0, 5000.0)
+        _number(f"{where}.k", self.k, 10.0, K_MAX)  # the task's admitted range
         _number(f"{where}.phi_deg", self.phi_deg, -60.0, 60.0)
 
 

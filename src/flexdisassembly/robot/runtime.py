@@ -74,6 +74,12 @@ class ElementPull:
         object.__setattr__(self, "a", float(self.a))
 
 
+class UnstableSimulationError(ValueError):
+    """MuJoCo met NaN, Inf or huge accelerations and reset the state: the run stops
+    here (a ``ValueError``: the inputs drove it there), instead of stepping on from a
+    reset arm with nonsense forces."""
+
+
 class SimulatedArm:
     """One iiwa 14 (joints, F/T sensor, tool) in a compiled MuJoCo ``model``.
 
@@ -117,6 +123,7 @@ class SimulatedArm:
         self.joint_range = m.jnt_range[jids]
         self._inv_torque_limit = 1.0 / m.jnt_actfrcrange[jids, 1]
         self._no_sensor = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        self._bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
         self.bias = np.zeros(3)
         self.element: ElementPull | None = None
         self.after_tick: list[Callable[[], None]] = []
@@ -207,6 +214,11 @@ class SimulatedArm:
         elif ref is not None:
             self.controller.update(ref, vel)
         self._mj.mj_step(self.model, self.data, self.nsub)
+        if self.data.warning[self._bad_qacc].number:  # MuJoCo reset the state: nothing after this is physics
+            raise UnstableSimulationError(
+                f"simulation: unstable at t = {self.data.time:.3f} s (MuJoCo: NaN, Inf or huge value in QACC); "
+                f"the element (k = {self.element.k if self.element else 0:g} N/m) or the settings drove the arm "
+                f"beyond what its physics step resolves")
         for hook in self.after_tick:
             hook()
 
@@ -318,4 +330,4 @@ class SimulatedArm:
             self._renderer_size = None
 
 
-__all__ = ["ElementPull", "RobotTiming", "SimulatedArm", "min_jerk"]
+__all__ = ["ElementPull", "RobotTiming", "SimulatedArm", "UnstableSimulationError", "min_jerk"]

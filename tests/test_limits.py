@@ -1,0 +1,148 @@
+"""Hostile and absurd inputs (issue 21): each one is one line naming the field and the
+allowed range, before anything is allocated, opened or simulated; and the physical
+ranges the task admits."""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+from flexdisassembly.cli.main import main as cli
+
+
+def one_line_error(argv, capsys, tmp_path) -> str:
+    """Run ``flexdis ARGV`` in ``tmp_path``: it must fail with exit 2 and one stderr line
+    (no traceback) and leave ``tmp_path`` empty (nothing written before the refusal)."""
+    cwd = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        try:
+            rc = cli(argv)
+        except SystemExit as exc:  # argparse
+            rc = exc.code
+    finally:
+        os.chdir(cwd)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2, (rc, err)
+    assert err and "Traceback" not in "\n".join(err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+    return err[-1]
+
+
+TRAIN = ["train", "--algo", "ppo", "--steps", "64"]
+CASES = [
+    (["baseline", "deg45", "--episodes", "1000000000"], "--episodes: 1,000,000,000 is out of range; allowed: [1, 1,000,000]"),
+    (["baseline", "deg45", "--horizon", "1000000000"], "--horizon: 1,000,000,000 is out of range; allowed: [1, 10,000]"),
+    (["baseline", "deg45", "--episodes", "100000", "--horizon", "1000"],
+     "episodes: 100,000 episodes of horizon 1,000 keep 100,100,000 steps of traces; "
+     "allowed: episodes * (horizon + 1) <= 20,000,000"),
+    (["evaluate", "pretrained:universal", "--episodes", "1000000000"], "--episodes: 1,000,000,000 is out of range"),
+    (["baseline", "deg45", "--seed", "1180591620717411303424"],
+     "--seed: 1,180,591,620,717,411,303,424 is out of range; allowed: [0, 1,073,741,824]"),
+    (TRAIN + ["--seed", "1180591620717411303424", "--out", "r"], "--seed: 1,180,591,620,717,411,303,424 is out of range"),
+    (TRAIN + ["--set", "net_arch=[100000000,100000000]", "--out", "r"],
+     "hyperparameters: net_arch must have at most 8 layers of at most 4,096 units, got [100000000, 100000000]"),
+    (TRAIN + ["--set", "n_envs=100000", "--out", "r"], "hyperparameters: n_envs must be an integer in [1, 256], got 100000"),
+    (TRAIN + ["--out", ""], "--out: is empty; allowed: a file or folder path"),
+    (["fields", "--k", "inf", "--out", "figs"], "--k: inf is out of range; allowed: (0, 1500] N/m"),
+    (["fields", "--k", "nan", "--out", "figs"], "--k: nan is out of range; allowed: (0, 1500] N/m"),
+    (["reproduce", "table2", "--algos", "", "--steps", "64", "--out", "r"],
+     "--algos: '' has an empty name; allowed: a comma-separated subset of sac,ddpg,ppo"),
+    (["reproduce", "table2", "--algos", "ppo,trpo", "--out", "r"], "--algos: unknown name 'trpo'; allowed: sac, ddpg, ppo"),
+    (["bench", "training", "--algo", "ppo", "--backends", "", "--steps", "64"],
+     "--backends: '' has an empty name; allowed: a comma-separated subset of jax,sb3"),
+    (["render", "ideal", "--sim", "analytic", "--width", "0", "--out", "a.gif"], "--width: 0 is out of range; allowed: [16, 4,096]"),
+    (["render", "ideal", "--sim", "mujoco", "--height", "0", "--out", "a.gif"], "--height: 0 is out of range; allowed: [16, 4,096]"),
+    (["baseline", "ideal", "--scenario", "k=100000,phi=45"], "k: 100000 is out of range; allowed: k in (0, 1500] (N/m)"),
+    (["baseline", "ideal", "--sim", "mujoco", "--scenario", "k=5000,phi=45"], "k: 5000 is out of range"),
+]
+
+
+@pytest.mark.parametrize("argv, message", CASES, ids=[" ".join(c[0])[:70] for c in CASES])
+def test_hostile_option_is_one_line_naming_the_field(argv, message, capsys, tmp_path):
+    assert message in one_line_error(argv, capsys, tmp_path)
+
+
+def test_caps_are_checked_before_any_file_is_opened(capsys, tmp_path):
+    line = one_line_error(["train", "--algo", "sac", "--set", "buffer_size=1000000000000", "--out", "r"], capsys, tmp_path)
+    assert "buffer_size must be an integer in [1, 10,000,000]" in line
+
+
+def test_run_yaml_horizon_and_seed_are_capped():
+    from flexdisassembly.agents import RunConfig
+
+    with pytest.raises(ValueError, match=r"^horizon: 1,000,000,000 is out of range; allowed: \[1, 10,000\]$"):
+        RunConfig(algo="ppo", task={"horizon": 10**9})
+    with pytest.raises(ValueError, match=r"^seed: .* is out of range; allowed: \[0, 1,073,741,824\]$"):
+        RunConfig(algo="ppo", seed=2**70)
+
+
+def test_rollout_refuses_episodes_it_cannot_hold():
+    from flexdisassembly.baselines import make_controller
+    from flexdisassembly.evaluation.rollout import rollout
+    from flexdisassembly.task import TaskConfig
+
+    with pytest.raises(ValueError, match=r"^episodes: 1,000,000,000 is out of range"):
+        rollout(make_controller("ideal", TaskConfig()), "SS", 10**9)
+
+
+# -- admitted physical ranges ------------------------------------------------------------------
+def test_k_is_admitted_up_to_the_documented_1500():
+    from flexdisassembly import scenarios
+
+    assert scenarios.K_MAX == 1500.0
+    for text in scenarios.SCENARIO_SETS["heldout"]:  # the documented range is admitted, edges included
+        assert scenarios.parse(text).k_max <= scenarios.K_MAX
+    for bad in ("k=1500.5,phi=0", "k=1e5,phi=45", "k=10:2000,phi=0"):
+        with pytest.raises(scenarios.ScenarioError, match=r"allowed: k in \(0, 1500\] \(N/m\)"):
+            scenarios.parse(bad)
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"offset": [math.nan, 0, 0]}, r"offset must be 3 finite numbers with \|offset\| <= 0.5 m"),
+    ({"offset": [1, 1, 1]}, r"offset must be 3 finite numbers with \|offset\| <= 0.5 m"),
+    ({"offset": [0, 0]}, r"offset must be numbers of shape \(3,\)"),
+    ({"k": 1e5}, r"k must be in \(0, 1500\] \(N/m\)"),
+    ({"k": math.nan}, r"k must be in \(0, 1500\] \(N/m\)"),
+    ({"phi_deg": 120}, r"phi_deg must be in \[-90, 90\] \(deg\)"),
+    ({"speed": 1}, r"unknown key 'speed'; allowed: k, offset, phi_deg"),
+])
+def test_reset_options_outside_the_task_are_refused(options, message):
+    from flexdisassembly.envs import FlexibleExtractionEnv
+    from flexdisassembly.envs.vector import FlexibleExtractionVectorEnv
+
+    for env in (FlexibleExtractionEnv("SS"), FlexibleExtractionVectorEnv(3, "SS")):
+        with pytest.raises(ValueError, match="^reset options: " + message):
+            env.reset(seed=0, options=options)
+    obs, _ = FlexibleExtractionEnv("SS").reset(seed=0, options={"offset": [0.1, 0.0, 0.0], "k": 1500})
+    assert np.isfinite(obs).all() and obs[0] == pytest.approx(0.1)
+
+
+def test_render_width_takes_effect_on_the_analytic_sim():
+    from flexdisassembly.envs import FlexibleExtractionEnv
+
+    env = FlexibleExtractionEnv("SS", render_mode="rgb_array")
+    env.render_size = (200, 120)
+    env.reset(seed=0)
+    assert env.render().shape == (120, 200, 3)
+
+
+def test_an_unstable_mujoco_simulation_stops_with_an_error():
+    pytest.importorskip("mujoco")
+    from flexdisassembly.envs.mujoco_env import FlexibleExtractionMujocoEnv
+    from flexdisassembly.robot.runtime import ElementPull, UnstableSimulationError
+
+    env = FlexibleExtractionMujocoEnv("k=1500,phi=45")
+    env.reset(seed=0)
+    el = env.arm.element  # an element far stiffer than the task admits, put in by hand
+    env.arm.element = ElementPull(el.origin, el.p, 1e5, el.a)
+    with pytest.raises(UnstableSimulationError, match=r"^simulation: unstable at t = .*QACC"):
+        for _ in range(10):
+            env.step(np.array([1.0, 1.0, 0.0]))
+    obs, _ = env.reset(seed=1)  # a new episode is physics again
+    for _ in range(5):
+        obs, *_ = env.step(np.array([1.0, 0.0, 0.0]))
+    assert np.isfinite(obs).all()
