@@ -146,3 +146,37 @@ def test_an_unstable_mujoco_simulation_stops_with_an_error():
     for _ in range(5):
         obs, *_ = env.step(np.array([1.0, 0.0, 0.0]))
     assert np.isfinite(obs).all()
+
+
+# -- errors that name the cause -------------------------------------------------------------
+@pytest.mark.parametrize("text, message", [
+    ("k = [1, 2\n", r"^scenario: '.*bad\.toml' is not valid TOML \(.+\)$"),
+    ("k = = 3\n", r"^scenario: '.*bad\.toml' is not valid TOML \(.+line 1.*\)$"),
+])
+def test_a_bad_toml_scenario_says_what_is_wrong(text, message, tmp_path):
+    from flexdisassembly import scenarios
+
+    (tmp_path / "bad.toml").write_text(text)
+    with pytest.raises(scenarios.ScenarioError, match=message):
+        scenarios.parse(str(tmp_path / "bad.toml"))
+    (tmp_path / "bin.toml").write_bytes(b"\xff\xfe\x00k")
+    with pytest.raises(scenarios.ScenarioError, match="is not a text"):
+        scenarios.parse(str(tmp_path / "bin.toml"))
+
+
+def _policy_file(path, w0, mean):
+    np.savez(path, algo=np.asarray("ppo"), activation=np.asarray("tanh"), squash=np.asarray("clip"),
+             normalize_observations=np.asarray(False), obs_mean=np.zeros(mean), obs_var=np.ones(mean),
+             **{"actor/0/w": np.zeros(w0), "actor/0/b": np.zeros(w0[1])})
+    return path
+
+
+@pytest.mark.parametrize("w0, mean, message", [
+    ((7, 3), 7, r"input of shape \(7,\) \(obs_mean\) does not match the 5-D observation; expected \(5,\)"),
+    ((7, 3), 5, r"actor/0/w must have shape \(5, n\)"),
+])
+def test_a_wrong_shape_policy_says_which_shape_it_expected(w0, mean, message, tmp_path):
+    from flexdisassembly.agents.sb3_export import load_npz_policy
+
+    with pytest.raises(ValueError, match=message):
+        load_npz_policy(_policy_file(tmp_path / "policy.npz", w0, mean))

@@ -240,11 +240,17 @@ def load(path: str | Path) -> Scenario:
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(f"scenario: file {str(path)!r} does not exist")
-    text = path.read_text()
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError:
+        raise ScenarioError(f"scenario: file {str(path)!r} is not a text (YAML or TOML) file") from None
     if path.suffix.lower() == ".toml":
         import tomllib
 
-        data = tomllib.loads(text)
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:  # its message names line and column
+            raise ScenarioError(f"scenario: {str(path)!r} is not valid TOML ({exc})") from None
     else:
         try:
             data = parse_yaml(text, "scenario", str(path))

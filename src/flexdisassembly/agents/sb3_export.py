@@ -176,11 +176,17 @@ def _check_shapes(path: Path, policy: NumpyPolicy) -> None:
     if any(set(layer) != {"w", "b"} for layer in layers) or len(layers) < 1:
         raise PolicyFileError(f"{path.name}: actor layers are incomplete")
     dim = policy.obs_mean.shape
-    width = dim[0] if len(dim) == 1 else -1
-    for layer in layers:
+    expected = 5 if policy._features is None else policy._features.dim  # what the env (and its features) feed it
+    if dim != (expected,):
+        kind = "the 5-D observation" if policy._features is None else f"the {policy.features_spec.get('type')} features"
+        raise PolicyFileError(f"{path.name}: input of shape {dim} (obs_mean) does not match {kind}; expected "
+                              f"({expected},)")
+    width = dim[0]
+    for i, layer in enumerate(layers):
         w, b = layer["w"], layer["b"]
         if w.ndim != 2 or b.shape != (w.shape[1],) or w.shape[0] != width:
-            raise PolicyFileError(f"{path.name}: actor layer shapes do not chain ({w.shape} after width {width})")
+            raise PolicyFileError(f"{path.name}: actor layer shapes do not chain ({w.shape} after width {width}): "
+                                  f"actor/{i}/w must have shape ({width}, n) and actor/{i}/b shape (n,)")
         width = w.shape[1]
     if width != 3 or policy.obs_var.shape != dim:
         raise PolicyFileError(f"{path.name}: actor must map {dim} observations to 3 actions, maps to {width}")
