@@ -123,7 +123,8 @@ def test_optional_terminations():
         *_, term, trunc, info = env.step(np.array([1.0, 0, 0], dtype=np.float32))
         if term:
             break
-    assert term and info["success"] is False and info["force"] > 30.0
+    # the episode ends at the last safe state: the tick that would cross the limit is not taken
+    assert term and info["success"] is False and info["damaged"] and 30.0 - 200 * 0.005 < info["force"] <= 30.0
 
 
 def test_same_seed_same_episode_and_reset_options():

@@ -252,7 +252,7 @@ def test_jax_env_treats_non_finite_components_as_no_move():
 
 
 # -- 3. limits before a move, damage scored honestly ---------------------------------------------
-def test_force_limit_overshoots_by_at_most_one_tick_and_damage_does_not_pay():
+def test_force_limit_holds_within_one_tick_and_damage_does_not_pay():
     from flexdisassembly.baselines import make_controller
     from flexdisassembly.evaluation import evaluate_policy
     from flexdisassembly.task import LIMIT_TICKS, TaskConfig
@@ -262,7 +262,8 @@ def test_force_limit_overshoots_by_at_most_one_tick_and_damage_does_not_pay():
     m_lim, ro = evaluate_policy(make_controller("deg45", limited), "UU", 40, config=limited)
     # one tick moves at most max_step * sqrt(3) / LIMIT_TICKS; F grows at most 2 k per metre there
     tick_growth = 2 * 1000.0 * 0.05 * math.sqrt(3) / LIMIT_TICKS
-    assert 150.0 < m_lim["max_peak_force"] <= 150.0 + tick_growth  # was 181-187 N (the whole step)
+    # the tick that would cross the limit is not taken (was 181-187 N: the whole step; then one tick over)
+    assert 150.0 - tick_growth < m_lim["max_peak_force"] <= 150.0
     assert m_lim["success_rate"] == 0.0
     assert m_lim["mean_reward"] <= m_free["mean_reward"]  # was -0.80 -> +0.29: damage paid
     assert (ro.length < limited.horizon).all()  # every episode did end on damage
@@ -291,7 +292,7 @@ def test_limited_moves_agree_across_single_vector_and_jax_envs():
         traj_s.append(obs)
         if term:
             break
-    assert term and 120.0 < info["force"] <= 120.0 + 2 * 1000 * 0.05 * math.sqrt(3) / 10
+    assert term and info["damaged"] and 120.0 - 2 * 1000 * 0.05 * math.sqrt(3) / 10 < info["force"] <= 120.0
     assert bool(vterm[0])
     jax = pytest.importorskip("jax")
     import jax.numpy as jnp
@@ -326,8 +327,9 @@ def test_mujoco_env_stops_the_move_at_the_force_limit():
                 break
         ends.append((term, info["force"]))
     env.close()
-    # checked every 20 ms tick: 153-167 N (was 167-185 N, checked after the 0.2 s step)
-    assert all(term and 150.0 < f <= 170.0 for term, f in ends), ends
+    # predicted every 20 ms tick, the arm halts before the limit (was 167-185 N checked after the 0.2 s
+    # step, then 153-167 N checked at each tick)
+    assert all(term and 100.0 < f <= 150.0 for term, f in ends), ends
 
 
 def test_door_force_limit_is_checked_every_tick():

@@ -180,3 +180,79 @@ def test_a_wrong_shape_policy_says_which_shape_it_expected(w0, mean, message, tm
 
     with pytest.raises(ValueError, match=message):
         load_npz_policy(_policy_file(tmp_path / "policy.npz", w0, mean))
+
+
+# -- force limits that hold ----------------------------------------------------------------------
+@pytest.mark.parametrize("limit", [150.0, 50.0])
+def test_force_limit_holds_on_the_analytic_sims(limit):
+    """The issue's case: deg45 on k=1500,phi=-85 peaked at 166.6 N (150 N) and 66.3 N (50 N)."""
+    from flexdisassembly.baselines import make_controller
+    from flexdisassembly.evaluation.metrics import damaged
+    from flexdisassembly.evaluation.rollout import rollout
+    from flexdisassembly.task import TaskConfig
+
+    cfg = TaskConfig(force_limit=limit)
+    vec = rollout(make_controller("deg45", cfg), "k=1500,phi=-85", 20, seed=1_000_000, config=cfg)
+    single = rollout(make_controller("deg45", cfg), "k=1500,phi=-85", 3, seed=1_000_000, config=cfg,
+                     make_env=lambda s, **kw: __import__("flexdisassembly.envs", fromlist=["x"]).FlexibleExtractionEnv(s, **kw))
+    for ro in (vec, single):
+        assert ro.force.max() <= limit  # every state of every episode
+        assert damaged(ro).all() and not ro.success.any()  # and each one ended by the limit
+        assert ro.force.max() > limit - 0.1 * limit  # it stopped near the limit, not far before it
+    np.testing.assert_allclose(single.force, vec.force[:3])
+
+
+def test_force_limit_holds_on_the_jax_env():
+    pytest.importorskip("jax")
+    import jax
+
+    from flexdisassembly.envs.jax_env import JaxExtractionEnv
+
+    env = JaxExtractionEnv("k=1500,phi=-85", force_limit=50.0)
+    obs, state = env.reset(jax.random.PRNGKey(0))
+    step = jax.jit(env.step)
+    peak, ended = float(obs[3]), False
+    for _ in range(20):  # 45 deg off p, outward: the force grows by ~60 N per full step
+        obs, state, _, term, trunc, info = step(state, np.array([0.3, -0.9, 0.0], np.float32))
+        peak = max(peak, float(info.force))
+        if bool(term):
+            ended = True
+            break
+    assert ended and 40.0 < peak <= 50.0
+
+
+def _tick_forces(env) -> list[float]:
+    """Every 20 ms tick's element force on the MuJoCo arm (the physical peak, not only
+    the one the step observes)."""
+    forces, apply = [], env.arm.apply_element_force
+
+    def recorded() -> float:
+        forces.append(apply())
+        return forces[-1]
+
+    env.arm.apply_element_force = recorded
+    return forces
+
+
+@pytest.mark.parametrize("controller, scenario", [("force_feedback", "k=1500,phi=-85"), ("deg45", "k=1500,phi=10")])
+def test_force_limit_holds_on_the_robot(controller, scenario):
+    """The issue's case: force_feedback on the robot at 150 N reached 178.0 N."""
+    pytest.importorskip("mujoco")
+    from flexdisassembly.baselines import make_controller
+    from flexdisassembly.envs.mujoco_env import FlexibleExtractionMujocoEnv
+    from flexdisassembly.task import TaskConfig
+
+    cfg = TaskConfig(force_limit=150.0)
+    env = FlexibleExtractionMujocoEnv(scenario, **cfg.to_dict())
+    forces = _tick_forces(env)
+    policy = make_controller(controller, cfg)
+    for seed in (1_000_000, 1_000_001):
+        obs, info = env.reset(seed=seed)
+        policy.reset(1)
+        for _ in range(cfg.horizon):
+            batch = {k: np.asarray([v]) for k, v in info.items() if np.isscalar(v)}
+            obs, _, term, trunc, info = env.step(policy(obs[None], batch)[0])
+            if term or trunc:
+                break
+        assert term and info["damaged"] and not info["success"]
+    assert 75.0 < max(forces) <= 150.0  # stopped up to two ticks of growth before the limit

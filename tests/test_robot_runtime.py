@@ -181,15 +181,16 @@ def test_move_reaches_its_target_and_can_stop_early(cell):
 def test_move_stops_the_target_at_the_force_limit(cell):
     from flexdisassembly.robot.runtime import ElementPull
 
-    ends = {}
+    ends, peaks, stopped = {}, {}, {}
     for limit in (None, 20.0):
         arm, g = _arm(cell)
         arm.element = ElementPull(tuple(g), (1.0, 0.0, 0.0), 1000.0, 5.0)  # along p: F = k d
+        arm.after_tick.append(lambda: peaks.__setitem__(limit, max(peaks.get(limit, 0.0), arm.apply_element_force())))
         arm.move(g, g + np.array([0.05, 0.0, 0.0]), 0.2, force_limit=limit)
-        ends[limit] = float(np.linalg.norm(arm.tcp() - g))
-    assert ends[None] > 0.045  # the free move gets (nearly) to 5 cm against 50 N
-    # with the limit, the target freezes at the first tick over 20 N (2 cm), one tick late at most
-    assert 0.02 < ends[20.0] < 0.035, ends
+        ends[limit], stopped[limit] = float(np.linalg.norm(arm.tcp() - g)), arm.stopped_at_limit
+    assert ends[None] > 0.045 and not stopped[None]  # the free move gets (nearly) to 5 cm against 50 N
+    # with the limit, the target freezes before the predicted force crosses 20 N (2 cm): no tick over it
+    assert stopped[20.0] and 0.01 < ends[20.0] <= 0.02 and peaks[20.0] <= 20.0, (ends, peaks)
 
 
 def test_hooks_run_after_every_tick(cell):

@@ -154,30 +154,33 @@ LIMIT_TICKS = 10
 
 
 def guarded_move(ex: Any, ey: Any, ez: Any, ax: Any, ay: Any, az: Any, config: "TaskConfig",
-                 px: Any, py: Any, pz: Any, k: Any) -> tuple[Any, Any, Any]:
+                 px: Any, py: Any, pz: Any, k: Any) -> tuple[Any, Any, Any, Any]:
     """:func:`move`, checked against ``config.force_limit`` before it is carried out.
 
-    Without a limit this is :func:`move`. With one, the straight path from the current
-    position to the target is walked in :data:`LIMIT_TICKS` ticks and the end effector
-    stops at the first tick whose force exceeds the limit (the damage termination then
-    ends the episode there): the force overshoots the limit by at most one tick's
-    growth, instead of by the whole step's. Pure and batched like :func:`move`.
+    Returns the new position and ``crossed``: whether the move was stopped because its
+    next tick would have crossed the limit. Without a limit this is :func:`move` (and
+    ``crossed`` is False). With one, the straight path from the current position to the
+    target is walked in :data:`LIMIT_TICKS` ticks, the force predicted at each tick
+    before it is taken; the end effector stays at the last tick whose force is within
+    the limit, and the damage termination ends the episode there. So no state of the
+    episode is over the limit (unless it started there): the limit holds, instead of
+    being overshot by a tick's growth. Pure and batched like :func:`move`.
     """
     nx, ny, nz = move(ex, ey, ez, ax, ay, az, config.max_step, config.workspace_radius)
     limit = config.force_limit
     if limit is None:
-        return nx, ny, nz
+        return nx, ny, nz, False
 
     xp = namespace(ex, ey, ez, nx, ny, nz, k)
     cx, cy, cz = ex, ey, ez
-    stopped: Any = False
+    crossed: Any = False
     for i in range(1, LIMIT_TICKS + 1):
         s = i / LIMIT_TICKS
         tx, ty, tz = (nx, ny, nz) if i == LIMIT_TICKS else (ex + s * (nx - ex), ey + s * (ny - ey), ez + s * (nz - ez))
-        cx, cy, cz = xp.where(stopped, cx, tx), xp.where(stopped, cy, ty), xp.where(stopped, cz, tz)
-        force = force_components(cx, cy, cz, px, py, pz, k, config.constraint_force).total
-        stopped = stopped | (force > limit)
-    return cx, cy, cz
+        predicted = force_components(tx, ty, tz, px, py, pz, k, config.constraint_force).total
+        crossed = crossed | (predicted > limit)  # this tick, and every later one, is not taken
+        cx, cy, cz = xp.where(crossed, cx, tx), xp.where(crossed, cy, ty), xp.where(crossed, cz, tz)
+    return cx, cy, cz, crossed
 
 
 def position_ok(distance: Any, extraction_distance: float, tol: float) -> Any:
@@ -197,9 +200,20 @@ def success(distance: Any, along: Any, config: TaskConfig) -> Any:
     )
 
 
-def step_outcome(state: Any, t: int, config: TaskConfig, reward_spec: Any, coeffs: Any) -> tuple[float, bool, bool, bool | None]:
+def damage(force: Any, crossed: Any, config: TaskConfig) -> Any:
+    """The damage termination: the move was stopped before a tick over ``force_limit``
+    (``crossed``, :func:`guarded_move`), or the force is over it anyway (a start above
+    the limit). False without a limit. Batched."""
+    if config.force_limit is None:
+        return False
+    return crossed | (force > config.force_limit)
+
+
+def step_outcome(state: Any, t: int, config: TaskConfig, reward_spec: Any, coeffs: Any,
+                 crossed: bool = False) -> tuple[float, bool, bool, bool | None]:
     """Reward, termination, truncation and (on the last step, else None) success of one
-    step of a single episode, from the force state after the move.
+    step of a single episode, from the force state after the move and whether the move
+    was stopped at the force limit (``crossed``).
 
     Shared by every single-episode env (analytic, MuJoCo) so they end episodes and judge
     success identically; the vector env applies the same rules on arrays.
@@ -207,7 +221,7 @@ def step_outcome(state: Any, t: int, config: TaskConfig, reward_spec: Any, coeff
     force = state.total
     reward = float(reward_spec(state.distance, force, coeffs))
     ok = bool(success(state.distance, state.along, config))
-    damaged = config.force_limit is not None and force > config.force_limit
+    damaged = bool(damage(force, crossed, config))
     terminated = bool(damaged or (config.terminate_on_success and ok))
     truncated = not terminated and t >= config.horizon
     return reward, terminated, truncated, (ok and not damaged) if (terminated or truncated) else None

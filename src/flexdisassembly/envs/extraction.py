@@ -14,7 +14,7 @@ from flexdisassembly.envs.sampling import EpisodeSampler, override_draws
 from flexdisassembly.figures.topview import render_top_view
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.scenarios import Scenario
-from flexdisassembly.task import TaskConfig, guarded_move, step_outcome
+from flexdisassembly.task import TaskConfig, damage, guarded_move, step_outcome
 from flexdisassembly.validation import finite_actions
 
 
@@ -132,12 +132,14 @@ class FlexibleExtractionEnv(gym.Env):
     def step(self, action: Any):
         a = finite_actions(action, (3,)).tolist()
         cfg = self.config
-        self._e = guarded_move(*self._e, a[0], a[1], a[2], cfg, *self._p, self._k)
+        *e, crossed = guarded_move(*self._e, a[0], a[1], a[2], cfg, *self._p, self._k)
+        self._e = tuple(e)
         self._t += 1
         if self.render_mode is not None:
             self._trace.append(self._e)
         obs, info, state = self._observe()
-        reward, terminated, truncated, ok = step_outcome(state, self._t, cfg, self.reward_spec, self._coeffs)
+        reward, terminated, truncated, ok = step_outcome(state, self._t, cfg, self.reward_spec, self._coeffs, crossed)
+        info["damaged"] = bool(damage(state.total, crossed, cfg))
         if ok is not None:
             info["success"] = info["is_success"] = ok
         return obs, reward, terminated, truncated, info

@@ -34,7 +34,7 @@ import jax.numpy as jnp
 from flexdisassembly import scenarios
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.rewards import RewardCoefficients
-from flexdisassembly.task import TaskConfig, guarded_move, success
+from flexdisassembly.task import TaskConfig, damage, guarded_move, success
 
 
 class EnvParams(NamedTuple):
@@ -166,15 +166,15 @@ class JaxExtractionEnv:
         """One step: ``(obs, state, reward, terminated, truncated, info)``; no autoreset."""
         cfg = self.config
         a = jnp.asarray(action, jnp.float32)
-        ex, ey, ez = guarded_move(state.e[0], state.e[1], state.e[2], a[0], a[1], a[2], cfg,
-                                  state.p[0], state.p[1], state.p[2], state.k)
+        ex, ey, ez, crossed = guarded_move(state.e[0], state.e[1], state.e[2], a[0], a[1], a[2], cfg,
+                                           state.p[0], state.p[1], state.p[2], state.k)
         state = state._replace(e=jnp.stack([ex, ey, ez]), t=state.t + 1)
         obs, fs = self._observe(state)
         reward = self.reward_spec(fs.distance, fs.total, state.coeffs)
         ok = success(fs.distance, fs.along, cfg)
         terminated = jnp.zeros((), bool)
         if cfg.force_limit is not None:
-            damaged = fs.total > cfg.force_limit
+            damaged = damage(fs.total, crossed, cfg)
             terminated = terminated | damaged
             ok = ok & ~damaged
         if cfg.terminate_on_success:

@@ -25,7 +25,7 @@ from flexdisassembly.robot.model import (
 from flexdisassembly.robot.render import draw_task
 from flexdisassembly.robot.runtime import ElementPull, SimulatedArm
 from flexdisassembly.robot.timing import RobotTiming
-from flexdisassembly.task import TaskConfig, move, step_outcome
+from flexdisassembly.task import TaskConfig, damage, move, step_outcome
 from flexdisassembly.validation import finite_actions
 
 #: Desired TCP orientation (w, x, y, z): tool axis (site z) along world +x, the door
@@ -242,7 +242,9 @@ class FlexibleExtractionMujocoEnv(gym.Env):
         self._run(start, self._target, self.robot.control_dt, record=self.render_mode == "rgb_array")
         self._t += 1
         obs, info, state = self._observe()
-        reward, terminated, truncated, ok = step_outcome(state, self._t, cfg, self.reward_spec, self._coeffs)
+        crossed = self.arm.stopped_at_limit
+        reward, terminated, truncated, ok = step_outcome(state, self._t, cfg, self.reward_spec, self._coeffs, crossed)
+        info["damaged"] = bool(damage(state.total, crossed, cfg))
         if ok is not None:
             info["success"] = info["is_success"] = ok
         return obs, reward, terminated, truncated, info
@@ -252,8 +254,10 @@ class FlexibleExtractionMujocoEnv(gym.Env):
         """The arm's control-step move (:meth:`SimulatedArm.move`: minimum-jerk path of
         ``move_time``, the element force and the IK every tick, the F/T sensor computed
         in the last tick) from ``x0`` to ``x1``, simulated for ``duration`` s. With
-        ``force_limit`` set, the target stops where the TCP is at the first tick over
-        the limit (as the analytic envs' :func:`~flexdisassembly.task.guarded_move`).
+        ``force_limit`` set, the target stops where the TCP is at the first tick whose
+        predicted force is over the limit, so the arm halts before it (as the analytic
+        envs' :func:`~flexdisassembly.task.guarded_move`); the step then ends the
+        episode as damage.
         ``record``: append ``frames_per_step`` frames to ``step_frames`` on the way."""
         on_tick = None
         if record:

@@ -14,7 +14,7 @@ from flexdisassembly.envs.extraction import action_space, observation_space
 from flexdisassembly.envs.sampling import EpisodeSampler, override_draws
 from flexdisassembly.physics.force import force_components, preferred_direction, sensed_force
 from flexdisassembly.rewards import RewardCoefficients
-from flexdisassembly.task import TaskConfig, guarded_move, success
+from flexdisassembly.task import TaskConfig, damage, guarded_move, success
 from flexdisassembly.validation import finite_actions
 
 
@@ -150,7 +150,7 @@ class FlexibleExtractionVectorEnv(VectorEnv):
         if a.shape != (self.num_envs, 3):
             raise ValueError(f"actions: expected shape ({self.num_envs}, 3), got {a.shape}")
         finite_actions(a)  # NaN / inf refused: they would poison the state
-        self._ex, self._ey, self._ez = guarded_move(
+        self._ex, self._ey, self._ez, crossed = guarded_move(
             self._ex, self._ey, self._ez, a[:, 0], a[:, 1], a[:, 2], cfg, self._px, self._py, self._pz, self._k
         )
         self._t += 1
@@ -163,10 +163,16 @@ class FlexibleExtractionVectorEnv(VectorEnv):
         reward = self.reward_spec(state.distance, state.total, RewardCoefficients(self._alpha, self._r_min, self._r_max))
         ok = success(state.distance, state.along, cfg)
         terminated = np.zeros(self.num_envs, dtype=bool)
+        damaged = np.zeros(self.num_envs, dtype=bool)
         if cfg.force_limit is not None:
-            damaged = state.total > cfg.force_limit
+            damaged = damage(state.total, crossed, cfg)
+            if any_restart:
+                damaged = damaged & ~restart
             terminated |= damaged
             ok = ok & ~damaged
+        stepped = ~restart if any_restart else self._all  # a sub-env that was reset has no step info
+        if stepped.any():
+            info["damaged"], info["_damaged"] = damaged, stepped
         if cfg.terminate_on_success:
             terminated |= ok
         truncated = ~terminated & (self._t >= cfg.horizon)

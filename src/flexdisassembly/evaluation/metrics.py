@@ -75,10 +75,7 @@ def success_at_threshold(ro: Rollout, threshold_deg: float) -> np.ndarray:
     d = ro.final("distance")
     theta = ro.final("theta_deg")
     position = np.abs(d - cfg.extraction_distance) <= cfg.success_distance_tol
-    damaged = np.zeros_like(position)
-    if cfg.force_limit is not None:
-        damaged = (ro.force[:, 1:] * ro.active > cfg.force_limit).any(axis=1)
-    return position & (theta <= threshold_deg) & ~damaged
+    return position & (theta <= threshold_deg) & ~damaged(ro)
 
 
 #: The normalised reward's minimum: what an untaken step of a damaged episode scores.
@@ -86,10 +83,11 @@ MIN_REWARD = -1.0
 
 
 def damaged(ro: Rollout) -> np.ndarray:
-    """Episodes ended by the damage termination (force above ``force_limit``)."""
+    """Episodes ended by the damage termination: stopped before a tick over ``force_limit``
+    (the env's ``info["damaged"]``), or with a force over it in their traces."""
     if ro.config.force_limit is None:
         return np.zeros(ro.episodes, dtype=bool)
-    return (np.where(ro.active, ro.force[:, 1:], 0.0) > ro.config.force_limit).any(axis=1)
+    return ro.damaged | (np.where(ro.active, ro.force[:, 1:], 0.0) > ro.config.force_limit).any(axis=1)
 
 
 def per_episode_reward(ro: Rollout) -> np.ndarray:

@@ -36,6 +36,7 @@ class Rollout:
     reward: np.ndarray  # (n, T) normalised reward of steps 1..T
     active: np.ndarray  # (n, T) bool, step t+1 belongs to the episode
     success: np.ndarray  # (n,) bool
+    damaged: np.ndarray  # (n,) bool, ended by the force limit (info["damaged"])
     length: np.ndarray  # (n,) steps taken
     k: np.ndarray  # (n,) N/m
     phi_deg: np.ndarray  # (n,) deg
@@ -73,6 +74,7 @@ def _allocate(n: int, horizon: int) -> dict[str, np.ndarray]:
         "reward": np.zeros((n, horizon)),
         "active": np.zeros((n, horizon), dtype=bool),
         "success": np.zeros(n, dtype=bool),
+        "damaged": np.zeros(n, dtype=bool),
         "length": np.zeros(n, dtype=np.int64),
     }
 
@@ -142,6 +144,7 @@ def _rollout_vector(policy, scen, n, seed, settings, buf):
         ended = alive & (term | trunc)
         if ended.any():
             buf["success"][ended] = info["success"][ended]
+            buf["damaged"][ended] = info.get("damaged", np.zeros(n, dtype=bool))[ended]
             alive &= ~ended
             if not alive.any():
                 break
@@ -167,6 +170,7 @@ def _rollout_single(policy, scen, n, seed, settings, buf, make_env):
                 buf["length"][i] = t
                 if term or trunc:
                     buf["success"][i] = bool(info.get("success", False))
+                    buf["damaged"][i] = bool(info.get("damaged", False))
                     break
     finally:
         env.close()

@@ -37,9 +37,19 @@ from flexdisassembly.robot.controller import CartesianController
 from flexdisassembly.robot.model import JOINT_NAMES, ROBOT_PREFIX
 from flexdisassembly.robot.timing import RobotTiming
 from flexdisassembly.robot.trajectory import min_jerk
+from flexdisassembly.physics.force import pull_components
 from flexdisassembly.robot.wrench import element_wrench
 
 _ZERO3 = (0.0, 0.0, 0.0)
+
+#: How far ahead :meth:`SimulatedArm.move` predicts the element force against a force
+#: limit: the measured TCP moved on at its velocity for 3 ticks (a stop ordered at a
+#: tick takes about that long to halt it), and the reference path 1 tick ahead (the TCP
+#: lags it by about a tick). Chosen by measurement: with (3, 1) no 20 ms tick went over
+#: 150 N or 50 N for ideal, deg45, force_feedback and estimate_line on SS, UU and the
+#: held-out elements (2 episodes each); (2, 1) went 1 % over at 50 N.
+LIMIT_LOOKAHEAD_TICKS = 3
+LIMIT_REF_AHEAD_TICKS = 1
 
 
 @dataclass(frozen=True)
@@ -127,6 +137,7 @@ class SimulatedArm:
         self.bias = np.zeros(3)
         self.element: ElementPull | None = None
         self.after_tick: list[Callable[[], None]] = []
+        self.stopped_at_limit = False  # the last move() stopped before its force limit
         self._renderer = None
         self._renderer_size: tuple[int, int] | None = None
 
@@ -234,9 +245,11 @@ class SimulatedArm:
         a minimum-jerk path of ``timing.move_time``, simulated for ``duration`` s.
 
         Args:
-            force_limit: the element force is checked every tick; at the first tick over
-                it the target stops at the measured TCP, no further pull (as the
-                analytic envs' :func:`~flexdisassembly.task.guarded_move`).
+            force_limit: the element force is predicted every tick (:meth:`_predicted_force`);
+                at the first tick whose prediction is over it the target stops at the
+                measured TCP, no further pull, and :attr:`stopped_at_limit` is set: the
+                arm halts before the force crosses the limit (as the analytic envs'
+                :func:`~flexdisassembly.task.guarded_move`).
             sense_every_tick: ``False`` computes the F/T sensor only in the last tick
                 (it is read once per step; the sensor costs an extra dynamics pass).
             on_tick: called with the tick's index after each tick; a true result ends
@@ -253,6 +266,9 @@ class SimulatedArm:
         vel = [0.0, 0.0, 0.0]
         moving = dx != 0.0 or dy != 0.0 or dz != 0.0
         limit = force_limit
+        self.stopped_at_limit = False
+        prev = d.site_xpos[self._tcp].copy()
+        s_now = 0.0
         n_ticks = self.timing.ticks(duration)
         opt = m.opt
         if not sense_every_tick:
@@ -267,19 +283,41 @@ class SimulatedArm:
                     if tau >= 1.0:
                         moving = False
                     ref[0], ref[1], ref[2] = x0x + dx * s, x0y + dy * s, x0z + dz * s
+                    s_now = s
                     vel[0], vel[1], vel[2] = dx * rate / T, dy * rate / T, dz * rate / T
-                force = self.apply_element_force()
-                if limit is not None and force > limit:  # stop here: no further pull
+                self.apply_element_force()
+                if limit is not None:
+                    s_ahead = min_jerk(min(1.0, (i + LIMIT_REF_AHEAD_TICKS) * tick / T))[0] if moving else s_now
+                if limit is not None and self._predicted_force(prev, x0, x1, s_ahead) > limit:  # stop before it
                     x = d.site_xpos[self._tcp]
                     ref[0], ref[1], ref[2] = float(x[0]), float(x[1]), float(x[2])
                     vel[0] = vel[1] = vel[2] = 0.0
                     moving, limit = False, None
+                    self.stopped_at_limit = True
+                prev = d.site_xpos[self._tcp].copy()
                 self._drive(ref, vel)
                 if on_tick is not None and on_tick(i):
                     return True
         finally:
             opt.disableflags &= ~self._no_sensor
         return False
+
+    def _predicted_force(self, prev: np.ndarray, x0, x1, s_ahead: float) -> float:
+        """The element force where the TCP may be when a stop ordered now has taken hold:
+        the measured TCP moved on at its velocity for :data:`LIMIT_LOOKAHEAD_TICKS`
+        ticks (``prev``: where it was a tick ago), or the reference path from ``x0`` to
+        ``x1`` :data:`LIMIT_REF_AHEAD_TICKS` ahead (at ``s_ahead`` of the way), whichever
+        pulls harder."""
+        el = self.element
+        if el is None:
+            return 0.0
+        x = self.data.site_xpos[self._tcp]
+        g = el.origin
+        best = 0.0
+        for c in (x + LIMIT_LOOKAHEAD_TICKS * (x - prev), [a + s_ahead * (b - a) for a, b in zip(x0, x1)]):
+            f = pull_components(c[0] - g[0], c[1] - g[1], c[2] - g[2], el.p[0], el.p[1], el.p[2], el.k, el.a)[0]
+            best = max(best, float(f))
+        return best
 
     def move_linear(self, x_target, duration: float, settle_ticks: int = 5) -> None:
         """Straight minimum-jerk Cartesian move of the TCP from where it is to ``x_target``
