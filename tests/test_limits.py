@@ -256,3 +256,53 @@ def test_force_limit_holds_on_the_robot(controller, scenario):
                 break
         assert term and info["damaged"] and not info["success"]
     assert 75.0 < max(forces) <= 150.0  # stopped up to two ticks of growth before the limit
+
+
+# -- the shield keeps a margin for what it cannot see ---------------------------------------------
+SHIELD_TESTS = ("SS", "OO", "UO", "OU", "UU", "k=10,phi=0", "k=50,phi=-60", "k=150,phi=75", "k=300,phi=-90",
+                "k=600,phi=90", "k=800,phi=45", "k=1200,phi=-45", "k=1500,phi=-85", "k=1500,phi=10", "k=1500,phi=60")
+
+
+@pytest.mark.parametrize("controller", ["deg45", "estimate_line", "force_feedback"])
+def test_the_shield_holds_with_a_noisy_sensor(controller):
+    """The issue's case: deg45 behind a 150 N shield with 2 N sensor noise peaked at 177.6 N."""
+    from flexdisassembly.baselines import make_controller
+    from flexdisassembly.evaluation.rollout import rollout
+    from flexdisassembly.safety import ForceShield, for_simulator
+    from flexdisassembly.task import TaskConfig
+
+    cfg = TaskConfig(force_noise_std=2.0)
+    peaks = []
+    for scenario in SHIELD_TESTS:
+        shield = ForceShield(make_controller(controller, cfg), 150.0, cfg, margin=for_simulator("analytic", cfg))
+        episodes = 100 if controller == "deg45" else 30
+        peaks.append(rollout(shield, scenario, episodes, seed=1_000_000, config=cfg).force.max())  # the true force
+    assert max(peaks) <= 150.0
+    assert max(peaks) > 120.0  # the shield still lets the policy pull: it is not just holding still
+
+
+@pytest.mark.parametrize("policy", ["estimate_line", "deg45", "pretrained:universal"])
+def test_the_shield_holds_on_the_robot(policy):
+    """The issue's case: behind a 150 N shield the robot reached 154.3 / 153.9 / 152.4 N."""
+    pytest.importorskip("mujoco")
+    from flexdisassembly.agents import load_policy
+    from flexdisassembly.baselines import make_controller
+    from flexdisassembly.envs.mujoco_env import FlexibleExtractionMujocoEnv
+    from flexdisassembly.evaluation.rollout import rollout
+    from flexdisassembly.safety import ForceShield, for_simulator
+    from flexdisassembly.task import TaskConfig
+
+    cfg = TaskConfig()
+    envs: list[list[float]] = []
+
+    def robot(scenario, **settings):
+        env = FlexibleExtractionMujocoEnv(scenario, **settings)
+        envs.append(_tick_forces(env))
+        return env
+
+    for scenario in ("UU", "UO", "k=800,phi=45"):
+        inner = load_policy(policy) if policy.startswith("pretrained:") else make_controller(policy, cfg)
+        shield = ForceShield(inner, 150.0, cfg, margin=for_simulator("mujoco", cfg))
+        rollout(shield, scenario, 2, seed=1_000_000, config=cfg, make_env=robot)
+    peak = max(max(f) for f in envs)  # every 20 ms tick of every episode
+    assert 100.0 < peak <= 150.0, peak

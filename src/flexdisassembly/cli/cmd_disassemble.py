@@ -17,7 +17,7 @@ from flexdisassembly.planning.global_planner import PlanningError
 from flexdisassembly.planning.local_planner import make_local_planner
 from flexdisassembly.planning.video import frame_strip
 from flexdisassembly.robot.video import write_video
-from flexdisassembly.safety import ForceShield
+from flexdisassembly.safety import ForceShield, for_simulator
 from flexdisassembly.task import TaskConfig
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
@@ -101,7 +101,7 @@ def run(args) -> int:
         if args.shield is not None:
             task = TaskConfig(horizon=config.process.horizon)
             local = make_local_planner(args.local_planner, task)
-            local.policy = ForceShield(local.policy, args.shield, task)
+            local.policy = ForceShield(local.policy, args.shield, task, margin=for_simulator("mujoco", task))
         result, cell = disassemble(config, local, args.seal, render=render, on_point_done=done)
     except PlanningError as exc:
         if args.debug:

@@ -12,6 +12,7 @@ from flexdisassembly.envs.simulators import simulator_factory
 from flexdisassembly.evaluation.evaluate import evaluate_policy
 from flexdisassembly.evaluation.runs import evaluation_config
 from flexdisassembly.safety import ForceShield
+from flexdisassembly.safety.margin import for_simulator
 
 
 def newtons(text: str) -> float:
@@ -30,11 +31,12 @@ def add_shield_option(parser: argparse.ArgumentParser) -> None:
 
 
 def apply_shield(policy: Any, args: argparse.Namespace, config: Any = None) -> Any:
-    """``policy`` behind a :class:`~flexdisassembly.safety.ForceShield` when ``--shield`` is given."""
+    """``policy`` behind a :class:`~flexdisassembly.safety.ForceShield` when ``--shield`` is
+    given, with the margin of the command's ``--sim`` (flexdisassembly.safety.margin)."""
     if getattr(args, "shield", None) is None:
         return policy
 
-    return ForceShield(policy, args.shield, config)
+    return ForceShield(policy, args.shield, config, margin=for_simulator(getattr(args, "sim", "analytic"), config))
 
 
 def evaluate_shielded(run_dir: Any, test: Any, episodes: int, *, limit: float, seed: int, env: str,
@@ -42,7 +44,7 @@ def evaluate_shielded(run_dir: Any, test: Any, episodes: int, *, limit: float, s
     """``evaluate_run``'s metrics for the shielded policy (not cached: the cache keys
     plain runs), plus the largest force of any step (``max_force``)."""
     cfg = evaluation_config(RunConfig.load(run_dir), reward)
-    policy = ForceShield(load_policy(run_dir), limit, cfg)
+    policy = ForceShield(load_policy(run_dir), limit, cfg, margin=for_simulator(env, cfg))
     metrics, ro = evaluate_policy(policy, test, episodes, seed=seed, config=cfg, make_env=simulator_factory(env))
     metrics["max_force"] = float(ro.force.max())
     metrics["shield_limit"] = float(limit)
