@@ -306,3 +306,31 @@ def test_the_shield_holds_on_the_robot(policy):
         rollout(shield, scenario, 2, seed=1_000_000, config=cfg, make_env=robot)
     peak = max(max(f) for f in envs)  # every 20 ms tick of every episode
     assert 100.0 < peak <= 150.0, peak
+
+
+# -- joint limits ----------------------------------------------------------------------------------
+def test_full_scale_pull_keeps_every_joint_within_1_5_deg_of_its_limit():
+    """The issue's case: a constant [1, 1, 1] on k=1500,phi=-90 pushed a joint 7.3 deg past its
+    limit; docs/robot.md promises at most 1.5 deg. Checked at every 20 ms tick."""
+    pytest.importorskip("mujoco")
+    from flexdisassembly.envs.mujoco_env import FlexibleExtractionMujocoEnv
+
+    env = FlexibleExtractionMujocoEnv("k=1500,phi=-90")
+    arm = env.arm
+    lo, hi = arm.joint_range[:, 0], arm.joint_range[:, 1]
+    past, drive = [], arm._drive
+
+    def checked(*args, **kwargs):
+        drive(*args, **kwargs)
+        q = arm.controller.joint_positions
+        past.append(float(np.max(np.maximum(lo - q, q - hi))))
+
+    arm._drive = checked
+    for seed in (0, 1, 2):
+        env.reset(seed=seed)
+        for _ in range(50):
+            *_, term, trunc, info = env.step(np.ones(3))
+            if term or trunc:
+                break
+    assert info["max_torque_ratio"] >= 0.99  # the element does out-pull the joints here
+    assert math.degrees(max(past)) <= 1.5, math.degrees(max(past))

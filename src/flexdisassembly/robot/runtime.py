@@ -33,23 +33,16 @@ from typing import Any, Callable
 
 import numpy as np
 
+from flexdisassembly.physics.force import pull_components
 from flexdisassembly.robot.controller import CartesianController
 from flexdisassembly.robot.model import JOINT_NAMES, ROBOT_PREFIX
 from flexdisassembly.robot.timing import RobotTiming
 from flexdisassembly.robot.trajectory import min_jerk
-from flexdisassembly.physics.force import pull_components
 from flexdisassembly.robot.wrench import element_wrench
 
 _ZERO3 = (0.0, 0.0, 0.0)
-
-#: How far ahead :meth:`SimulatedArm.move` predicts the element force against a force
-#: limit: the measured TCP moved on at its velocity for 3 ticks (a stop ordered at a
-#: tick takes about that long to halt it), and the reference path 1 tick ahead (the TCP
-#: lags it by about a tick). Chosen by measurement: with (3, 1) no 20 ms tick went over
-#: 150 N or 50 N for ideal, deg45, force_feedback and estimate_line on SS, UU and the
-#: held-out elements (2 episodes each); (2, 1) went 1 % over at 50 N.
-LIMIT_LOOKAHEAD_TICKS = 3
-LIMIT_REF_AHEAD_TICKS = 1
+#: From this joint torque over its limit on, the element's force is refreshed every physics step.
+FOLLOW_TORQUE_RATIO = 0.9
 
 
 @dataclass(frozen=True)
@@ -82,6 +75,16 @@ class ElementPull:
             raise ValueError(f"a: must be >= 0 N, got {self.a!r}")
         object.__setattr__(self, "k", float(self.k))
         object.__setattr__(self, "a", float(self.a))
+
+
+#: How far ahead :meth:`SimulatedArm.move` predicts the element force against a force
+#: limit: the measured TCP moved on at its velocity for 3 ticks (a stop ordered at a
+#: tick takes about that long to halt it), and the reference path 1 tick ahead (the TCP
+#: lags it by about a tick). Chosen by measurement: with (3, 1) no 20 ms tick went over
+#: 150 N or 50 N for ideal, deg45, force_feedback and estimate_line on SS, UU and the
+#: held-out elements (2 episodes each); (2, 1) went 1 % over at 50 N.
+LIMIT_LOOKAHEAD_TICKS = 3
+LIMIT_REF_AHEAD_TICKS = 1
 
 
 class UnstableSimulationError(ValueError):
@@ -224,14 +227,24 @@ class SimulatedArm:
             self.controller.set_joint_reference(q, dq)
         elif ref is not None:
             self.controller.update(ref, vel)
-        self._mj.mj_step(self.model, self.data, self.nsub)
+        if self.element is None or self.max_torque_ratio() < FOLLOW_TORQUE_RATIO:
+            self._mj.mj_step(self.model, self.data, self.nsub)
+        else:
+            # Near saturation the element's force follows the TCP every physics step. Held
+            # for a whole tick (20 ms) it pumped energy into an arm whose joint gives way:
+            # ideal on k=1500, phi=-85 was flung 0.6 to 0.9 m from G, at up to 2.8 kN
+            # (docs/robot.md). Below it the stiff servos make the hold harmless, and cheaper.
+            for i in range(self.nsub):
+                if i:
+                    self.apply_element_force()
+                self._mj.mj_step(self.model, self.data)
+        for hook in self.after_tick:
+            hook()
         if self.data.warning[self._bad_qacc].number:  # MuJoCo reset the state: nothing after this is physics
             raise UnstableSimulationError(
                 f"simulation: unstable at t = {self.data.time:.3f} s (MuJoCo: NaN, Inf or huge value in QACC); "
                 f"the element (k = {self.element.k if self.element else 0:g} N/m) or the settings drove the arm "
                 f"beyond what its physics step resolves")
-        for hook in self.after_tick:
-            hook()
 
     def hold(self, duration: float) -> None:
         """Hold the measured TCP position for ``duration`` s (at least one tick)."""
