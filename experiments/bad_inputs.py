@@ -82,7 +82,7 @@ SCENARIO_TEXTS = [
     "", " ", "k=", "k=abc,phi=0", "k=nan,phi=0", "k=inf,phi=0", "k=-inf,phi=0", "k=1e309,phi=0", "k=0,phi=0",
     "k=1501,phi=0", "k=5000,phi=45", "k=100000,phi=45", "k=-5", "phi=91", "k=200,phi=nan", "k=200,phi=-90.0001",
     "k=700:200,phi=0", "k=200:,phi=0", "k=:700,phi=0", "k=200,k=300", "k=200,phi=0,x=1", "XX", "SSS", "k=U,phi=X",
-    "table2", "k=200;phi=0", "k=1e-400,phi=0", "missing.yaml", "k=200,phi=0:200", "k=10:2000,phi=0",
+    "table3", "k=200;phi=0", "k=1e-400,phi=0", "missing.yaml", "k=200,phi=0:200", "k=10:2000,phi=0",
 ]
 SET_VALUES = [
     "learning_rate=banana", "learning_rate=-1", "learning_rate=.nan", "learning_rate=.inf", "learning_rate=1e-400",

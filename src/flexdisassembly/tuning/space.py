@@ -24,11 +24,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from flexdisassembly.agents.hyperparams import accepted_keys
 from flexdisassembly.agents.hyperparams import check as check_hyperparameters
 from flexdisassembly.agents.run_config import ALGOS, default_hyperparameters
+from flexdisassembly.validation import load_yaml
 
 #: The agent backend that trains a study's trials (:mod:`flexdisassembly.tuning.objective`).
 TUNING_BACKEND = "sb3"
@@ -120,10 +119,7 @@ def load_space(algo: str, path: str | Path | None = None) -> SearchSpace:
     file = Path(path) if path is not None else tuning_config_dir() / f"{algo}.yaml"
     if not file.is_file():
         raise FileNotFoundError(f"--space: {str(file)!r} does not exist")
-    try:
-        data = yaml.safe_load(file.read_text())
-    except yaml.YAMLError as exc:
-        raise ValueError(f"--space {file}: not valid YAML ({exc})") from None
+    data = load_yaml(file, "--space")  # one line for a syntax error, as every YAML file of the boundary
     return _parse(algo, data, str(file))
 
 
