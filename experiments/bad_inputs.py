@@ -128,11 +128,14 @@ def _pickle_payload(mark: Path) -> bytes:
 
 
 def _file_cases(d: Path, mark: Path) -> list[Case]:
-    bomb = "a: &a [x,x,x,x,x,x,x,x,x]\n" + "".join(f"{c}: &{c} [*{p},*{p},*{p},*{p},*{p},*{p},*{p},*{p},*{p}]\n"
-                                                      for p, c in zip("abcdefgh", "bcdefghi"))
+    def bomb(key: str, indent: str = "") -> str:  # about 440 bytes that expand to 9**9 items under an accepted key
+        items = [f"{indent}  - &a [x,x,x,x,x,x,x,x,x]"] + [f"{indent}  - &{c} [" + ",".join([f"*{p}"] * 9) + "]"
+                                                           for p, c in zip("abcdefgh", "bcdefghi")]
+        return f"{indent}{key}:\n" + "\n".join(items) + "\n"
+
     texts = {
         "malformed.yaml": "k: [1, 2\nphi: 0\n", "malformed.toml": "k = [1, 2\n", "empty.yaml": "", "list.yaml": "- 1\n- 2\n",
-        "deep.yaml": "k: " + "[" * 5000 + "]" * 5000 + "\n", "bomb.yaml": bomb + "k: *i\nphi: 0\n",
+        "deep.yaml": "k: " + "[" * 5000 + "]" * 5000 + "\n", "bomb.yaml": bomb("k") + "phi: 0\n",
         "tag.yaml": f"k: !!python/object/apply:os.system ['touch {mark}']\nphi: 0\n",
         "k_list3.yaml": "k: [1, 2, 3]\nphi: 0\n", "k_map.yaml": "k: {a: 1}\nphi: 0\n", "k_bool.yaml": "k: true\nphi: 0\n",
         "k_null.yaml": "k: null\nphi: 0\n", "phi_text.yaml": "k: 200\nphi: abc\n", "k_inf.yaml": "k: .inf\nphi: 0\n",
@@ -149,7 +152,7 @@ def _file_cases(d: Path, mark: Path) -> list[Case]:
     configs = {"cfg_list.yaml": "- 1\n", "cfg_unknown.yaml": "colour: red\n", "cfg_arch.yaml": "net_arch: abc\n",
                "cfg_envs.yaml": "n_envs: 1000000000\n", "cfg_lr.yaml": "learning_rate: -1\n",
                "cfg_tag.yaml": f"learning_rate: !!python/object/apply:os.system ['touch {mark}']\n",
-               "cfg_deep.yaml": "net_arch: " + "[" * 5000 + "]" * 5000 + "\n", "cfg_bomb.yaml": bomb + "net_arch: *i\n",
+               "cfg_deep.yaml": "net_arch: " + "[" * 5000 + "]" * 5000 + "\n", "cfg_bomb.yaml": bomb("net_arch"),
                "cfg_horizon.yaml": "algo: ppo\nscenario: SS\nsteps: 64\ntask: {horizon: 1000000000}\n",
                "cfg_seed.yaml": "algo: ppo\nscenario: SS\nsteps: 64\nseed: 1180591620717411303424\n"}
     for name, text in configs.items():
@@ -157,7 +160,7 @@ def _file_cases(d: Path, mark: Path) -> list[Case]:
     cases += [Case("config files", name, ("train", "--algo", "ppo", "--steps", "64", "--config", str(d / name), "--out", "r"),
                    timeout=BOMB_TIMEOUT_S if "bomb" in name else TIMEOUT_S) for name in [*configs, "malformed.yaml", "binary.yaml"]]
     doors = {"door_list.yaml": "- 1\n", "door_unknown.yaml": "colour: red\n", "door_k.yaml": "seal:\n  straight: {k: 100000}\n",
-             "door_deep.yaml": "process: " + "[" * 5000 + "]" * 5000 + "\n", "door_bomb.yaml": bomb + "process: {horizon: *i}\n",
+             "door_deep.yaml": "process: " + "[" * 5000 + "]" * 5000 + "\n", "door_bomb.yaml": "process:\n" + bomb("horizon", "  "),
              "door_horizon.yaml": "process: {horizon: 1000000000}\n"}
     for name, text in doors.items():
         (d / name).write_text(text)
