@@ -132,7 +132,7 @@ def test_unsigned_checkpoint_is_not_unpickled(files, capsys):
 
 def test_negative_seed_on_baseline(capsys):
     rc, line = run_cli(["baseline", "--seed", "-3"], capsys)
-    assert rc == 2 and line.endswith("argument --seed: --seed: -3 is out of range; allowed: >= 0")
+    assert rc == 2 and line.endswith("argument --seed: --seed: -3 is out of range; allowed: [0, 1,073,741,824]")
 
 
 @pytest.mark.parametrize("url, expected", [
@@ -170,8 +170,8 @@ def test_out_naming_a_file(files, capsys, cmd, expected):
 
 
 @pytest.mark.parametrize("text, expected", [
-    ("k=-5", "k: -5 is out of range; allowed: k in (0, 100000] (N/m)"),
-    ("k=1e300,phi=0", "k: 1e+300 is out of range; allowed: k in (0, 100000] (N/m)"),
+    ("k=-5", "k: -5 is out of range; allowed: k in (0, 1500] (N/m)"),
+    ("k=1e300,phi=0", "k: 1e+300 is out of range; allowed: k in (0, 1500] (N/m)"),
     ("phi=banana", "phi: 'banana' is not understood"),
 ])
 def test_scenario_values_are_named_before_missing_keys(capsys, text, expected):
@@ -252,7 +252,7 @@ def test_jax_env_treats_non_finite_components_as_no_move():
 
 
 # -- 3. limits before a move, damage scored honestly ---------------------------------------------
-def test_force_limit_overshoots_by_at_most_one_tick_and_damage_does_not_pay():
+def test_force_limit_holds_within_one_tick_and_damage_does_not_pay():
     from flexdisassembly.baselines import make_controller
     from flexdisassembly.evaluation import evaluate_policy
     from flexdisassembly.task import LIMIT_TICKS, TaskConfig
@@ -262,7 +262,8 @@ def test_force_limit_overshoots_by_at_most_one_tick_and_damage_does_not_pay():
     m_lim, ro = evaluate_policy(make_controller("deg45", limited), "UU", 40, config=limited)
     # one tick moves at most max_step * sqrt(3) / LIMIT_TICKS; F grows at most 2 k per metre there
     tick_growth = 2 * 1000.0 * 0.05 * math.sqrt(3) / LIMIT_TICKS
-    assert 150.0 < m_lim["max_peak_force"] <= 150.0 + tick_growth  # was 181-187 N (the whole step)
+    # the tick that would cross the limit is not taken (was 181-187 N: the whole step; then one tick over)
+    assert 150.0 - tick_growth < m_lim["max_peak_force"] <= 150.0
     assert m_lim["success_rate"] == 0.0
     assert m_lim["mean_reward"] <= m_free["mean_reward"]  # was -0.80 -> +0.29: damage paid
     assert (ro.length < limited.horizon).all()  # every episode did end on damage
@@ -291,7 +292,7 @@ def test_limited_moves_agree_across_single_vector_and_jax_envs():
         traj_s.append(obs)
         if term:
             break
-    assert term and 120.0 < info["force"] <= 120.0 + 2 * 1000 * 0.05 * math.sqrt(3) / 10
+    assert term and info["damaged"] and 120.0 - 2 * 1000 * 0.05 * math.sqrt(3) / 10 < info["force"] <= 120.0
     assert bool(vterm[0])
     jax = pytest.importorskip("jax")
     import jax.numpy as jnp
@@ -326,8 +327,9 @@ def test_mujoco_env_stops_the_move_at_the_force_limit():
                 break
         ends.append((term, info["force"]))
     env.close()
-    # checked every 20 ms tick: 153-167 N (was 167-185 N, checked after the 0.2 s step)
-    assert all(term and 150.0 < f <= 170.0 for term, f in ends), ends
+    # predicted every 20 ms tick, the arm halts before the limit (was 167-185 N checked after the 0.2 s
+    # step, then 153-167 N checked at each tick)
+    assert all(term and 100.0 < f <= 150.0 for term, f in ends), ends
 
 
 def test_door_force_limit_is_checked_every_tick():
@@ -378,7 +380,7 @@ def _fuzz_actions(rng, n):
     return a
 
 
-@pytest.mark.parametrize("scenario", ["SS", "UU", "k=1e5,phi=-90", "k=0.001,phi=90"])
+@pytest.mark.parametrize("scenario", ["SS", "UU", "k=1500,phi=-90", "k=0.001,phi=90"])
 def test_fuzz_analytic_and_vector_envs(scenario):
     from flexdisassembly.envs import FlexibleExtractionEnv
     from flexdisassembly.envs.vector import FlexibleExtractionVectorEnv

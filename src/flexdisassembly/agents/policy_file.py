@@ -127,7 +127,8 @@ def _actor_layers(arrays: dict[str, np.ndarray], width: int, name: str) -> None:
     for i in range(n):
         w = _floats(arrays, f"actor/{i}/w", None, name, 2)
         if w.shape[0] != width:
-            raise PolicyFileError(f"{name}: actor layer shapes do not chain (actor/{i}/w is {w.shape} after width {width})")
+            raise PolicyFileError(f"{name}: actor layer shapes do not chain (actor/{i}/w is {w.shape} after width "
+                                  f"{width}); expected actor/{i}/w of shape ({width}, n)")
         width = w.shape[1]
         _floats(arrays, f"actor/{i}/b", (width,), name, 1)
     if width != 3:

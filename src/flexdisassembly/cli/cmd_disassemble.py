@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from flexdisassembly.baselines.controllers import CONTROLLERS
-from flexdisassembly.cli.common import print_table
+from flexdisassembly.cli.common import pixels, print_table
 from flexdisassembly.cli.shield import add_shield_option
 from flexdisassembly.extras import require, require_gl
 from flexdisassembly.io import atomic_write_json
@@ -18,7 +18,7 @@ from flexdisassembly.planning.local_planner import make_local_planner
 from flexdisassembly.planning.video import frame_strip
 from flexdisassembly.progress import Progress
 from flexdisassembly.robot.video import write_video
-from flexdisassembly.safety import ForceShield
+from flexdisassembly.safety import ForceShield, for_simulator
 from flexdisassembly.task import TaskConfig
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
@@ -36,8 +36,8 @@ def register(sub) -> None:
     p.add_argument("--frames", default=None, help="also save a strip of frames of the run (.png)")
     p.add_argument("--json", default=None, help="write the results (per point and for the door) to this JSON file")
     p.add_argument("--camera", choices=("overview", "top"), default="overview", help="video camera (overview)")
-    p.add_argument("--width", type=int, default=640, help="video width, pixels (640)")
-    p.add_argument("--height", type=int, default=480, help="video height, pixels (480)")
+    p.add_argument("--width", type=pixels("--width"), default=640, help="video width, pixels (640)")
+    p.add_argument("--height", type=pixels("--height"), default=480, help="video height, pixels (480)")
     p.add_argument("--speed", type=float, default=4.0,
                    help="video playback speed over simulated time (4: one frame every 0.2 s simulated, at 20 fps)")
 
@@ -90,7 +90,8 @@ def run(args) -> int:
         if args.shield is not None:
             shield_task = TaskConfig(horizon=config.process.horizon)
             local = make_local_planner(args.local_planner, shield_task)
-            local.policy = ForceShield(local.policy, args.shield, shield_task)
+            local.policy = ForceShield(local.policy, args.shield, shield_task,
+                                       margin=for_simulator("mujoco", shield_task))
         result, cell = disassemble(config, local, args.seal, render=render, on_point_done=done)
     except PlanningError as exc:
         if args.debug:

@@ -9,11 +9,11 @@ from flexdisassembly.agents.pretrained import resolve_run_dir
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.cli.common import (
     add_task_options,
-    nonnegative_int,
-    positive_int,
+    episodes_int,
     print_table,
     scenario_arg,
     scenarios_arg,
+    seed_int,
     task_settings,
 )
 from flexdisassembly.cli.policy_file import evaluate_file, file_group, split_policy_files
@@ -34,8 +34,8 @@ def register(sub) -> None:
                                            "exported .onnx file)")
     p.add_argument("--test", type=scenarios_arg, action="extend", default=None,
                    help="test scenario or set name (table2, heldout; repeatable; default SS)")
-    p.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="test episodes per run (100)")
-    p.add_argument("--seed", type=nonnegative_int("--seed"), default=TEST_SEED, help=f"seed of the first test episode ({TEST_SEED})")
+    p.add_argument("--episodes", type=episodes_int(), default=100, help="test episodes per run (100)")
+    p.add_argument("--seed", type=seed_int(), default=TEST_SEED, help=f"seed of the first test episode ({TEST_SEED})")
     add_simulator_option(p)
     p.add_argument("--json", default=None, help="write per-run and aggregated metrics here")
     add_shield_option(p)

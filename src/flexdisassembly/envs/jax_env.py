@@ -37,7 +37,7 @@ from flexdisassembly.physics.force import force_components, preferred_direction,
 from flexdisassembly.physics.perturbations import LEVEL_FIELDS, Levels, SensorState, draw_levels, element_force, \
     sensor_start, sensor_step
 from flexdisassembly.rewards import RewardCoefficients
-from flexdisassembly.task import TaskConfig, guarded_move, success
+from flexdisassembly.task import TaskConfig, damage, guarded_move, success
 
 
 class EnvParams(NamedTuple):
@@ -206,8 +206,8 @@ class JaxExtractionEnv:
         """One step: ``(obs, state, reward, terminated, truncated, info)``; no autoreset."""
         cfg = self.config
         a = jnp.asarray(action, jnp.float32)
-        ex, ey, ez = guarded_move(state.e[0], state.e[1], state.e[2], a[0], a[1], a[2], cfg,
-                                  state.p[0], state.p[1], state.p[2], state.k, state.pert)
+        ex, ey, ez, crossed = guarded_move(state.e[0], state.e[1], state.e[2], a[0], a[1], a[2], cfg,
+                                           state.p[0], state.p[1], state.p[2], state.k, state.pert)
         if state.pert is not None:
             state = state._replace(d_prev=jnp.sqrt(jnp.sum(state.e * state.e)))
         state = state._replace(e=jnp.stack([ex, ey, ez]), t=state.t + 1)
@@ -216,7 +216,7 @@ class JaxExtractionEnv:
         ok = success(fs.distance, fs.along, cfg)
         terminated = jnp.zeros((), bool)
         if cfg.force_limit is not None:
-            damaged = fs.total > cfg.force_limit
+            damaged = damage(fs.total, crossed, cfg)
             terminated = terminated | damaged
             ok = ok & ~damaged
         if cfg.terminate_on_success:

@@ -18,6 +18,7 @@ from flexdisassembly import scenarios
 from flexdisassembly.envs.vector import FlexibleExtractionVectorEnv
 from flexdisassembly.io import atomic_write_bytes
 from flexdisassembly.task import TaskConfig
+from flexdisassembly.validation import EPISODES_MAX, ROLLOUT_STEPS_MAX, check_count
 
 
 @dataclass
@@ -35,6 +36,7 @@ class Rollout:
     reward: np.ndarray  # (n, T) normalised reward of steps 1..T
     active: np.ndarray  # (n, T) bool, step t+1 belongs to the episode
     success: np.ndarray  # (n,) bool
+    damaged: np.ndarray  # (n,) bool, ended by the force limit (info["damaged"])
     length: np.ndarray  # (n,) steps taken
     k: np.ndarray  # (n,) N/m
     phi_deg: np.ndarray  # (n,) deg
@@ -72,6 +74,7 @@ def _allocate(n: int, horizon: int) -> dict[str, np.ndarray]:
         "reward": np.zeros((n, horizon)),
         "active": np.zeros((n, horizon), dtype=bool),
         "success": np.zeros(n, dtype=bool),
+        "damaged": np.zeros(n, dtype=bool),
         "length": np.zeros(n, dtype=np.int64),
     }
 
@@ -98,7 +101,8 @@ def rollout(
     Args:
         policy: batched policy (``reset(n)``, ``__call__(obs, info)``).
         scenario: any scenario form.
-        episodes: number of episodes (>= 1).
+        episodes: number of episodes, in [1, ``EPISODES_MAX``] with ``episodes * (horizon + 1)``
+            at most ``ROLLOUT_STEPS_MAX`` (the traces are kept).
         seed: episode ``i`` uses seed ``seed + i``.
         config: task settings (default: SPEC.md's).
         make_env: ``None`` for the analytic task (all episodes at once in the vector
@@ -106,12 +110,14 @@ def rollout(
             single env with the same observation and info keys (the MuJoCo robot);
             its episodes run one after another.
     """
-    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
-        raise ValueError(f"episodes: must be an integer >= 1, got {episodes!r}")
+    check_count("episodes", episodes, 1, EPISODES_MAX)
     scen = scenarios.parse(scenario)
     cfg = config or TaskConfig()
     settings = cfg.to_dict()
     n, horizon = int(episodes), cfg.horizon
+    if n * (horizon + 1) > ROLLOUT_STEPS_MAX:  # the traces below are allocated up front
+        raise ValueError(f"episodes: {n:,} episodes of horizon {horizon:,} keep {n * (horizon + 1):,} steps of traces; "
+                         f"allowed: episodes * (horizon + 1) <= {ROLLOUT_STEPS_MAX:,}")
     buf = _allocate(n, horizon)
     if make_env is None:
         k, phi = _rollout_vector(policy, scen, n, seed, settings, buf)
@@ -138,6 +144,7 @@ def _rollout_vector(policy, scen, n, seed, settings, buf):
         ended = alive & (term | trunc)
         if ended.any():
             buf["success"][ended] = info["success"][ended]
+            buf["damaged"][ended] = info.get("damaged", np.zeros(n, dtype=bool))[ended]
             alive &= ~ended
             if not alive.any():
                 break
@@ -163,6 +170,7 @@ def _rollout_single(policy, scen, n, seed, settings, buf, make_env):
                 buf["length"][i] = t
                 if term or trunc:
                     buf["success"][i] = bool(info.get("success", False))
+                    buf["damaged"][i] = bool(info.get("damaged", False))
                     break
     finally:
         env.close()
