@@ -28,6 +28,7 @@ SHORTER = {
     "reproduce": {"--seeds": "1", "--steps": "2048", "--episodes": "2", "--algos": "ppo"},
     "bench": {"--seeds": "1", "--sb3-seeds": "1", "--steps": "2048", "--episodes": "5"},
     "ros2": {"--episodes": "2"},
+    "simgap": {"--episodes": "2"},
 }
 #: What each command needs beyond the core install (the README names the extra).
 NEEDS = {"export": ("onnx",), "ros2": ("rclpy",), "bench": ("jax", "stable_baselines3"), "reproduce": ("jax",),

@@ -144,11 +144,17 @@ def test_perturbed_task_meets_the_clean_tasks_elements():
 
 
 def test_force_limit_uses_the_true_force():
-    env = FlexibleExtractionVectorEnv(64, "k=100,phi=0", force_bias_std=50.0, force_limit=30.0)
+    """A 50 N sensor bias reads over a 32 N limit at once; only the true force (k d, 5 N a
+    pull along p) ends the episode: at the 7th pull, which would reach 35 N, and the end
+    effector stops at the last tick within the limit."""
+    env = FlexibleExtractionVectorEnv(64, "k=100,phi=0", force_bias_std=50.0, force_limit=32.0)
     env.reset(seed=0, options={"offset": [0.0, 0.0, 0.0]})
-    for _ in range(8):
+    for step in range(1, 8):
         _, _, term, _, info = env.step(np.tile([1.0, 0.0, 0.0], (64, 1)))
-        np.testing.assert_array_equal(term, info["force"] > 30.0)
+        assert (info["force"] <= 32.0).all()  # the true force never crosses the limit
+        if step == 1:
+            assert (info["sensed_force"] > 32.0).any()  # while the biased reading already does
+        np.testing.assert_array_equal(term, np.full(64, step == 7))
 
 
 def test_single_and_vector_env_agree():

@@ -166,7 +166,7 @@ def test_the_door_planner_marks_a_point_the_arm_cannot_hold():
     from flexdisassembly.planning.global_planner import GlobalPlanner
 
     door = load_door("small")
-    door = dataclasses.replace(door, seal=dataclasses.replace(door.seal, points=(PointOverride(1, k=5000.0),)))
+    door = dataclasses.replace(door, seal=dataclasses.replace(door.seal, points=(PointOverride(1, k=1500.0),)))
     planner = GlobalPlanner(door)
     plan = planner.plan()
     labels = {i: planner.robot_feasibility(pp, (plan.stations[pp.station].position, plan.stations[pp.station].yaw))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from flexdisassembly.cli.common import add_quiet_option, nonnegative_int, positive_int, print_table, scenarios_arg
+from flexdisassembly.cli.common import add_quiet_option, episodes_int, print_table, scenarios_arg, seed_int
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.evaluation.simgap import DEFAULT_CELLS, PERTURBATIONS, parse_cells, run_suite, table_rows
 from flexdisassembly.experiments.tables import md_table
@@ -25,8 +25,8 @@ def register(sub) -> None:
                         f"(repeatable; default {' '.join(DEFAULT_CELLS)})")
     p.add_argument("--elements", type=scenarios_arg, action="extend", default=None,
                    help="element scenario or set name (heldout, table2; repeatable; default heldout)")
-    p.add_argument("--episodes", type=positive_int("--episodes"), default=50, help="episodes per element and cell (50)")
-    p.add_argument("--seed", type=nonnegative_int("--seed"), default=TEST_SEED, help=f"seed of the first episode ({TEST_SEED})")
+    p.add_argument("--episodes", type=episodes_int(), default=50, help="episodes per element and cell (50)")
+    p.add_argument("--seed", type=seed_int(), default=TEST_SEED, help=f"seed of the first episode ({TEST_SEED})")
     p.add_argument("--json", default=None, help="write the results here")
     p.add_argument("--figure", default=None, help="write the figure here (.png)")
     p.add_argument("--markdown", default=None, help="write the table here as Markdown (the means over elements first)")
