@@ -328,7 +328,8 @@ def tick_error(out) -> None:
     ctl.trigger_activate()
     executor = SingleThreadedExecutor()
     executor.add_node(ctl)
-    threading.Thread(target=executor.spin, daemon=True).start()
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
     probe = Probe()
     position, publish, publish_until = _sensor_publishers(probe)
     force = np.array([-30.0, -15.0, 0.0])
@@ -344,7 +345,8 @@ def tick_error(out) -> None:
                    hold_target_error_m=float(np.abs(probe.targets[-1][1] - position).max()),
                    targets_after=len([tt for tt, _ in probe.targets if err and tt > err[0][0] + 0.1]))
     finally:
-        executor.shutdown(timeout_sec=1.0)
+        executor.shutdown(timeout_sec=5.0)
+        spinner.join(timeout=5.0)  # destroying the nodes under a spinning thread aborts the process (SIGABRT)
         ctl.destroy_node()
         probe.node.destroy_node()
         rclpy.shutdown()

@@ -119,7 +119,7 @@ def _run_cells(namespaces: list[str], sim: list[str], ctl: list[str], logs: Path
     # lazy: rclpy (extra `ros`), imported by ros2.supervisor
     from flexdisassembly.ros2.supervisor import CellClient
 
-    procs, handles, executor = [], [], None
+    procs, handles, executor, spinner = [], [], None, None
     try:
         cells = []
         for ns in namespaces:
@@ -161,6 +161,8 @@ def _run_cells(namespaces: list[str], sim: list[str], ctl: list[str], logs: Path
     finally:
         if executor is not None:
             executor.shutdown(timeout_sec=1.0)
+        if spinner is not None:  # rclpy torn down under a spinning thread aborts the process
+            spinner.join(timeout=5.0)
         if rclpy.ok():
             rclpy.shutdown()
         launch.stop(procs)
