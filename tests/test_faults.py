@@ -617,6 +617,46 @@ def test_sigterm_of_reproduce_stops_its_pool(tmp_path):
     assert not any(_alive(w) for w in workers), [w for w in workers if _alive(w)]
 
 
+def _tune_workers(tmp_path, proc_stderr=subprocess.DEVNULL):
+    """``flexdis tune --workers 2`` on the JAX backend, long enough to be interrupted; returns
+    the process and its two live worker processes once both have started a trial."""
+    pytest.importorskip("jax")
+    pytest.importorskip("optuna")
+    out = tmp_path / "tune"
+    cmd = [sys.executable, "-m", "flexdisassembly.cli.main", "tune", "--algo", "ppo", "--scenario", "SS", "--trials", "4",
+           "--steps", "400000", "--workers", "2", "--population", "1", "--backend", "jax", "--out", str(out)]
+    proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.DEVNULL, stderr=proc_stderr, text=True)
+    try:
+        _wait_for(lambda: len([c for c in _children(proc.pid) if _alive(c)]) >= 2, 120, "two tuning workers")
+        _wait_for(lambda: len(list(out.rglob("run.yaml"))) >= 1, 180, "a worker to start a trial")
+    except BaseException:
+        proc.kill()
+        raise
+    return proc, [c for c in _children(proc.pid) if _alive(c)]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_kill_9_of_tune_leaves_no_orphan_workers(tmp_path):
+    proc, workers = _tune_workers(tmp_path)
+    proc.kill()  # kill -9 of the parent only
+    proc.wait(10)
+    _wait_for(lambda: not any(_alive(w) for w in workers), 15, f"tuning workers {workers} to die with their parent")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_sigterm_of_tune_stops_its_workers(tmp_path):
+    import signal
+
+    proc, workers = _tune_workers(tmp_path)
+    try:
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(30) == 128 + signal.SIGTERM
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    _wait_for(lambda: not any(_alive(w) for w in workers), 10, f"tuning workers {workers} to stop")
+
+
 def _train_kill_resume(tmp_path, backend: str, steps: int, every: int, marker: str) -> dict:
     out = tmp_path / backend
     cmd = [sys.executable, "-m", "flexdisassembly.cli.main", "train", "--algo", "ppo", "--backend", backend,
