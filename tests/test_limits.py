@@ -40,6 +40,7 @@ CASES = [
      "episodes: 100,000 episodes of horizon 1,000 keep 100,100,000 steps of traces; "
      "allowed: episodes * (horizon + 1) <= 20,000,000"),
     (["evaluate", "pretrained:universal", "--episodes", "1000000000"], "--episodes: 1,000,000,000 is out of range"),
+    (["ros2", "demo", "--episodes", "2000000"], "--episodes: 2,000,000 is out of range; allowed: [1, 1,000,000]"),
     (["baseline", "deg45", "--seed", "1180591620717411303424"],
      "--seed: 1,180,591,620,717,411,303,424 is out of range; allowed: [0, 1,073,741,824]"),
     (TRAIN + ["--seed", "1180591620717411303424", "--out", "r"], "--seed: 1,180,591,620,717,411,303,424 is out of range"),

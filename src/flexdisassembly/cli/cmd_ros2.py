@@ -11,7 +11,7 @@ import math
 import subprocess
 import sys
 
-from flexdisassembly.cli.common import positive_int, scenario_arg
+from flexdisassembly.cli.common import episodes_int, positive_int, scenario_arg
 from flexdisassembly.envs.simulators import SIMULATORS
 from flexdisassembly.io import atomic_write_json
 from flexdisassembly.ros2 import interface as I
@@ -82,7 +82,7 @@ def register(sub) -> None:
     _controller_options(d, policy_required=True)
     d.add_argument("--scenario", type=scenario_arg, required=True, help="element scenario")
     _sim_options(d)
-    d.add_argument("--episodes", type=positive_int("--episodes"), default=5, help="extractions per cell (5)")
+    d.add_argument("--episodes", type=episodes_int(), default=5, help="extractions per cell (5)")
     d.add_argument("--cells", type=positive_int("--cells"), default=1, help="cells side by side, /cell1, /cell2, ... (1)")
     d.add_argument("--json", default=None, help="write the metrics here")
     d.add_argument("--logs", default=None, help="write the nodes' logs to this folder")
