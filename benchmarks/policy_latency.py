@@ -55,7 +55,7 @@ def main() -> int:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     from policy_files import random_policy_arrays, write_npz
 
-    from flexdisassembly.agents.features import make_features
+    from flexdisassembly.observation.features import make_features
     from flexdisassembly.deployment import load_policy
     from flexdisassembly.deployment.onnx_export import export_onnx
 

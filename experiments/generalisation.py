@@ -3,7 +3,7 @@
 Compares the paper's observation (memoryless ``[e, F, d]``) with the ``local_delta``
 features (memory of the last moves and of the changes of log(F/d) they caused, in a
 frame turned with the heading: rotation-equivariant and stiffness-invariant by
-construction; see ``flexdisassembly.agents.features``), same algorithms, same seeds,
+construction; see ``flexdisassembly.observation.features``), same algorithms, same seeds,
 same budget, all trained on OO and tested on the five Table 2 scenarios.
 
     python experiments/generalisation.py --out runs/generalisation --seeds 3 --steps 300000 --workers 2

@@ -34,8 +34,9 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("__init__",),
     ("planning", "evaluation", "deployment"),
     ("safety",),
-    ("baselines",),  # estimate_line builds on the agents' direction estimate
     ("agents",),
+    ("baselines",),
+    ("observation",),  # the agent-side features: both backends, baselines, deployment and tuning read them
     ("envs", "extras"),
     ("robot", "figures"),
     ("scenarios",),

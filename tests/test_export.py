@@ -12,7 +12,7 @@ pytest.importorskip("onnxruntime")
 
 from policy_files import fake_jax_run, random_policy_arrays, recorded_observations, write_npz
 
-from flexdisassembly.agents.features import make_features
+from flexdisassembly.observation.features import make_features
 from flexdisassembly.agents.jax_backend.policy import JaxPolicy
 from flexdisassembly.cli.main import main
 from flexdisassembly.deployment import load_policy

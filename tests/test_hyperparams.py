@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_the_table_covers_the_algorithms_and_the_agent_backends():
-    assert hyperparams.ALGOS == ALGOS and hyperparams.AGENT_BACKENDS == BACKENDS
+    assert hyperparams.ALGOS is ALGOS and hyperparams.BACKENDS is BACKENDS  # one tuple each, re-used
     assert len(hyperparams.TABLE) == len(hyperparams.KEYS)  # no key twice
     for key in hyperparams.KEYS:
         assert key.algos(), key.name  # every key is accepted somewhere
@@ -59,11 +59,10 @@ def test_force_noise_rel_refuses_a_bad_level_by_name(value):
 
 
 @pytest.mark.parametrize("algo", ALGOS)
-def test_the_jax_configs_read_exactly_the_keys_the_table_gives_the_jax_backend(algo):
-    pytest.importorskip("jax")
-    from flexdisassembly.agents.jax_backend.configs import CONFIGS
+def test_the_typed_configs_read_exactly_the_keys_the_table_gives_either_backend(algo):
+    from flexdisassembly.agents.agent_config import CONFIGS
 
-    assert {f.name for f in fields(CONFIGS[algo])} == set(hyperparams.accepted_keys(algo, "jax"))
+    assert {f.name for f in fields(CONFIGS[algo])} == set(hyperparams.accepted_keys(algo))
 
 
 @pytest.mark.parametrize("algo", ALGOS)

@@ -11,9 +11,9 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 from flexdisassembly.agents import RunConfig, load_policy  # noqa: E402
-from flexdisassembly.agents.features import FeatureWrapper, make_features  # noqa: E402
+from flexdisassembly.observation.features import FeatureWrapper, make_features  # noqa: E402
 from flexdisassembly.agents.jax_backend import train_seeds  # noqa: E402
-from flexdisassembly.agents.jax_backend.features import FeatureEnv, FeatureEnvState  # noqa: E402
+from flexdisassembly.agents.jax_backend.feature_env import FeatureEnv, FeatureEnvState  # noqa: E402
 from flexdisassembly.envs import FlexibleExtractionEnv  # noqa: E402
 from flexdisassembly.envs.jax_env import JaxExtractionEnv  # noqa: E402
 from flexdisassembly.evaluation import evaluate_policy  # noqa: E402

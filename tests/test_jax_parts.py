@@ -14,7 +14,7 @@ pytest.importorskip("optax")
 import jax.numpy as jnp
 
 from flexdisassembly.agents.jax_backend.common import mlp_apply, mlp_init, normalize, rms_init, rms_update
-from flexdisassembly.agents.jax_backend.configs import DDPGConfig, PPOConfig, SACConfig
+from flexdisassembly.agents.agent_config import DDPGConfig, PPOConfig, SACConfig
 from flexdisassembly.agents.jax_backend.interface import JaxAgent
 from flexdisassembly.agents.jax_backend.policy import PolicyFileError, load_jax_policy
 from flexdisassembly.agents.jax_backend.ppo import bootstrap_timeouts, gae

@@ -30,7 +30,18 @@ def test_reads_proportional_noise_and_repeats_after_reset():
     assert np.array_equal(zero(obs, {})[:, 0], obs[:, 3])
 
 
-@pytest.mark.parametrize("rel", [-0.1, 1.0, "0.02"])
+@pytest.mark.parametrize("rel", [-0.1, 1.5, "0.02", True, [0.0, 0.02]])
 def test_bad_rel_is_refused(rel):
-    with pytest.raises(ValueError, match="rel: .* is out of range; allowed: 0 <= rel < 1"):
+    with pytest.raises(ValueError, match=r"rel: must be (a|one) number in \[0, 1\]"):
         RelativeForceNoise(Echo(), rel)
+
+
+def test_one_formula_for_training_and_evaluation_noise():
+    """The evaluation wrapper and the JAX training env read the same formula and range."""
+    from flexdisassembly.observation import noise
+
+    f, n = np.array([0.0, 2.0, 5.0]), np.array([0.3, -0.5, -40.0])
+    assert np.array_equal(noise.sensed_force(f, 0.1, n), np.maximum(f * (1 + 0.1 * n), 0.0))
+    assert noise.noise_range(1.0) == (1.0, 1.0)  # one range: [0, 1] for both
+    w = RelativeForceNoise(Echo(), 1.0)
+    assert w.rel == 1.0

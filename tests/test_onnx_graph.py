@@ -17,7 +17,7 @@ pytest.importorskip("onnxruntime")
 
 from policy_files import random_policy_arrays, recorded_observations, write_npz
 
-from flexdisassembly.agents.features import FEATURES, make_features
+from flexdisassembly.observation.features import FEATURES, make_features
 from flexdisassembly.cli.main import main
 from flexdisassembly.deployment import export_onnx, load_policy
 from flexdisassembly.deployment.onnx_export import state_layout

@@ -4,7 +4,7 @@ training noise range (docs/generalisation.md, issue 10)."""
 import numpy as np
 import pytest
 
-from flexdisassembly.agents.features import LocalFrameResidual, line_pull_action, make_features
+from flexdisassembly.observation.features import LocalFrameResidual, line_pull_action, make_features
 from flexdisassembly.baselines.controllers import make_controller
 from flexdisassembly.evaluation import evaluate_policy
 from flexdisassembly.task import TaskConfig
@@ -63,7 +63,7 @@ def test_bad_residual_settings_are_named(spec, match):
 
 def test_training_noise_range():
     jax = pytest.importorskip("jax")
-    from flexdisassembly.agents.jax_backend.features import FeatureEnv, noise_range, wrap_env
+    from flexdisassembly.agents.jax_backend.feature_env import FeatureEnv, noise_range, wrap_env
     from flexdisassembly.envs.jax_env import JaxExtractionEnv
 
     assert noise_range(0.02) == (0.02, 0.02) and noise_range([0, 0.02]) == (0.0, 0.02)
@@ -97,7 +97,7 @@ def test_shipped_universal_policy_evaluates_loads_and_exports(tmp_path):
 
 
 def test_sb3_wrapper_refuses_a_base_for_another_task_geometry():
-    from flexdisassembly.agents.features import FeatureWrapper
+    from flexdisassembly.observation.features import FeatureWrapper
     from flexdisassembly.envs import FlexibleExtractionEnv
 
     with pytest.raises(ValueError, match="features.extraction_distance: 0.5 differs from the task's"):

@@ -71,7 +71,7 @@ def test_numpy_policy_matches_sb3_predict(runs, algo):
 
 
 def test_policy_with_features_matches_sb3_predict(tmp_path):
-    from flexdisassembly.agents.features import make_features
+    from flexdisassembly.observation.features import make_features
 
     spec = {"type": "local_delta", "history": 4, "clock": False}
     rc = RunConfig(algo="ppo", scenario="OO", steps=256, seed=2, hyperparameters={**TINY["ppo"], "features": spec})

@@ -71,10 +71,13 @@ def test_run_yaml_stores_the_canonical_text_and_reads_back(tmp_path):
     assert RunConfig.load(tmp_path).same_run(rc)
 
 
-def test_reassigned_scenario_is_parsed_afresh():
+def test_a_replaced_scenario_is_parsed_afresh():
+    import dataclasses
+
     rc = RunConfig(algo="ppo", scenario="SS", steps=10)
-    rc.scenario = "UO"
-    assert rc.scenario_obj == scenarios.parse("UO")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        rc.scenario = "UO"  # a run config is parsed once: it does not change after
+    assert dataclasses.replace(rc, scenario="UO").scenario_obj == scenarios.parse("UO")
 
 
 def test_train_a_file_named_wide_yaml_end_to_end(tmp_path, capsys):

@@ -76,10 +76,9 @@ def test_run_config_validation():
         RunConfig(algo="ppo", task={"horizon": -1})
     rc = RunConfig(algo="sac", hyperparameters={"learning_rate": 0.01})
     assert rc.hyperparameters["learning_rate"] == 0.01 and rc.hyperparameters["batch_size"] == 256  # Table 1
-    from flexdisassembly.agents.sb3_backend import check_hyperparameters
-
+    assert rc.hyperparameters.learning_rate == 0.01 and rc.hyperparameters.batch_size == 256  # typed, the same
     with pytest.raises(ValueError, match="'n_epochs' is not a sac setting"):
-        check_hyperparameters("sac", {"n_epochs": 3})
+        RunConfig(algo="sac", hyperparameters={"n_epochs": 3})
 
 
 def test_shipped_configs_hold_table_1():

@@ -101,7 +101,7 @@ def test_reproduce_sb3_job_refuses_a_forged_checkpoint(tmp_path):
     for name in ("model.zip.zip", "model.zip"):
         out, rc = victim(tmp_path / name / "runs" / "ppo-sb3" / "SS" / "seed_000", model_name=name)
         with pytest.raises((signing.UntrustedFileError, FileNotFoundError)):
-            run_train_job(TrainJob(((rc.to_dict(), str(out)),)))
+            run_train_job(TrainJob(((rc, str(out)),)))
         assert not (out.parents[3] / "marker").exists()
 
 

@@ -26,12 +26,13 @@ from typing import Any
 
 import numpy as np
 
+from flexdisassembly.observation.noise import noise_range
 from flexdisassembly.validation import brief
 
 #: The algorithms and the agent backends ("agent backend": what trains the policy;
 #: not the physics backend, analytic or MuJoCo, of the env).
 ALGOS = ("sac", "ddpg", "ppo")
-AGENT_BACKENDS = ("sb3", "jax")
+BACKENDS = ("sb3", "jax")
 SCHEDULES = ("constant", "linear")
 
 _ALL = frozenset(ALGOS)
@@ -89,19 +90,6 @@ def _integer(lo: int, hi: int | None = None) -> Callable[[str, Any, str], None]:
         _int(key, v, lo, hi)
 
     return check
-
-
-def noise_range(value: Any) -> tuple[float, float]:
-    """``force_noise_rel`` as ``(lo, hi)``: a number ``s >= 0`` is ``(s, s)``; ``[lo, hi]`` with
-    ``0 <= lo <= hi <= 1`` draws each episode's level uniformly in it."""
-    def number(x: Any) -> bool:
-        return not isinstance(x, bool) and isinstance(x, (int, float)) and 0 <= x <= 1
-    if number(value):
-        return float(value), float(value)
-    if isinstance(value, (list, tuple)) and len(value) == 2 and all(number(x) for x in value) and value[0] <= value[1]:
-        return float(value[0]), float(value[1])
-    raise ValueError(f"force_noise_rel: must be a number in [0, 1] or a range [lo, hi] with 0 <= lo <= hi <= 1, "
-                     f"got {value!r}")
 
 
 def _noise_level(key: str, v: Any, algo: str) -> None:
@@ -185,7 +173,7 @@ class HyperparameterKey:
 
     def backends(self, algo: str) -> tuple[str, ...]:
         """The agent backends that accept this key for ``algo``."""
-        return tuple(b for b in AGENT_BACKENDS if algo in getattr(self, b))
+        return tuple(b for b in BACKENDS if algo in getattr(self, b))
 
     def algos(self) -> tuple[str, ...]:
         return tuple(a for a in ALGOS if a in self.sb3 | self.jax)
@@ -209,7 +197,7 @@ KEYS: tuple[HyperparameterKey, ...] = (
          _net_arch),
     _key("normalize_observations", _ALL, _ALL, "bool", "true, false",
          "running observation normalisation (SB3's VecNormalize, rewards untouched)", _boolean),
-    _key("features", _ALL, _ALL, "mapping or null", "a features spec (agents/features.py)",
+    _key("features", _ALL, _ALL, "mapping or null", "a features spec (observation/features.py)",
          "agent-side observation features (null: the paper's 5-D observation)", _features),
     # off-policy
     _key("buffer_size", _OFF, _OFF, "int", "1 to 10,000,000", "replay buffer size (transitions)",
@@ -258,15 +246,15 @@ def _check_algo(algo: str) -> None:
 
 
 def _check_backend(backend: str | None) -> None:
-    if backend is not None and backend not in AGENT_BACKENDS:
-        raise ValueError(f"backend: unknown agent backend {backend!r}; allowed: {', '.join(AGENT_BACKENDS)}")
+    if backend is not None and backend not in BACKENDS:
+        raise ValueError(f"backend: unknown agent backend {backend!r}; allowed: {', '.join(BACKENDS)}")
 
 
 def accepted_keys(algo: str, backend: str | None = None) -> tuple[str, ...]:
     """The keys ``algo`` accepts on ``backend`` (None: on either backend), sorted."""
     _check_algo(algo)
     _check_backend(backend)
-    backends = AGENT_BACKENDS if backend is None else (backend,)
+    backends = BACKENDS if backend is None else (backend,)
     return tuple(sorted(k.name for k in KEYS if any(algo in getattr(k, b) for b in backends)))
 
 

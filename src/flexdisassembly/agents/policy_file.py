@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.agents.features import make_features
+from flexdisassembly.observation.features import make_features
 from flexdisassembly.agents.hyperparams import ALGOS
 
 #: The arrays every ``policy.npz`` holds (either backend).

@@ -8,7 +8,8 @@ back). The rest of the folder (its file names, the same-run guard, ``result.json
 from __future__ import annotations
 
 import copy
-from dataclasses import asdict, dataclass, field, fields
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -16,19 +17,17 @@ from typing import Any
 import yaml
 
 from flexdisassembly import scenarios
-from flexdisassembly.agents import hyperparams
-from flexdisassembly.agents.hyperparams import ALGOS
+from flexdisassembly.agents import agent_config, hyperparams
+from flexdisassembly.agents.agent_config import AgentConfig
+from flexdisassembly.agents.hyperparams import ALGOS, BACKENDS
 from flexdisassembly.agents.run_folder import CURVE_COLUMNS, CURVE_FILE, RESULT_FILE, RUN_FILE, is_finished
 from flexdisassembly.io import atomic_write_text
 from flexdisassembly.task import TaskConfig
 from flexdisassembly.validation import SEED_MAX, STEPS_MAX, check_count, load_yaml
 
-#: Agent backends (who trains): Stable-Baselines3 or the JAX one. Not the simulator an
-#: evaluation runs on (``analytic`` / ``mujoco``: :mod:`flexdisassembly.envs.simulators`).
-BACKENDS = ("sb3", "jax")
 __all__ = ["ALGOS", "BACKENDS", "CURVE_COLUMNS", "CURVE_FILE", "RESULT_FILE", "RUN_FILE", "RunConfig",
-           "agent_config_dir", "agent_config_path", "default_hyperparameters", "is_finished", "shipped_agent_configs",
-           "shipped_config_algo"]
+           "agent_config_dir", "agent_config_path", "default_hyperparameters", "is_finished", "read_config",
+           "shipped_agent_configs", "shipped_config_algo"]
 
 
 def agent_config_dir() -> Path:
@@ -70,15 +69,37 @@ def shipped_config_algo(text: str | Path) -> str | None:
 
 
 def default_hyperparameters(algo: str) -> dict[str, Any]:
-    """The shipped config of ``algo`` (the paper's Table 1 plus documented choices)."""
+    """The shipped config of ``algo`` (the paper's Table 1 plus documented choices): a fresh
+    copy of the file's mapping, parsed once per process (:func:`read_config`)."""
     if algo not in ALGOS:
         raise ValueError(f"algo: unknown algorithm {algo!r}; allowed: {', '.join(ALGOS)}")
-    return load_yaml(agent_config_dir() / f"{algo}.yaml", "agent config") or {}
+    return read_config(agent_config_dir() / f"{algo}.yaml", "agent config") or {}
 
 
-@dataclass
+#: Parsed config files: (resolved path, what) -> ((mtime_ns, size, inode), data).
+_PARSED: dict[tuple[str, str], tuple[tuple[int, int, int], Any]] = {}
+
+
+def read_config(path: str | Path, what: str) -> Any:
+    """A YAML config file's data (a copy), parsed once per process while the file is
+    unchanged (same mtime, size and inode): the quick preset builds 20 runs from 3 files,
+    and every evaluation reads its run's ``run.yaml`` again."""
+    path = Path(path)
+    try:
+        st = path.stat()
+    except OSError:
+        return load_yaml(path, what)  # its one-line error
+    stamp, key = (st.st_mtime_ns, st.st_size, st.st_ino), (str(path.resolve()), what)
+    hit = _PARSED.get(key)
+    if hit is None or hit[0] != stamp:
+        hit = _PARSED[key] = (stamp, load_yaml(path, what))
+    return copy.deepcopy(hit[1])
+
+
+@dataclass(frozen=True)
 class RunConfig:
-    """One training run.
+    """One training run, parsed and checked once (here): the rest of the code reads its
+    typed parts (``scenario_obj``, ``task_config``, ``hyperparameters``).
 
     Args:
         algo: ``sac``, ``ddpg`` or ``ppo``.
@@ -90,9 +111,12 @@ class RunConfig:
         seed: training seed.
         backend: the agent backend, ``sb3`` or ``jax`` (not the simulator: training runs on
             the analytic task; evaluations pick a simulator with ``--sim``).
-        hyperparameters: the agent config (see ``src/flexdisassembly/data/agents/<algo>.yaml``).
+        hyperparameters: given as a mapping of keys that differ from the shipped config
+            (``src/flexdisassembly/data/agents/<algo>.yaml``), or as a typed config; held as
+            the typed :class:`~flexdisassembly.agents.agent_config.AgentConfig` of ``algo``,
+            checked against the key table for ``backend``.
         task: :class:`~flexdisassembly.task.TaskConfig` settings that differ from the defaults
-            (the reward mode and ``R_min`` strategy live here).
+            (the reward mode and ``R_min`` strategy live here); :attr:`task_config` the typed one.
     """
 
     algo: str
@@ -100,7 +124,7 @@ class RunConfig:
     steps: int = 300_000
     seed: int = 0
     backend: str = "sb3"
-    hyperparameters: dict[str, Any] = field(default_factory=dict)
+    hyperparameters: AgentConfig = field(default_factory=dict)
     task: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -111,56 +135,75 @@ class RunConfig:
         check_count("steps", self.steps, 1, STEPS_MAX)
         check_count("seed", self.seed, 0, SEED_MAX)
         for name in ("hyperparameters", "task"):
-            if not isinstance(getattr(self, name), dict):
+            if not isinstance(getattr(self, name), Mapping):
                 raise ValueError(f"{name}: must be a mapping, got {type(getattr(self, name)).__name__}")
         if not isinstance(self.scenario, (str, scenarios.Scenario)):
             raise ValueError(f"scenario: must be scenario text such as 'SS', got {type(self.scenario).__name__}")
-        self._scenario = scenarios.parse(self.scenario)
-        self.scenario = self._scenario.canonical()
-        TaskConfig.from_kwargs(**self.task)  # validates
+        scenario = scenarios.parse(self.scenario)
+        object.__setattr__(self, "_scenario", scenario)
+        object.__setattr__(self, "scenario", scenario.canonical())
+        object.__setattr__(self, "task", copy.deepcopy(dict(self.task)))
+        object.__setattr__(self, "_task", TaskConfig.from_kwargs(**self.task))  # validates
+        object.__setattr__(self, "hyperparameters", self._agent_config(self.hyperparameters))
+
+    def _agent_config(self, hp: Mapping[str, Any]) -> AgentConfig:
+        """``hp`` as the typed config of this run's algorithm and backend: a typed config as it
+        is (its keys checked for the backend), a mapping merged over the shipped config."""
+        if isinstance(hp, AgentConfig):
+            if hp.algo != self.algo:
+                raise ValueError(f"hyperparameters: a {hp.algo} config given for algo {self.algo!r}")
+            hyperparams.check_keys(self.algo, hp, self.backend)
+            return agent_config.parse(self.algo, hp, self.backend)
         merged = default_hyperparameters(self.algo)
-        merged.update(copy.deepcopy(self.hyperparameters))
-        hyperparams.check(self.algo, merged, self.backend)  # keys this backend reads, value ranges
-        self.hyperparameters = merged
+        merged.update(copy.deepcopy(dict(hp)))
+        return agent_config.parse(self.algo, merged, self.backend)
 
     @property
     def task_config(self) -> TaskConfig:
-        return TaskConfig.from_kwargs(**self.task)
+        """The typed task settings (built once, in ``__post_init__``)."""
+        return self._task
 
     @property
     def scenario_obj(self) -> scenarios.Scenario:
-        """The parsed scenario (parsed once, in ``__post_init__``; again only if ``scenario``
-        was reassigned since)."""
-        if self._scenario.canonical() != self.scenario:
-            self._scenario = scenarios.parse(self.scenario)
+        """The parsed scenario (parsed once, in ``__post_init__``)."""
         return self._scenario
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """The run as plain data: what ``run.yaml`` stores (the agent config's keys as written)."""
+        return {"algo": self.algo, "scenario": self.scenario, "steps": self.steps, "seed": self.seed,
+                "backend": self.backend, "hyperparameters": self.hyperparameters.to_mapping(),
+                "task": copy.deepcopy(self.task)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], source: str = "run config") -> "RunConfig":
+        """From plain data (``run.yaml``'s, a ``--config`` file's): unknown keys refused by name."""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"run config: {source} must hold a mapping of run settings")
+        known = [f.name for f in fields(cls)]
+        for key in data:
+            if key not in known:
+                raise ValueError(f"run config: unknown key {str(key)[:40]!r} in {source}; allowed: {', '.join(sorted(known))}")
+        if "algo" not in data:
+            raise ValueError(f"run config: {source} lacks algo; allowed: {', '.join(ALGOS)}")
+        return cls(**data)
 
     def save(self, run_dir: str | Path) -> Path:
         return atomic_write_text(Path(run_dir) / RUN_FILE, yaml.safe_dump(self.to_dict(), sort_keys=False))
 
     @classmethod
     def load(cls, path: str | Path) -> "RunConfig":
-        """From a run folder or a YAML file (unknown keys refused by name)."""
+        """From a run folder or a YAML file (unknown keys refused by name); one parse per
+        process while the file is unchanged (:func:`read_config`)."""
         path = Path(path)
         if path.is_dir():
             path = path / RUN_FILE
         if not path.is_file():
             raise FileNotFoundError(f"run config: {str(path)!r} does not exist")
-        data = load_yaml(path, "run config") or {}
+        data = read_config(path, "run config") or {}
         if not isinstance(data, dict):
             raise ValueError(f"run config: {str(path)!r} must hold a mapping of run settings")
-        known = {f.name for f in fields(cls)}
-        for key in data:
-            if key not in known:
-                raise ValueError(f"run config: unknown key {str(key)[:40]!r} in {path}; allowed: {', '.join(sorted(known))}")
-        if "algo" not in data:
-            raise ValueError(f"run config: {str(path)!r} lacks algo; allowed: {', '.join(ALGOS)}")
-        return cls(**data)
+        return cls.from_dict(data, str(path))
 
     def same_run(self, other: "RunConfig") -> bool:
         """Whether two configs describe the same training (for resuming safely)."""
         return self.to_dict() == other.to_dict()
-

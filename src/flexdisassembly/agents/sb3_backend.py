@@ -24,9 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.agents import hyperparams
 from flexdisassembly.agents.curve import Curve
-from flexdisassembly.agents.features import FeatureWrapper, make_features
+from flexdisassembly.observation.features import FeatureWrapper, make_features
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.agents.run_folder import (
     CHECKPOINT_DIR,
@@ -82,11 +81,6 @@ class LinearSchedule:
 TRAIN_SEED_STRIDE = 1_000
 
 
-def check_hyperparameters(algo: str, hp: dict[str, Any]) -> None:
-    """Keys and values of an SB3 agent config (the table of :mod:`flexdisassembly.agents.hyperparams`)."""
-    hyperparams.check(algo, hp, "sb3")
-
-
 def _algo_class(algo: str):
     from stable_baselines3 import DDPG, PPO, SAC
 
@@ -94,23 +88,28 @@ def _algo_class(algo: str):
 
 
 def _model_kwargs(rc: RunConfig) -> dict[str, Any]:
-    hp = dict(rc.hyperparameters)
-    kwargs: dict[str, Any] = {k: v for k, v in hp.items() if k not in HANDLED_KEYS}
-    kwargs["learning_rate"] = float(hp["learning_rate"])
-    if hp.get("learning_rate_schedule", "constant") == "linear":
-        kwargs["learning_rate"] = LinearSchedule(hp["learning_rate"])
-    kwargs["gamma"] = float(hp.get("gamma", 0.99))
-    kwargs["policy_kwargs"] = {"net_arch": list(hp.get("net_arch", [64, 64]))}
+    """SB3's constructor arguments, from the run's typed agent config (checked once, by
+    :class:`RunConfig`): the keys it holds that are SB3 arguments of the same name, as the
+    config's typed values, plus the ones this module builds (:data:`HANDLED_KEYS`)."""
+    cfg = rc.hyperparameters
+    kwargs: dict[str, Any] = {k: _sb3_value(getattr(cfg, k)) for k in cfg if k not in HANDLED_KEYS}
+    kwargs["learning_rate"] = cfg.learning_rate
+    if cfg.learning_rate_schedule == "linear":
+        kwargs["learning_rate"] = LinearSchedule(cfg.learning_rate)
+    kwargs["gamma"] = cfg.gamma
+    kwargs["policy_kwargs"] = {"net_arch": list(cfg.net_arch)}
     if "log_std_init" in kwargs:
-        kwargs["policy_kwargs"]["log_std_init"] = float(kwargs.pop("log_std_init"))
+        kwargs["policy_kwargs"]["log_std_init"] = kwargs.pop("log_std_init")
     if rc.algo == "ddpg":
         from stable_baselines3.common.noise import NormalActionNoise
 
-        sigma = float(hp.get("action_noise_std", 0.1))
-        kwargs["action_noise"] = NormalActionNoise(np.zeros(3), sigma * np.ones(3))
-    if rc.algo == "ppo" and "batch_size" in kwargs:
-        kwargs["batch_size"] = int(kwargs["batch_size"])
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(3), cfg.action_noise_std * np.ones(3))
     return kwargs
+
+
+def _sb3_value(value: Any) -> Any:
+    """A config value as SB3 takes it (``train_freq`` ``[n, unit]`` as a tuple)."""
+    return tuple(value) if isinstance(value, list) else value
 
 
 def make_training_env(rc: RunConfig, run_dir: Path | None = None, resuming: bool = False):
@@ -118,12 +117,11 @@ def make_training_env(rc: RunConfig, run_dir: Path | None = None, resuming: bool
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
 
-    n_envs = int(rc.hyperparameters.get("n_envs", 1))
+    cfg = rc.hyperparameters
     env_kwargs = {"scenario": rc.scenario_obj, **rc.task}
     monitor_dir = str(run_dir / MONITOR_DIR) if run_dir is not None else None
-    spec = rc.hyperparameters.get("features")
-    horizon = rc.task_config.horizon
-    make_features(spec, horizon)  # validate before starting processes
+    spec, horizon = cfg.features, rc.task_config.horizon
+    make_features(spec, horizon)  # the task's geometry, before starting processes
 
     def wrap(env):
         features = make_features(spec, horizon)
@@ -131,15 +129,14 @@ def make_training_env(rc: RunConfig, run_dir: Path | None = None, resuming: bool
 
     venv = make_vec_env(
         ENV_ID,
-        n_envs=n_envs,
+        n_envs=cfg.n_envs,
         seed=rc.seed * TRAIN_SEED_STRIDE,
         env_kwargs=env_kwargs,
         monitor_dir=monitor_dir,
         monitor_kwargs={"info_keywords": ("is_success",), "override_existing": not resuming},
         wrapper_class=wrap,
     )
-    normalize = bool(rc.hyperparameters.get("normalize_observations", True))
-    return VecNormalize(venv, norm_obs=normalize, norm_reward=False, gamma=float(rc.hyperparameters.get("gamma", 0.99)))
+    return VecNormalize(venv, norm_obs=cfg.normalize_observations, norm_reward=False, gamma=cfg.gamma)
 
 
 def _curve_callback(curve: Curve, run_dir: Path, rc: RunConfig, checkpoint_every: int, state: dict[str, Any]):
@@ -225,7 +222,8 @@ def train(
     run, finished or not, and a folder another process is writing.
     ``trust_checkpoint``: resume from a checkpoint whose pickles this user did not sign.
     """
-    check_hyperparameters(rc.algo, rc.hyperparameters)
+    if rc.backend != "sb3":
+        raise ValueError(f"backend: sb3_backend.train trains backend 'sb3' runs, got {rc.backend!r}")
     with folder_lock(run_dir):
         return _train_locked(rc, Path(run_dir), checkpoint_every, log_every, progress, torch_threads, callback,
                              trust_checkpoint)
@@ -279,7 +277,7 @@ def _train_locked(rc, run_dir, checkpoint_every, log_every, progress, torch_thre
     curve.tick(model.num_timesteps, force=True)
     model.save(run_dir / MODEL_FILE)
     sign(run_dir, [MODEL_FILE])
-    export_model(model, rc.algo, run_dir, rc.hyperparameters.get("features"))
+    export_model(model, rc.algo, run_dir, rc.hyperparameters.features)
     curve.save(run_dir)
     rate = (model.num_timesteps - done_steps) / wall if wall > 0 else float("nan")
     last = curve.rows[-1] if curve.rows else {}
@@ -329,7 +327,7 @@ def export_sb3_policy(run_dir: str | Path, trust: bool = False) -> Path:
         model = _algo_class(rc.algo).load(io.BytesIO(blobs[MODEL_FILE]), env=vn, device="cpu")
         save_normalizer(vn, run_dir / NORMALIZER_FILE)
         return atomic_write_bytes(run_dir / POLICY_FILE,
-                                  policy_bytes(model, rc.algo, vn, rc.hyperparameters.get("features")))
+                                  policy_bytes(model, rc.algo, vn, rc.hyperparameters.features))
     finally:
         venv.close()
 

@@ -2,9 +2,9 @@
 
 Probe three times near G (1.5 cm out), estimate the extraction direction from the force
 readings as the ``local_estimate`` agents' features do
-(:class:`~flexdisassembly.agents.features.LocalFrameEstimate`: the direction whose ``k``
+(:class:`~flexdisassembly.observation.features.LocalFrameEstimate`: the direction whose ``k``
 estimates agree), then pull out along the estimated line, going back onto it in every
-step (:func:`~flexdisassembly.agents.features.line_pull_action`); the estimate stops
+step (:func:`~flexdisassembly.observation.features.line_pull_action`); the estimate stops
 moving once the readings that fix it are in. It is the ``local_residual`` agents' base
 (their policy with a zero residual) and, alone, a second classical baseline beside
 ``force_feedback``.
@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.agents.features import LocalFrameResidual
+from flexdisassembly.observation.features import LocalFrameResidual
 from flexdisassembly.task import TaskConfig
 
 

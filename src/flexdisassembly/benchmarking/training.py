@@ -42,7 +42,7 @@ def _peak_rss_mb(who: int) -> float:
 def _phase(backend: str, configs: list[dict[str, Any]], dirs: list[str], workers: int, out_json: str) -> None:
     if backend == "jax" and workers == 1:  # one core for each backend: one XLA thread
         os.environ["XLA_FLAGS"] = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
-    rcs = [RunConfig(**c) for c in configs]
+    rcs = [RunConfig.from_dict(c) for c in configs]  # plain data across the process boundary
     start = time.perf_counter()
     if backend == "jax":
         # lazy: JAX (extra `jax`) is imported in this child, after XLA_FLAGS is set
@@ -50,7 +50,7 @@ def _phase(backend: str, configs: list[dict[str, Any]], dirs: list[str], workers
 
         results = train_seeds(rcs, dirs)
     else:
-        jobs = [TrainJob(((c, d),)) for c, d in zip(configs, dirs)]
+        jobs = [TrainJob(((rc, d),)) for rc, d in zip(rcs, dirs)]
         results = LocalExecutor(workers).map(run_job, jobs, label=f"bench sb3 {rcs[0].algo}")
         raise_failures(results)
         results = [r[0] for r in results]

@@ -3,7 +3,7 @@
 ``policy.npz`` (docs/deployment.md, "Policy file") holds the deterministic actor MLP and
 its observation statistics; its optional ``features`` entry (a JSON text of the agent
 config's ``features`` spec) names the agent-side features of
-:mod:`flexdisassembly.agents.features`. With features, the network sees the feature
+:mod:`flexdisassembly.observation.features`. With features, the network sees the feature
 vector (and ``obs_mean``/``obs_var`` are its statistics) and its action is turned back
 to the world frame by the feature object: the composition this class makes, and the
 reference the ONNX runtime is checked against.
@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.agents.features import LocalFrameHistory
+from flexdisassembly.observation.features import LocalFrameHistory
 from flexdisassembly.agents.jax_backend.policy import JaxPolicy
 from flexdisassembly.agents.policy_file import check_policy, features_spec, read_policy
 

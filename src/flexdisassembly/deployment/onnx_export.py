@@ -16,7 +16,7 @@ ONNX runtime alone:
   The layout is in the model's metadata (``flexdisassembly.state``, JSON).
 
 The features are not re-written for ONNX: their own pure formulas
-(:mod:`flexdisassembly.agents.features`) are traced with
+(:mod:`flexdisassembly.observation.features`) are traced with
 :class:`~flexdisassembly.deployment.onnx_trace.OnnxNumpy`, an array module that records
 ``onnx.helper`` nodes, in float64 as the numpy runtime computes them; the actor runs in
 float32.
@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.agents.features import make_features
+from flexdisassembly.observation.features import make_features
 from flexdisassembly.agents.jax_backend.policy import CLIP_OBS, NORM_EPS, POLICY_FILE
 from flexdisassembly.agents.policy_file import check_policy
 from flexdisassembly.agents.pretrained import resolve_run_dir

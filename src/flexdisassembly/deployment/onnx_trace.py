@@ -1,6 +1,6 @@
 """numpy's array functions over ONNX nodes: the feature formulas traced into a graph.
 
-The agents' observation features (:mod:`flexdisassembly.agents.features`) are pure
+The agents' observation features (:mod:`flexdisassembly.observation.features`) are pure
 functions of an array module ``xp`` (numpy for evaluation, jax.numpy inside the jitted
 rollout). :class:`OnnxNumpy` is a third such module: called with it, the same functions
 record ``onnx.helper`` nodes instead of computing, so an exported graph runs the

@@ -1,7 +1,7 @@
 """Which simulator runs an evaluation: ``--sim {analytic, mujoco}`` on the CLI.
 
 "Simulator" is what the episodes run on; it is not the *agent backend* (``sb3`` or
-``jax``, who trains: ``--backend``, :data:`flexdisassembly.agents.run_config.BACKENDS`).
+``jax``, who trains: ``--backend``, :data:`flexdisassembly.agents.hyperparams.BACKENDS`).
 Training always runs on the analytic task; any trained policy can be evaluated on
 either simulator. ``--env`` is the old spelling of ``--sim`` and still accepted.
 

@@ -22,13 +22,18 @@ class TrainJob:
     """Train runs that belong together: one run (SB3) or every seed of one
     (algorithm, scenario) trained in one vectorised program (JAX)."""
 
-    runs: tuple[tuple[dict[str, Any], str], ...]  # (RunConfig.to_dict(), run_dir)
+    runs: tuple[tuple[RunConfig, str], ...]  # (the typed run, parsed once where the job was planned; run_dir)
+
+    def __post_init__(self) -> None:
+        for rc, _ in self.runs:
+            if not isinstance(rc, RunConfig):
+                raise TypeError(f"runs: a TrainJob carries RunConfig objects, got {type(rc).__name__}")
 
     @property
     def name(self) -> str:
         rc, run_dir = self.runs[0]
-        seeds = f"seed {rc['seed']}" if len(self.runs) == 1 else f"{len(self.runs)} seeds"
-        return f"train {rc['algo']}/{rc['backend']} {rc['scenario']} {seeds}"
+        seeds = f"seed {rc.seed}" if len(self.runs) == 1 else f"{len(self.runs)} seeds"
+        return f"train {rc.algo}/{rc.backend} {rc.scenario} {seeds}"
 
     def finished(self) -> bool:
         return all(is_finished(d) for _, d in self.runs)
@@ -42,7 +47,7 @@ class EvalJob:
     tests: tuple[str, ...]
     episodes: int
     seed: int
-    env: str = "analytic"
+    sim: str = "analytic"  # the simulator (analytic, mujoco)
     reward: str = "adaptive"
     r_min: str | None = None  # None: the run's own R_min strategy
     keep_rollout: tuple[str, ...] = field(default_factory=tuple)  # tests whose traces are kept
@@ -53,12 +58,12 @@ class EvalJob:
 
     def cache_path(self, test: str) -> Path:
         """Where this job's metrics on ``test`` are cached (``.json``; kept traces: ``.npz``)."""
-        return cache_path(self.run_dir, test, self.episodes, seed=self.seed, env=self.env, reward=self.reward,
+        return cache_path(self.run_dir, test, self.episodes, seed=self.seed, env=self.sim, reward=self.reward,
                           r_min=self.r_min)
 
     def result(self, test: str) -> dict[str, Any] | None:
         """This job's metrics on ``test`` as it cached them; None if it has not run (or failed)."""
-        return cached_metrics(self.run_dir, test, self.episodes, seed=self.seed, env=self.env, reward=self.reward,
+        return cached_metrics(self.run_dir, test, self.episodes, seed=self.seed, env=self.sim, reward=self.reward,
                               r_min=self.r_min)
 
 
@@ -87,7 +92,7 @@ def _limit_threads() -> None:
 def run_train_job(job: TrainJob) -> list[dict[str, Any]]:
     """Train every run of ``job`` (skipping finished ones); return their results."""
     _limit_threads()
-    configs = [RunConfig(**rc) for rc, _ in job.runs]
+    configs = [rc for rc, _ in job.runs]
     dirs = [Path(d) for _, d in job.runs]
     if configs[0].backend == "jax":
         # lazy: JAX (extra `jax`) is imported after _limit_threads has set XLA_FLAGS
@@ -107,7 +112,7 @@ def run_eval_job(job: EvalJob) -> dict[str, dict[str, Any]]:
     """
     _limit_threads()
     return {
-        test: evaluate_run(job.run_dir, test, job.episodes, seed=job.seed, env=job.env, reward=job.reward,
+        test: evaluate_run(job.run_dir, test, job.episodes, seed=job.seed, env=job.sim, reward=job.reward,
                            r_min=job.r_min, keep_rollout=test in job.keep_rollout)
         for test in job.tests
     }

@@ -41,7 +41,7 @@ def _first_of_each_algo_first(jobs: list[TrainJob]) -> list[TrainJob]:
     order."""
     queues: dict[str, list[TrainJob]] = {}
     for job in jobs:
-        queues.setdefault(job.runs[0][0]["algo"], []).append(job)
+        queues.setdefault(job.runs[0][0].algo, []).append(job)
     out: list[TrainJob] = []
     while any(queues.values()):
         for q in queues.values():
@@ -111,7 +111,7 @@ class Protocol:
     def train_jobs(self, specs: list[RunSpec]) -> list[TrainJob]:
         jobs = []
         for spec in specs:
-            runs = [(self.run_config(spec, s).to_dict(), str(self.run_dir(spec, s))) for s in range(self.seeds)]
+            runs = [(self.run_config(spec, s), str(self.run_dir(spec, s))) for s in range(self.seeds)]
             if self.backend == "jax":  # every seed in one vectorised program
                 jobs.append(TrainJob(tuple(runs)))
             else:

@@ -60,7 +60,7 @@ class Sweep:
             for s in range(self.seeds):
                 rc = RunConfig(algo=algo, scenario=train, steps=self.steps, seed=s, backend=self.backend,
                                hyperparameters=dict(v.hyperparameters.get(algo, {})), task=dict(v.task))
-                runs.append((rc.to_dict(), str(self.run_dir(algo, v, train, s))))
+                runs.append((rc, str(self.run_dir(algo, v, train, s))))
             if self.backend == "jax":
                 jobs.append(TrainJob(tuple(runs)))
             else:

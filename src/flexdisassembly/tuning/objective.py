@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly.agents import train
-from flexdisassembly.agents.features import make_features
+from flexdisassembly.observation.features import make_features
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.evaluation.evaluate import evaluate_policy
 from flexdisassembly.evaluation.runs import evaluate_run, evaluation_config

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import optax
 
 from flexdisassembly.agents.jax_backend.common import flatten_params, mlp_apply, mlp_init
-from flexdisassembly.agents.jax_backend.configs import DDPGConfig
+from flexdisassembly.agents.agent_config import DDPGConfig
 from flexdisassembly.agents.jax_backend.offpolicy import OffPolicyAgent, soft_update
 
 

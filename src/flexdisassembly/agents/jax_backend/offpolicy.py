@@ -29,7 +29,7 @@ from flexdisassembly.agents.jax_backend.common import (
     stats_init,
     stats_update,
 )
-from flexdisassembly.agents.jax_backend.configs import OffPolicyConfig
+from flexdisassembly.agents.agent_config import OffPolicyConfig
 from flexdisassembly.agents.jax_backend.replay import Replay, capacity, replay_add, replay_init, replay_sample
 from flexdisassembly.envs.jax_env import EnvState, JaxExtractionEnv
 

@@ -6,7 +6,7 @@ its hidden ``activation`` (relu or tanh), how its output becomes an action (``sq
 as SB3's ``predict(deterministic=True)``), and the observation statistics
 (``obs_mean``, ``obs_var``) normalised with as in training. ``features`` (JSON, "" or
 absent for the paper observation) names the agent-side features the actor was trained
-on: they are computed here in numpy by :mod:`flexdisassembly.agents.features` (the
+on: they are computed here in numpy by :mod:`flexdisassembly.observation.features` (the
 statistics are then the feature vector's) and the action is turned back to the world
 frame by the feature object.
 """
@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.agents.features import make_features
+from flexdisassembly.observation.features import make_features
 from flexdisassembly.agents.policy_file import POLICY_KEYS, PolicyFileError, read_npz, read_policy
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.agents.run_folder import POLICY_FILE

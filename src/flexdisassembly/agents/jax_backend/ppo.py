@@ -36,7 +36,7 @@ from flexdisassembly.agents.jax_backend.common import (
     stats_init,
     stats_update,
 )
-from flexdisassembly.agents.jax_backend.configs import PPOConfig
+from flexdisassembly.agents.agent_config import PPOConfig
 from flexdisassembly.envs.jax_env import EnvState, JaxExtractionEnv
 
 

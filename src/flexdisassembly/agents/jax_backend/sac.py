@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import optax
 
 from flexdisassembly.agents.jax_backend.common import flatten_params, mlp_apply, mlp_init
-from flexdisassembly.agents.jax_backend.configs import SACConfig
+from flexdisassembly.agents.agent_config import SACConfig
 from flexdisassembly.agents.jax_backend.offpolicy import OffPolicyAgent, soft_update
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0

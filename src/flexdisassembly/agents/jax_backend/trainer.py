@@ -50,7 +50,7 @@ import numpy as np
 from flexdisassembly.agents.jax_backend.common import metrics_clear, stats_clear
 from flexdisassembly.agents.jax_backend.compile_cache import enable_compilation_cache, last_compile_s, record_compile_s
 from flexdisassembly.agents.jax_backend.ddpg import DDPG
-from flexdisassembly.agents.jax_backend.features import wrap_env
+from flexdisassembly.agents.jax_backend.feature_env import wrap_env
 from flexdisassembly.agents.jax_backend.interface import JaxAgent
 from flexdisassembly.agents.jax_backend.ppo import PPO
 from flexdisassembly.agents.jax_backend.sac import SAC

@@ -1,7 +1,7 @@
 """Agent-side observation features inside the jitted rollout.
 
 :class:`FeatureEnv` wraps :class:`~flexdisassembly.envs.jax_env.JaxExtractionEnv` so an
-agent sees the features of :mod:`flexdisassembly.agents.features` instead of the raw
+agent sees the features of :mod:`flexdisassembly.observation.features` instead of the raw
 observation: the feature buffers (``pos``, ``force``, ``psi``, ``t``) travel in the env
 state, are pushed after every step and restarted where an episode ends, and the
 policy's action is turned back to the world frame before the env steps. The feature
@@ -9,8 +9,9 @@ formulas are the numpy classes' own pure methods, called with ``jax.numpy``, so 
 SB3 path and this one compute the same features (tests/test_jax_features.py).
 
 Optional training-time sensor noise ``force_noise_rel``: the force reading the agent
-sees is multiplied by ``1 + force_noise_rel * N(0, 1)`` (the env's ``force_noise_std``
-is absolute, in N; a relative noise is what a force sensor's spec sheet gives). The
+sees is :func:`flexdisassembly.observation.noise.sensed_force`, ``F (1 + force_noise_rel
+* N(0, 1))`` (the env's ``force_noise_std`` is absolute, in N; a relative noise is what
+a force sensor's spec sheet gives). The
 reward and the true force are untouched. A range ``[lo, hi]`` draws the level once per
 episode, uniformly in it, so one policy learns both a clean and a noisy sensor (a policy
 trained on one level sees, on a cleaner sensor, inputs outside its training range:
@@ -29,9 +30,10 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from flexdisassembly.agents.features import LocalFrameHistory, check_task_geometry, make_features
-from flexdisassembly.agents.hyperparams import noise_range
+from flexdisassembly.agents.agent_config import AgentConfig
 from flexdisassembly.envs.jax_env import EnvParams, EnvState, JaxExtractionEnv
+from flexdisassembly.observation.features import LocalFrameHistory, check_task_geometry, make_features
+from flexdisassembly.observation.noise import noise_range, sensed_force
 
 
 class FeatureState(NamedTuple):
@@ -54,9 +56,8 @@ class FeatureEnv:
 
     def __init__(self, env: JaxExtractionEnv, features: LocalFrameHistory, force_noise_rel: Any = 0.0,
                  force_shaping: float = 0.0):
+        # both checked by the key table when they come from an AgentConfig (wrap_env)
         self.noise_lo, self.noise_hi = noise_range(force_noise_rel)
-        if isinstance(force_shaping, bool) or not isinstance(force_shaping, (int, float)) or not force_shaping >= 0:
-            raise ValueError(f"force_shaping: must be a number >= 0, got {force_shaping!r}")
         self.force_shaping = float(force_shaping)
         self.env = env
         self.features = features
@@ -74,8 +75,7 @@ class FeatureEnv:
     def _sensed(self, key: jax.Array, obs: jax.Array, sigma: jax.Array) -> jax.Array:
         if self.noise_hi == 0:
             return obs
-        f = obs[3] * (1.0 + sigma * jax.random.normal(key, (), jnp.float32))
-        return obs.at[3].set(jnp.maximum(f, 0.0))
+        return obs.at[3].set(sensed_force(obs[3], sigma, jax.random.normal(key, (), jnp.float32), jnp))
 
     def _start(self, obs: jax.Array, sigma: Any = 0.0) -> FeatureState:
         return FeatureState(*self.features.initial(obs, jnp), jnp.asarray(sigma, jnp.float32))
@@ -114,14 +114,14 @@ class FeatureEnv:
         return self.observe(fs), FeatureEnvState(es, fs), reward, terminated, truncated, info, self.observe(last)
 
 
-def wrap_env(env: JaxExtractionEnv, hp: dict[str, Any]) -> Any:
-    """``env`` seen through the agent config's ``features`` (itself for the paper observation)."""
-    features = make_features(hp.get("features"), env.config.horizon)
-    noise = hp.get("force_noise_rel", 0.0)
-    shaping = hp.get("force_shaping", 0.0)
+def wrap_env(env: JaxExtractionEnv, config: AgentConfig) -> Any:
+    """``env`` seen through ``config.features`` (itself for the paper observation), with the
+    config's training-time force noise and shaping (both need features)."""
+    features = make_features(config.features, env.config.horizon)
     if features is None:
-        for key, value in (("force_noise_rel", noise_range(noise)[1]), ("force_shaping", shaping)):
+        for key, value in (("force_noise_rel", noise_range(config.force_noise_rel)[1]),
+                           ("force_shaping", config.force_shaping)):
             if value:
                 raise ValueError(f"{key}: needs agent-side features (features: {{type: local_delta, ...}})")
         return env
-    return FeatureEnv(env, features, noise, shaping)
+    return FeatureEnv(env, features, config.force_noise_rel, config.force_shaping)

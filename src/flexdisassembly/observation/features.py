@@ -34,7 +34,7 @@ controller of :mod:`flexdisassembly.baselines`.
 
 Each class computes its features with pure functions of its buffers (``xp`` is
 ``numpy`` or ``jax.numpy``): the numpy classes hold the buffers of a batch of
-episodes (SB3 training, evaluation), :mod:`flexdisassembly.agents.jax_backend.features`
+episodes (SB3 training, evaluation), :mod:`flexdisassembly.agents.jax_backend.feature_env`
 carries the same buffers inside the jitted rollout. One formula, two backends.
 
 The same class serves training (wrapped around a single env, ``n = 1``) and evaluation
