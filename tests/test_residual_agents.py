@@ -63,15 +63,18 @@ def test_bad_residual_settings_are_named(spec, match):
 
 def test_training_noise_range():
     jax = pytest.importorskip("jax")
-    from flexdisassembly.agents.jax_backend.feature_env import FeatureEnv, noise_range, wrap_env
+    from flexdisassembly.agents.jax_backend.feature_env import FeatureEnv
+    from flexdisassembly.agents.run_config import RunConfig
     from flexdisassembly.envs.jax_env import JaxExtractionEnv
+    from flexdisassembly.observation.noise import noise_range
 
     assert noise_range(0.02) == (0.02, 0.02) and noise_range([0, 0.02]) == (0.0, 0.02)
     for bad in ([0.03, 0.01], "0.02", True, [0, 2], -0.1, [0.01]):
         with pytest.raises(ValueError, match=r"force_noise_rel: must be a number in \[0, 1\] or a range"):
             noise_range(bad)
-    with pytest.raises(ValueError, match="force_noise_rel: needs agent-side features"):
-        wrap_env(JaxExtractionEnv("S"), {"force_noise_rel": [0.0, 0.02]})
+    for key, value in (("force_noise_rel", [0.0, 0.02]), ("force_shaping", 0.5)):  # refused once, at the run
+        with pytest.raises(ValueError, match=f"{key}: needs agent-side features"):
+            RunConfig(algo="ppo", backend="jax", hyperparameters={key: value})
     env = FeatureEnv(JaxExtractionEnv("S"), make_features({"type": "local_delta"}), force_noise_rel=[0.0, 0.02])
     keys = jax.random.split(jax.random.PRNGKey(0), 40)
     levels = np.asarray(jax.jit(jax.vmap(env.reset))(keys)[1].feat.sigma)

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from flexdisassembly import validation
+from flexdisassembly.agents import run_config
 from flexdisassembly.agents.run_config import RunConfig, agent_config_dir
 from flexdisassembly.agents.run_folder import RESULT_FIELDS, make_result, write_result
 
@@ -25,6 +26,7 @@ def parses(monkeypatch):
         return real(text, what, source)
 
     monkeypatch.setattr(validation, "parse_yaml", counting)
+    monkeypatch.setattr(run_config, "_PARSED", {})  # this process's parses start here
     return seen
 
 

@@ -24,6 +24,7 @@ from typing import Any, ClassVar
 
 from flexdisassembly.agents import hyperparams
 from flexdisassembly.observation.features import make_features
+from flexdisassembly.observation.noise import noise_range
 
 
 def _backend_error(backend: str, key: str, allowed: str, value: Any) -> ValueError:
@@ -62,7 +63,11 @@ class AgentConfig(Mapping):
     def __post_init__(self) -> None:
         values = {f.name: getattr(self, f.name) for f in fields(self)}
         hyperparams.check_values(self.algo, values)
-        make_features(self.features)  # refuse a bad features spec by name before anything is built
+        if make_features(self.features) is None:  # a bad features spec is refused by name here
+            for key, value in (("force_noise_rel", noise_range(self.force_noise_rel)[1]),
+                               ("force_shaping", self.force_shaping)):
+                if value:
+                    raise ValueError(f"{key}: needs agent-side features (features: {{type: local_delta, ...}})")
         if "_written" not in self.__dict__:  # built directly: every field counts as written
             object.__setattr__(self, "_written", {k: copy.deepcopy(v) for k, v in values.items()})
 

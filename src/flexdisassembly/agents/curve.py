@@ -3,13 +3,17 @@
 Each row summarises the *training* episodes that finished in one logging interval:
 ``step`` (env steps so far, all parallel envs), ``episodes``, ``mean_reward`` (mean
 per-step normalised reward of those episodes, the paper's yardstick) and
-``success_rate``.
+``success_rate``. :func:`write_rows` is the one writer of the file (both backends);
+numbers are written with 6 significant digits, a row without a finished episode is
+left out.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import math
+from collections.abc import Iterable
 from pathlib import Path
 
 from flexdisassembly.agents.run_folder import CURVE_COLUMNS, CURVE_FILE
@@ -58,12 +62,7 @@ class Curve:
         return Curve(self.log_every, [r for r in self.rows if r["step"] <= step])
 
     def save(self, run_dir: str | Path) -> Path:
-        buf = io.StringIO()
-        writer = csv.DictWriter(buf, fieldnames=list(CURVE_COLUMNS))
-        writer.writeheader()
-        for row in self.rows:
-            writer.writerow(row)
-        return atomic_write_text(Path(run_dir) / CURVE_FILE, buf.getvalue())
+        return write_rows(Path(run_dir) / CURVE_FILE, [tuple(r[c] for c in CURVE_COLUMNS) for r in self.rows])
 
     @staticmethod
     def load_rows(run_dir: str | Path) -> list[dict[str, float]]:
@@ -71,4 +70,21 @@ class Curve:
         if not path.is_file():
             return []
         with path.open() as fh:
-            return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+            return [{k: float(v) if v != "" else math.nan for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+def write_rows(path: str | Path, rows: Iterable[tuple[float, float, float, float]]) -> Path:
+    """Write ``curve.csv`` at ``path``: one ``(step, episodes, mean_reward, success_rate)``
+    row per logging interval that saw a finished episode (NaN written as an empty cell)."""
+    out = io.StringIO()
+    w = csv.writer(out, lineterminator="\n")
+    w.writerow(CURVE_COLUMNS)
+    for step, episodes, mean_reward, success in rows:
+        if not episodes:  # an interval without a finished episode adds no row
+            continue
+        w.writerow([int(step), int(episodes), _num(mean_reward), _num(success)])
+    return atomic_write_text(path, out.getvalue())
+
+
+def _num(x: float) -> str:
+    return "" if not math.isfinite(x) else f"{x:.6g}"

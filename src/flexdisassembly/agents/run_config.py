@@ -20,14 +20,15 @@ from flexdisassembly import scenarios
 from flexdisassembly.agents import agent_config, hyperparams
 from flexdisassembly.agents.agent_config import AgentConfig
 from flexdisassembly.agents.hyperparams import ALGOS, BACKENDS
-from flexdisassembly.agents.run_folder import CURVE_COLUMNS, CURVE_FILE, RESULT_FILE, RUN_FILE, is_finished
+from flexdisassembly.agents.run_folder import RUN_FILE, is_finished
 from flexdisassembly.io import atomic_write_text
 from flexdisassembly.task import TaskConfig
 from flexdisassembly.validation import SEED_MAX, STEPS_MAX, check_count, load_yaml
 
-__all__ = ["ALGOS", "BACKENDS", "CURVE_COLUMNS", "CURVE_FILE", "RESULT_FILE", "RUN_FILE", "RunConfig",
-           "agent_config_dir", "agent_config_path", "default_hyperparameters", "is_finished", "read_config",
-           "shipped_agent_configs", "shipped_config_algo"]
+#: ALGOS, BACKENDS (agents.hyperparams) and is_finished (agents.run_folder) are re-exported for
+#: the callers that still import them from here.
+__all__ = ["ALGOS", "BACKENDS", "RunConfig", "agent_config_dir", "agent_config_path", "default_hyperparameters",
+           "is_finished", "read_config", "shipped_agent_configs", "shipped_config_algo"]
 
 
 def agent_config_dir() -> Path:

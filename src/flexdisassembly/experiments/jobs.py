@@ -13,7 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from flexdisassembly import agents
-from flexdisassembly.agents.run_config import RunConfig, is_finished
+from flexdisassembly.agents.run_config import RunConfig
+from flexdisassembly.agents.run_folder import is_finished
 from flexdisassembly.evaluation.runs import cache_path, cached_metrics, evaluate_run
 
 

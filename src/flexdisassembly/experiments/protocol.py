@@ -18,7 +18,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from flexdisassembly.agents.run_config import ALGOS, RunConfig, is_finished
+from flexdisassembly.agents.hyperparams import ALGOS
+from flexdisassembly.agents.run_config import RunConfig
+from flexdisassembly.agents.run_folder import is_finished
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.experiments import paper
 from flexdisassembly.experiments.executors import JobFailure, LocalExecutor

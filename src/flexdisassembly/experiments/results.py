@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly.agents.curve import Curve
-from flexdisassembly.agents.run_config import is_finished
+from flexdisassembly.agents.run_folder import is_finished
 from flexdisassembly.evaluation.runs import load_rollout
 from flexdisassembly.experiments.jobs import EvalJob
 

@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from flexdisassembly.agents.run_config import RunConfig, is_finished
+from flexdisassembly.agents.run_config import RunConfig
+from flexdisassembly.agents.run_folder import is_finished
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.evaluation.runs import aggregate, evaluate_run
 from flexdisassembly.experiments.executors import JobFailure, LocalExecutor, raise_failures

@@ -116,12 +116,6 @@ class FeatureEnv:
 
 def wrap_env(env: JaxExtractionEnv, config: AgentConfig) -> Any:
     """``env`` seen through ``config.features`` (itself for the paper observation), with the
-    config's training-time force noise and shaping (both need features)."""
+    config's training-time force noise and shaping (the config refused them without features)."""
     features = make_features(config.features, env.config.horizon)
-    if features is None:
-        for key, value in (("force_noise_rel", noise_range(config.force_noise_rel)[1]),
-                           ("force_shaping", config.force_shaping)):
-            if value:
-                raise ValueError(f"{key}: needs agent-side features (features: {{type: local_delta, ...}})")
-        return env
-    return FeatureEnv(env, features, config.force_noise_rel, config.force_shaping)
+    return env if features is None else FeatureEnv(env, features, config.force_noise_rel, config.force_shaping)

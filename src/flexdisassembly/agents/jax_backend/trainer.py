@@ -32,7 +32,6 @@ Each seed's run folder follows the contract of :mod:`flexdisassembly.agents.run_
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import io
 import json
@@ -47,6 +46,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from flexdisassembly.agents.curve import write_rows as _write_curve
 from flexdisassembly.agents.jax_backend.common import metrics_clear, stats_clear
 from flexdisassembly.agents.jax_backend.compile_cache import enable_compilation_cache, last_compile_s, record_compile_s
 from flexdisassembly.agents.jax_backend.ddpg import DDPG
@@ -293,21 +293,6 @@ def _load_checkpoint(run_dirs, state, cfgs):
         restored.append(jnp.asarray(stacked, dtype=leaf.dtype))
     curves = [[tuple(row) for row in f["curve"]] for f in files]
     return jax.tree_util.tree_unflatten(treedef, restored), chunks.pop(), curves
-
-
-def _write_curve(path: Path, rows: list[tuple]) -> None:
-    out = io.StringIO()
-    w = csv.writer(out, lineterminator="\n")
-    w.writerow(CURVE_COLUMNS)
-    for step, episodes, mean_reward, success in rows:
-        if not episodes:  # as the SB3 backend's curve: intervals without a finished episode add no row
-            continue
-        w.writerow([int(step), int(episodes), _num(mean_reward), _num(success)])
-    atomic_write_text(path, out.getvalue())
-
-
-def _num(x: float) -> str:
-    return "" if not math.isfinite(x) else f"{x:.6g}"
 
 
 def policy_kind(algo: str, normalize: bool, features: dict[str, Any] | None = None) -> dict[str, np.ndarray]:
