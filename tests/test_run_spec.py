@@ -95,6 +95,7 @@ def test_run_yaml_writes_back_the_keys_as_written(tmp_path):
     assert rc.hyperparameters.net_arch == (8,)
     written = rc.to_dict()["hyperparameters"]
     assert written["gamma"] == 1 and isinstance(written["gamma"], int) and written["net_arch"] == [8]  # as written
+    assert rc.hyperparameters == written and rc.hyperparameters != {**written, "gamma": 0.5}  # a mapping: as written
     rc.save(tmp_path)
     assert RunConfig.load(tmp_path).same_run(rc)
 

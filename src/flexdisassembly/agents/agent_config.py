@@ -31,7 +31,7 @@ def _backend_error(backend: str, key: str, allowed: str, value: Any) -> ValueErr
     return ValueError(f"hyperparameters: {key} must be {allowed} on the {backend.upper()} backend, got {value!r}")
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, kw_only=True, eq=False)
 class AgentConfig(Mapping):
     """Keys every agent reads."""
 
@@ -73,6 +73,16 @@ class AgentConfig(Mapping):
 
     def check_backend(self, backend: str) -> None:
         """Constraints of ``backend`` beyond the table's ranges (subclasses add)."""
+
+    def __eq__(self, other: object) -> bool:
+        """Another config: the same class and field values; a plain mapping: the keys as written."""
+        if isinstance(other, AgentConfig):
+            return type(self) is type(other) and all(getattr(self, f.name) == getattr(other, f.name) for f in fields(self))
+        if isinstance(other, Mapping):
+            return self._written == dict(other)
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]  # features is a mapping
 
     # -- the mapping as written ---------------------------------------------------------
     def __getitem__(self, key: str) -> Any:
@@ -127,7 +137,7 @@ def _convert(annotation: str, value: Any) -> Any:
     return copy.deepcopy(value)
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, kw_only=True, eq=False)
 class PPOConfig(AgentConfig):
     """PPO's settings (SB3 2.x PPO semantics)."""
 
@@ -153,7 +163,7 @@ class PPOConfig(AgentConfig):
     """Initial log standard deviation of the Gaussian policy (SB3's ``policy_kwargs``)."""
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, kw_only=True, eq=False)
 class OffPolicyConfig(AgentConfig):
     """Settings of the off-policy loop shared by SAC and DDPG."""
 
@@ -177,7 +187,7 @@ class OffPolicyConfig(AgentConfig):
             raise _backend_error(backend, "gradient_steps", "an integer >= 1", self.gradient_steps)
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, kw_only=True, eq=False)
 class SACConfig(OffPolicyConfig):
     """SAC's settings (SB3 2.x SAC semantics)."""
 
@@ -210,7 +220,7 @@ class SACConfig(OffPolicyConfig):
         return True, value
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, kw_only=True, eq=False)
 class DDPGConfig(OffPolicyConfig):
     """DDPG's settings (SB3 2.x DDPG semantics)."""
 
