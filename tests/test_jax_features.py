@@ -11,9 +11,9 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 from flexdisassembly.agents import RunConfig, load_policy  # noqa: E402
-from flexdisassembly.agents.features import FeatureWrapper, make_features  # noqa: E402
+from flexdisassembly.observation.features import FeatureWrapper, make_features  # noqa: E402
 from flexdisassembly.agents.jax_backend import train_seeds  # noqa: E402
-from flexdisassembly.agents.jax_backend.features import FeatureEnv, FeatureEnvState  # noqa: E402
+from flexdisassembly.agents.jax_backend.feature_env import FeatureEnv, FeatureEnvState  # noqa: E402
 from flexdisassembly.envs import FlexibleExtractionEnv  # noqa: E402
 from flexdisassembly.envs.jax_env import JaxExtractionEnv  # noqa: E402
 from flexdisassembly.evaluation import evaluate_policy  # noqa: E402
@@ -78,9 +78,9 @@ def test_jax_run_with_features_evaluates_through_numpy_policy(tmp_path):
 
 
 def test_bad_features_are_refused_by_name(tmp_path):
-    rc = RunConfig(algo="ppo", scenario="S", steps=2_048, backend="jax", hyperparameters={"features": {"type": "gru"}})
-    with pytest.raises(ValueError, match="features: unknown type 'gru'"):
-        train_seeds([rc], [tmp_path / "r"])
+    with pytest.raises(ValueError, match="features: unknown type 'gru'"):  # at the run, before anything is built
+        RunConfig(algo="ppo", scenario="S", steps=2_048, backend="jax", hyperparameters={"features": {"type": "gru"}})
+    assert not (tmp_path / "r").exists()
 
 
 def test_a_shipped_config_name_works_where_a_config_path_does():

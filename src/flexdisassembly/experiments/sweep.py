@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from flexdisassembly.agents.run_config import RunConfig, is_finished
+from flexdisassembly.agents.run_config import RunConfig
+from flexdisassembly.agents.run_folder import is_finished
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.evaluation.runs import aggregate, evaluate_run
 from flexdisassembly.experiments.executors import JobFailure, LocalExecutor, raise_failures
@@ -60,7 +61,7 @@ class Sweep:
             for s in range(self.seeds):
                 rc = RunConfig(algo=algo, scenario=train, steps=self.steps, seed=s, backend=self.backend,
                                hyperparameters=dict(v.hyperparameters.get(algo, {})), task=dict(v.task))
-                runs.append((rc.to_dict(), str(self.run_dir(algo, v, train, s))))
+                runs.append((rc, str(self.run_dir(algo, v, train, s))))
             if self.backend == "jax":
                 jobs.append(TrainJob(tuple(runs)))
             else:
