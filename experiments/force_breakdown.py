@@ -15,7 +15,7 @@ import argparse
 
 import numpy as np
 
-from flexdisassembly.agents import load_policy
+from flexdisassembly.agents import load_run_policy
 from flexdisassembly.baselines.controllers import make_controller
 from flexdisassembly.evaluation import evaluate_policy
 from flexdisassembly.evaluation.evaluate import TEST_SEED
@@ -50,7 +50,7 @@ def main() -> None:
     print(f"| element | controller | excess d < {args.split:g} m | excess d >= {args.split:g} m | mean theta while pulling (deg) |")
     print("|---|---|---|---|---|")
     for test in args.tests.split(";"):
-        for name, make in (("agent", lambda: load_policy(args.run_dir)),
+        for name, make in (("agent", lambda: load_run_policy(args.run_dir)),
                            ("force_feedback", lambda: make_controller("force_feedback", TaskConfig())),
                            ("estimate_line", lambda: make_controller("estimate_line", TaskConfig()))):
             near, far, theta = breakdown(make(), test, args.episodes, args.split)

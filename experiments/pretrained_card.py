@@ -31,7 +31,7 @@ import numpy as np
 import yaml
 
 from flexdisassembly import scenarios
-from flexdisassembly.agents import RunConfig, default_hyperparameters, is_finished, load_policy
+from flexdisassembly.agents import RunConfig, default_hyperparameters, is_finished, load_run_policy
 from flexdisassembly.agents.pretrained import CARD_FILE, pretrained_root
 from flexdisassembly.baselines.controllers import make_controller
 from flexdisassembly.envs import ENV_ID
@@ -74,7 +74,7 @@ def evaluate_all(policy_dir: Path, tests: list[scenarios.Scenario], episodes: in
                                                config=cfg)[0]
         for who in ("agent", "force_feedback"):
             for noisy in (False, True):
-                pol = load_policy(policy_dir) if who == "agent" else make_controller("force_feedback", cfg)
+                pol = load_run_policy(policy_dir) if who == "agent" else make_controller("force_feedback", cfg)
                 if noisy:
                     pol = RelativeForceNoise(pol, NOISE_REL, NOISE_SEED)
                 row[who + ("_noise" if noisy else "")] = evaluate_policy(pol, scen, episodes, seed=TEST_SEED, config=cfg)[0]
@@ -139,8 +139,8 @@ def card_text(name: str, rc: RunConfig, result: dict, res: dict, sets: dict[str,
              "## Use", "", "```bash", f"flexdis evaluate pretrained:{name} --test table2 --test heldout",
              f"flexdis render pretrained:{name} --scenario OO --out {name}.mp4",
              f"flexdis disassemble --local-planner pretrained:{name}", "```", "",
-             "```python", "from flexdisassembly.agents import load_policy",
-             f'policy = load_policy("pretrained:{name}")  # batched: policy.reset(n); actions = policy(obs, info)', "```", "",
+             "```python", "from flexdisassembly.agents import load_run_policy",
+             f'policy = load_run_policy("pretrained:{name}")  # batched: policy.reset(n); actions = policy(obs, info)', "```", "",
              "## Training", "", f"- Observation: {obs}; algorithm {rc.algo.upper()}, backend {rc.backend}.",
              f"- Command: `{train_command(rc)}`; the shipped `run.yaml` repeats it exactly: "
              f"`flexdis train --config run.yaml --out RUN_DIR`.",

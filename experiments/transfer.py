@@ -6,7 +6,7 @@
 
 Every policy meets the same elements on both simulators (episode ``i`` is seed
 ``seed + i`` on both). Agents trained on the analytic env are loaded from their run
-folders with ``flexdisassembly.agents.load_policy`` and run on the robot without
+folders with ``flexdisassembly.agents.load_run_policy`` and run on the robot without
 retraining. The Markdown table goes to stdout and, with ``--out``, replaces the section
 "Sim-to-sim transfer (analytic -> MuJoCo)" of that file (other sections are kept).
 """
@@ -28,9 +28,9 @@ def load(name: str, config):
 
     if name in CONTROLLERS:
         return name, make_controller(name, config)
-    from flexdisassembly.agents import load_policy  # the training pipeline's loader
+    from flexdisassembly.agents import load_run_policy  # the training pipeline's loader
 
-    return Path(name).name, load_policy(name)
+    return Path(name).name, load_run_policy(name)
 
 
 def evaluate(names, scenarios, episodes, seed):

@@ -32,7 +32,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("tuning", "benchmarking"),
     ("experiments",),
     ("__init__",),
-    ("planning", "evaluation", "deployment"),
+    ("planning", "evaluation"),
+    ("deployment",),  # the one name -> policy resolver, used by the planner and evaluation
     ("safety",),
     ("baselines",),  # estimate_line builds on the agents' direction estimate
     ("agents",),

@@ -60,11 +60,11 @@ def test_loading_and_evaluating_a_jax_run_imports_neither_jax_nor_torch(tmp_path
     code = textwrap.dedent(f"""
         import sys
         import flexdisassembly
-        from flexdisassembly.agents import load_policy
+        from flexdisassembly.agents import load_run_policy
         from flexdisassembly.evaluation import evaluate_policy
         from flexdisassembly.evaluation.runs import evaluate_run
         p = flexdisassembly.load_policy({str(run)!r})
-        m, _ = evaluate_policy(load_policy({str(run)!r}), "S", 4)
+        m, _ = evaluate_policy(load_run_policy({str(run)!r}), "S", 4)
         evaluate_run({str(run)!r}, "S", 4)
         from flexdisassembly.cli.main import main
         assert main(["evaluate", {str(run)!r}, "--test", "O", "--episodes", "4"]) == 0

@@ -66,10 +66,10 @@ def test_an_sb3_run_folder_is_evaluated_without_torch(tmp_path):
                           "--json", str(tmp_path / "e.json")], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stdout + res.stderr
     got = _metrics(tmp_path / "e.json", "sb3")["UO"]
-    from flexdisassembly.agents import load_policy
+    from flexdisassembly.agents import load_run_policy
 
     # here (torch installed) the same numbers, computed afresh, not read from the cache the subprocess wrote
-    expected = evaluate_policy(load_policy(run), "UO", 6, config=evaluation_config(rc))[0]
+    expected = evaluate_policy(load_run_policy(run), "UO", 6, config=evaluation_config(rc))[0]
     assert got["episodes"] == 6
     for key in ("success_rate", "mean_reward", "force_ratio_ideal"):
         assert got[key] == pytest.approx(expected[key], rel=1e-12), key

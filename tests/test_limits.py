@@ -285,7 +285,7 @@ def test_the_shield_holds_with_a_noisy_sensor(controller):
 def test_the_shield_holds_on_the_robot(policy):
     """The issue's case: behind a 150 N shield the robot reached 154.3 / 153.9 / 152.4 N."""
     pytest.importorskip("mujoco")
-    from flexdisassembly.agents import load_policy
+    from flexdisassembly.agents import load_run_policy
     from flexdisassembly.baselines import make_controller
     from flexdisassembly.envs.mujoco_env import FlexibleExtractionMujocoEnv
     from flexdisassembly.evaluation.rollout import rollout
@@ -301,7 +301,7 @@ def test_the_shield_holds_on_the_robot(policy):
         return env
 
     for scenario in ("UU", "UO", "k=800,phi=45"):
-        inner = load_policy(policy) if policy.startswith("pretrained:") else make_controller(policy, cfg)
+        inner = load_run_policy(policy) if policy.startswith("pretrained:") else make_controller(policy, cfg)
         shield = ForceShield(inner, 150.0, cfg, margin=for_simulator("mujoco", cfg))
         rollout(shield, scenario, 2, seed=1_000_000, config=cfg, make_env=robot)
     peak = max(max(f) for f in envs)  # every 20 ms tick of every episode

@@ -100,13 +100,13 @@ def test_a_bad_toml_scenario_names_the_problem(tmp_path):
     ('{"algo": 3}', "algo must be text or null"), ("[" * 100_000 + "]" * 100_000, "nests deeper than"),
 ])
 def test_a_bad_result_json_is_refused_by_name(tmp_path, capsys, text, expected):
-    from flexdisassembly.agents import load_policy
+    from flexdisassembly.agents import load_run_policy
     from trust_runs import fake_run
 
     run = fake_run(tmp_path / "run", weights="random")
     (run / "result.json").write_text(text)
     with pytest.raises(ValueError, match=expected):
-        load_policy(run)
+        load_run_policy(run)
     assert cli(["evaluate", str(run), "--episodes", "2"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "result.json" in err[0] and expected.split(" (")[0] in err[0]
@@ -185,7 +185,7 @@ _run_yaml = st.fixed_dictionaries({}, optional={
 def test_random_run_folders_give_a_policy_or_one_line(tmp_path, run, result, damage):
     import yaml
 
-    from flexdisassembly.agents import load_policy
+    from flexdisassembly.agents import load_run_policy
     from trust_runs import fake_run
 
     folder = fake_run(tmp_path / "run", weights="random")
@@ -205,7 +205,7 @@ def test_random_run_folders_give_a_policy_or_one_line(tmp_path, run, result, dam
     if damage == "truncate":
         data = (folder / "policy.npz").read_bytes()
         (folder / "policy.npz").write_bytes(data[: len(data) // 3])
-    _bounded(lambda: load_policy(folder)(np.zeros((1, 5), np.float32)))
+    _bounded(lambda: load_run_policy(folder)(np.zeros((1, 5), np.float32)))
 
 
 @settings(max_examples=80, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -280,7 +280,7 @@ def test_robust_training_on_the_jax_backend(tmp_path):
     pytest.importorskip("jax")
     import dataclasses
 
-    from flexdisassembly.agents import RunConfig, load_policy
+    from flexdisassembly.agents import RunConfig, load_run_policy
     from flexdisassembly.agents.jax_backend import train_seeds
     from flexdisassembly.agents.jax_backend.trainer import make_agent
     from flexdisassembly.agents.run_config import agent_config_path
@@ -291,5 +291,5 @@ def test_robust_training_on_the_jax_backend(tmp_path):
     env = make_agent(rc).env.env  # the JAX env under the agent's features
     assert env.config.perturbed and env.config.noise_max == 2.0
     train_seeds([rc], [tmp_path / "robust"])
-    assert load_policy(tmp_path / "robust") is not None
+    assert load_run_policy(tmp_path / "robust") is not None
     assert not evaluation_config(RunConfig.load(tmp_path / "robust")).perturbed

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import tomllib
 
-from flexdisassembly.agents import load_policy
+from flexdisassembly.agents import load_run_policy
 from flexdisassembly.agents.pretrained import (
     PretrainedError,
     card_summary,
@@ -41,7 +41,7 @@ def test_shipped_policy_is_listed_and_resolves():
 
 def test_unknown_name_lists_the_available_ones(capsys):
     with pytest.raises(PretrainedError) as info:
-        load_policy("pretrained:nope")
+        load_run_policy("pretrained:nope")
     assert str(info.value) == f"pretrained: unknown policy 'nope'; available: {', '.join(list_pretrained())}"
     assert main(["evaluate", "pretrained:nope"]) == 2
     err = capsys.readouterr().err.strip()
@@ -50,7 +50,7 @@ def test_unknown_name_lists_the_available_ones(capsys):
 
 def test_pretrained_loads_and_evaluates_without_writing_into_the_package(tmp_path):
     before = _snapshot(pretrained_root())
-    policy = load_policy(f"pretrained:{NAME}")
+    policy = load_run_policy(f"pretrained:{NAME}")
     policy.reset(2)
     a = policy(np.zeros((2, 5), dtype=np.float32), {})
     assert a.shape == (2, 3) and np.all(np.abs(a) <= 1)
@@ -63,19 +63,27 @@ def test_pretrained_loads_and_evaluates_without_writing_into_the_package(tmp_pat
     # the same numbers as evaluating the policy directly, and nothing cached in the package
     from flexdisassembly.evaluation.evaluate import evaluate_policy
 
-    direct, _ = evaluate_policy(load_policy(f"pretrained:{NAME}"), "SS", 5)
+    direct, _ = evaluate_policy(load_run_policy(f"pretrained:{NAME}"), "SS", 5)
     assert per_test["SS"]["mean_reward"] == pytest.approx(direct["mean_reward"])
     assert _snapshot(pretrained_root()) == before
 
 
 def test_render_and_local_planner_accept_pretrained():
-    from flexdisassembly.cli.cmd_render import load_policy as render_policy
+    """``render``, the door planner and ROS 2 resolve names through the one resolver."""
+    from flexdisassembly.cli import cmd_render
+    from flexdisassembly.deployment.policy import load_policy
     from flexdisassembly.planning.local_planner import make_local_planner
-    from flexdisassembly.task import TaskConfig
+    from flexdisassembly.ros2 import policy_runtime
 
-    assert render_policy(f"pretrained:{NAME}", TaskConfig()) is not None
+    assert cmd_render.load_policy is load_policy and policy_runtime.load_policy is load_policy
     lp = make_local_planner(f"pretrained:{NAME}")
-    assert lp.kind == "agent"
+    assert lp.kind == "agent" and lp.name == NAME  # the door JSON names the run folder, as before
+    obs = np.zeros((1, 5), np.float32)
+    lp.reset()
+    np.testing.assert_array_equal(lp.policy(obs), load_policy(f"pretrained:{NAME}")(obs))
+    assert make_local_planner("force_feedback").name == "force_feedback"
+    with pytest.raises(FileNotFoundError, match=r"^--local-planner: 'nowhere' is neither"):
+        make_local_planner("nowhere")
     with pytest.raises(PretrainedError, match="available"):
         make_local_planner("pretrained:nope")
 
@@ -117,7 +125,7 @@ def test_card_script_copies_only_the_needed_files_and_tabulates_every_scenario(t
     assert "2% noise" in card
     from flexdisassembly.evaluation.evaluate import evaluate_policy
 
-    m, _ = evaluate_policy(load_policy(shipped), "UU", 3)
+    m, _ = evaluate_policy(load_run_policy(shipped), "UU", 3)
     assert f"| table2 | UU | {m['success_rate']:.2f} | {m['mean_reward']:.3f} | {m['force_ratio_ideal']:.2f} |" in card
     bad = subprocess.run([sys.executable, str(ROOT / "experiments" / "pretrained_card.py"), "--run", str(tmp_path),
                           "--name", "x", "--dest", str(dest)], capture_output=True, text=True, timeout=120, check=False)

@@ -7,7 +7,7 @@ import math
 import pytest
 import yaml
 
-from flexdisassembly.agents import load_policy
+from flexdisassembly.agents import load_run_policy
 from flexdisassembly.agents.pretrained import list_pretrained, resolve_run_dir
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.agents.run_folder import (
@@ -73,7 +73,7 @@ def test_shipped_pretrained_folders_still_load(name):
     assert list(r)[: len(RESULT_FIELDS)] == list(RESULT_FIELDS)
     assert r["resumed_from"] is None and r["backend"] == "jax" and r["steps"] == raw["steps"]
     assert RunConfig.load(d).scenario == r["scenario"]
-    assert load_policy(f"pretrained:{name}") is not None
+    assert load_run_policy(f"pretrained:{name}") is not None
 
 
 def test_same_run_guard(tmp_path):

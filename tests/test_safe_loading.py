@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from flexdisassembly.agents import RunConfig, load_policy, train
+from flexdisassembly.agents import RunConfig, load_run_policy, train
 from flexdisassembly.agents.sb3_backend import export_sb3_policy
 from flexdisassembly.agents.sb3_export import (
     NumpyPolicy,
@@ -60,7 +60,7 @@ def runs(tmp_path_factory):
 def test_numpy_policy_matches_sb3_predict(runs, algo):
     d, rc = runs[algo]
     assert not (d / "vecnormalize.pkl").exists()
-    policy = load_policy(d)
+    policy = load_run_policy(d)
     assert isinstance(policy, NumpyPolicy) and policy.squash == ("clip" if algo == "ppo" else "tanh")
     model, vn = _sb3_reference(d, rc)
     obs = _observations()
@@ -76,7 +76,7 @@ def test_policy_with_features_matches_sb3_predict(tmp_path):
     spec = {"type": "local_delta", "history": 4, "clock": False}
     rc = RunConfig(algo="ppo", scenario="OO", steps=256, seed=2, hyperparameters={**TINY["ppo"], "features": spec})
     train(rc, tmp_path, progress=False)
-    policy = load_policy(tmp_path)
+    policy = load_run_policy(tmp_path)
     model, vn = _sb3_reference(tmp_path, rc)
     feats = make_features(spec, rc.task_config.horizon)
     obs = [_observations(16) for _ in range(3)]
@@ -125,10 +125,10 @@ def test_export_rewrites_the_same_policy(runs, tmp_path):
     shutil.copytree(d, copy)
     (copy / "policy.npz").unlink()
     with pytest.raises(PolicyFileError, match="policy: .* does not exist"):
-        load_policy(copy)
+        load_run_policy(copy)
     export_sb3_policy(copy)
     obs = _observations(32)
-    np.testing.assert_array_equal(load_policy(copy)(obs), load_policy(d)(obs))
+    np.testing.assert_array_equal(load_run_policy(copy)(obs), load_run_policy(d)(obs))
 
 
 @pytest.mark.parametrize("damage", ["truncate", "garbage", "drop_key", "object"])

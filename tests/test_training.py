@@ -12,7 +12,7 @@ import yaml
 
 pytest.importorskip("stable_baselines3")
 
-from flexdisassembly.agents import RunConfig, load_policy, train  # noqa: E402
+from flexdisassembly.agents import RunConfig, load_run_policy, train  # noqa: E402
 from flexdisassembly.agents.curve import Curve  # noqa: E402
 from flexdisassembly.evaluation import evaluate_policy  # noqa: E402
 
@@ -22,7 +22,7 @@ def test_tiny_training_beats_random_policy(tmp_path, algo, steps, random_policy)
     rc = RunConfig(algo=algo, scenario="S", steps=steps, seed=0)
     result = train(rc, tmp_path / algo, progress=False)
     assert result["steps"] >= steps
-    trained, _ = evaluate_policy(load_policy(tmp_path / algo), "S", 30)
+    trained, _ = evaluate_policy(load_run_policy(tmp_path / algo), "S", 30)
     random, _ = evaluate_policy(random_policy, "S", 30)
     assert trained["mean_reward"] > random["mean_reward"] + 0.3, (trained["mean_reward"], random["mean_reward"])
     # the run folder holds what the contract says
@@ -94,7 +94,7 @@ def test_shipped_configs_hold_table_1():
 def test_observation_normalisation_is_saved_and_applied(tmp_path):
     rc = RunConfig(algo="ppo", scenario="S", steps=2_048, seed=0)
     train(rc, tmp_path, progress=False)
-    policy = load_policy(tmp_path)
+    policy = load_run_policy(tmp_path)
     obs = np.array([[0.1, 0.0, 0.0, 20.0, 0.1]], dtype=np.float32)
     z = policy.normalize_obs(obs)
     assert np.all(np.abs(z) <= 10) and not np.allclose(z, obs)

@@ -231,7 +231,7 @@ DAMAGES = ["obs_mean_inf", "obs_var_nan", "obs_var_negative", "weights_nan", "ac
 @pytest.mark.parametrize("damage", DAMAGES)
 def test_every_reader_refuses_a_bad_policy_in_one_line(tmp_path, damage):
     """JAX run, SB3 run, plain .npz and ONNX export all go through one checked reader."""
-    from flexdisassembly.agents import load_policy as load_agent
+    from flexdisassembly.agents import load_run_policy as load_agent
     from flexdisassembly.agents.policy_file import PolicyFileError
     from flexdisassembly.agents.sb3_export import load_sb3_policy
     from flexdisassembly.deployment import load_policy
@@ -259,7 +259,7 @@ def test_every_reader_refuses_a_bad_policy_in_one_line(tmp_path, damage):
 
 
 def test_a_good_policy_still_reads_everywhere(tmp_path):
-    from flexdisassembly.agents import load_policy as load_agent
+    from flexdisassembly.agents import load_run_policy as load_agent
     from flexdisassembly.agents.policy_file import read_policy
 
     run = fake_run(tmp_path / "run", weights="random")

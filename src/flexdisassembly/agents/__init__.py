@@ -3,9 +3,11 @@ trained policies.
 
 * :func:`train` trains one :class:`RunConfig` into a run folder (resuming if it was
   interrupted, returning at once if it finished).
-* :func:`load_policy` turns a finished run folder into a batched, deterministic
-  policy (``reset(n)``, ``policy(obs, info) -> actions``) for
-  :mod:`flexdisassembly.evaluation`.
+* :func:`load_run_policy` turns a finished run folder (or ``pretrained:NAME``) into a
+  batched, deterministic policy (``reset(n)``, ``policy(obs, info) -> actions``) for
+  :mod:`flexdisassembly.evaluation`. Any other name (a scripted controller, a policy
+  file) is resolved by :func:`flexdisassembly.load_policy`, which uses this one for
+  run folders.
 """
 
 from __future__ import annotations
@@ -14,12 +16,11 @@ from pathlib import Path
 from typing import Any
 
 from flexdisassembly.agents import jax_backend, sb3_backend
-from flexdisassembly.agents.jax_backend.policy import JaxPolicy
+from flexdisassembly.agents.policy_file import NumpyPolicy, load_npz_policy
 from flexdisassembly.agents.pretrained import resolve_run_dir
 from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, default_hyperparameters
 from flexdisassembly.agents.run_folder import POLICY_FILE, RUN_FILE, is_finished, read_result
-from flexdisassembly.agents.sb3_backend import SB3Policy
-from flexdisassembly.agents.policy_file import read_policy
+from flexdisassembly.agents.sb3_export import load_sb3_policy
 
 
 def fastest_backend() -> str:
@@ -40,8 +41,10 @@ def train(rc: RunConfig, run_dir: str | Path, **kwargs: Any) -> dict[str, Any]:
     raise ValueError(f"backend: unknown agent backend {rc.backend!r}; allowed: {', '.join(BACKENDS)}")
 
 
-def load_policy(run_dir: str | Path):
-    """The trained policy of a finished run folder (or ``pretrained:NAME``), whatever its backend."""
+def load_run_policy(run_dir: str | Path) -> NumpyPolicy:
+    """The trained policy of a finished run folder (or ``pretrained:NAME``), whatever its
+    backend: its ``policy.npz`` played by :class:`NumpyPolicy` (SB3's runs with SB3's
+    float32 rounding), with the run's horizon for features with a clock."""
     run_dir = resolve_run_dir(run_dir)
     if not (run_dir / RUN_FILE).is_file():
         raise FileNotFoundError(f"run folder: {str(run_dir)!r} has no {RUN_FILE} (not a run folder?)")
@@ -50,12 +53,11 @@ def load_policy(run_dir: str | Path):
         raise FileNotFoundError(f"run folder: {str(run_dir)!r} is not finished (no result.json); rerun its train command")
     read_result(run_dir)  # a garbage, null or list result.json is a damaged run: one clear line
     if rc.backend == "sb3":
-        return SB3Policy(run_dir)
-
-    # the one checked reader: anything wrong with the file is one clear line
-    return JaxPolicy(read_policy(run_dir / POLICY_FILE), rc.task_config.horizon)
+        return load_sb3_policy(run_dir)
+    # unnamed: whoever shows it names it by its run folder (flexdisassembly.deployment.policy)
+    return load_npz_policy(run_dir / POLICY_FILE, rc.task_config.horizon, name="")
 
 
 __all__ = [
-    "ALGOS", "BACKENDS", "RunConfig", "default_hyperparameters", "fastest_backend", "is_finished", "load_policy", "train",
+    "ALGOS", "BACKENDS", "RunConfig", "default_hyperparameters", "fastest_backend", "is_finished", "load_run_policy", "train",
 ]

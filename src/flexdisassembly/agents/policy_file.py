@@ -1,6 +1,17 @@
-"""The one checked reader of ``policy.npz``, whatever wrote it (JAX run, SB3 run, a
-shipped folder, a plain file): every caller that plays, evaluates or exports a policy
-reads it through :func:`read_policy`.
+"""The policy-file format, ``policy.npz``, in one place: its entries, the one checked
+reader and the one numpy player, whatever wrote the file (JAX run, SB3 run, a shipped
+folder, a plain file). Both agent backends and deployment sit above this module: every
+caller that plays, evaluates or exports a policy reads it through :func:`read_policy`
+and plays it with :class:`NumpyPolicy` (no JAX, no torch).
+
+The file holds the deterministic actor as an MLP (``actor/<i>/w`` for ``x @ w``,
+``actor/<i>/b``), its hidden ``activation`` (relu or tanh), how its output becomes an
+action (``squash``: ``tanh`` for SAC's Gaussian mean and DDPG's actor, ``clip`` to
+[-1, 1] for PPO's mean, as SB3's ``predict(deterministic=True)``), the observation
+statistics (``obs_mean``, ``obs_var``) normalised with as in training, and ``features``
+(JSON, "" or absent for the paper observation): the agent-side features of
+:mod:`flexdisassembly.agents.features` the actor was trained on (the statistics are
+then the feature vector's; the action is turned back to the world frame by them).
 
 A policy file is data from anywhere, so it is checked before anything uses it: no
 pickle (``allow_pickle=False``), a size cap before decompressing, the known string
@@ -24,6 +35,10 @@ import numpy as np
 from flexdisassembly.agents.features import make_features
 from flexdisassembly.agents.hyperparams import ALGOS
 
+#: Observation normalisation as SB3's ``VecNormalize``: ``clip((obs - mean) / sqrt(var + eps), -10, 10)``,
+#: on the numpy side so that playing a policy needs no JAX (the JAX backend imports them).
+CLIP_OBS = 10.0
+NORM_EPS = 1e-8
 #: The arrays every ``policy.npz`` holds (either backend).
 POLICY_KEYS = ("algo", "activation", "squash", "normalize_observations", "obs_mean", "obs_var", "actor/0/w", "actor/0/b")
 ACTIVATIONS = ("relu", "tanh")
@@ -138,6 +153,12 @@ def _actor_layers(arrays: dict[str, np.ndarray], width: int, name: str) -> None:
 def check_policy(arrays: dict[str, np.ndarray], name: str = "policy.npz") -> dict[str, np.ndarray]:
     """``arrays`` if they are a playable policy (see the module docstring), else one
     :class:`PolicyFileError` line naming ``name`` and the entry."""
+    _checked_spec(arrays, name)
+    return arrays
+
+
+def _checked_spec(arrays: dict[str, np.ndarray], name: str) -> dict[str, Any] | None:
+    """:func:`check_policy`'s checks; returns the features spec they parsed (None: the paper's)."""
     missing = [k for k in POLICY_KEYS if k not in arrays]
     if missing:
         raise PolicyFileError(f"{name}: lacks {', '.join(missing)}")
@@ -147,16 +168,98 @@ def check_policy(arrays: dict[str, np.ndarray], name: str = "policy.npz") -> dic
     norm = arrays["normalize_observations"]
     if norm.ndim != 0 or norm.dtype.kind not in "biu" or int(norm) not in (0, 1):
         raise PolicyFileError(f"{name}: 'normalize_observations' must be true or false, got {norm.dtype} {norm.shape}")
-    dim = _input_dim(features_spec(arrays, name), name)
+    spec = features_spec(arrays, name)
+    dim = _input_dim(spec, name)
     _floats(arrays, "obs_mean", (dim,), name, 1)
     var = _floats(arrays, "obs_var", (dim,), name, 1)
     if (var < 0).any():
         raise PolicyFileError(f"{name}: 'obs_var' has negative values; allowed: >= 0")
     _actor_layers(arrays, dim, name)
-    return arrays
+    return spec
 
 
 def read_policy(path: str | Path) -> dict[str, np.ndarray]:
     """The arrays of a ``policy.npz``, read without pickle and checked (:func:`check_policy`)."""
     path = Path(path)
     return check_policy(read_npz(path, POLICY_KEYS), path.name)
+
+
+class NumpyPolicy:
+    """``reset(n)`` / ``__call__(obs (n, 5), info) -> actions (n, 3)``, deterministic, numpy
+    only: the actor of a ``policy.npz`` behind its features (if any).
+
+    Args:
+        arrays: the file's arrays; checked here (:func:`check_policy`), as a file would be.
+        horizon: episode length, for features with a clock (50, the paper's).
+        sb3_rounding: round the network input as SB3's torch policy does (float32
+            observations, float32 after normalising), so the actions match
+            ``model.predict(deterministic=True)`` to 1e-5; off: float64 throughout, as
+            the JAX backend plays it.
+        name: shown in tables and logs (None: the caller names it, e.g. by its run folder).
+    """
+
+    def __init__(self, arrays: dict[str, np.ndarray], horizon: int = 50, *, sb3_rounding: bool = False,
+                 name: str | None = None):
+        self.features_spec = _checked_spec(arrays, name or "policy.npz")  # parsed once, by the checked reader
+        self.algo = str(arrays["algo"])
+        self.activation = str(arrays["activation"])
+        self.squash = str(arrays["squash"])
+        self.normalize = bool(arrays["normalize_observations"])
+        self.layers = [{"w": np.asarray(arrays[f"actor/{i}/w"], np.float64), "b": np.asarray(arrays[f"actor/{i}/b"], np.float64)}
+                       for i in range(sum(1 for k in arrays if k.startswith("actor/")) // 2)]
+        self.obs_mean = np.asarray(arrays["obs_mean"], np.float64)
+        self.obs_var = np.asarray(arrays["obs_var"], np.float64)
+        self.features = make_features(self.features_spec, horizon)
+        self.sb3_rounding = bool(sb3_rounding)
+        self.name = name
+        self._fresh = True
+
+    @property
+    def input_dim(self) -> int:
+        """The network's input width: 5 (the paper's observation) or the feature vector's."""
+        return int(self.layers[0]["w"].shape[0])
+
+    def reset(self, n: int) -> None:
+        del n
+        self._fresh = True
+
+    def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
+        if not self.normalize:
+            return obs
+        return np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + NORM_EPS), -CLIP_OBS, CLIP_OBS)
+
+    def network_input(self, x: np.ndarray) -> np.ndarray:
+        """The normalised network input (float64; rounded through float32 with ``sb3_rounding``)."""
+        if not self.sb3_rounding:
+            return self.normalize_obs(np.asarray(x, np.float64))
+        x = self.normalize_obs(np.asarray(x, np.float32).astype(np.float64))
+        return x.astype(np.float32).astype(np.float64)
+
+    def __call__(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
+        x = np.asarray(obs, np.float64)
+        if self.features is not None:
+            x = self.features.reset(x) if self._fresh else self.features.push(x)
+            self._fresh = False
+        x = self.network_input(x)
+        for layer in self.layers[:-1]:
+            x = x @ layer["w"] + layer["b"]
+            x = np.maximum(x, 0.0) if self.activation == "relu" else np.tanh(x)
+        x = x @ self.layers[-1]["w"] + self.layers[-1]["b"]
+        a = np.tanh(x) if self.squash == "tanh" else np.clip(x, -1.0, 1.0)
+        if self.features is not None:
+            return self.features.to_world(a)
+        return a.astype(np.float32)
+
+
+def load_npz_policy(path: str | Path, horizon: int = 50, *, sb3_rounding: bool = False,
+                    name: str | None = None) -> NumpyPolicy:
+    """The :class:`NumpyPolicy` of a ``policy.npz`` file (either backend), read by
+    :func:`read_policy` (no pickle, checked); ``name`` defaults to the file's name ("": unnamed)."""
+    path = Path(path)
+    arrays = read_policy(path)
+    try:
+        return NumpyPolicy(arrays, horizon, sb3_rounding=sb3_rounding, name=path.name if name is None else name)
+    except (KeyError, ValueError, TypeError) as exc:  # incl. a features spec make_features refuses
+        if isinstance(exc, PolicyFileError):
+            raise
+        raise PolicyFileError(f"{path.name}: malformed actor or features ({exc})") from None

@@ -4,7 +4,7 @@ Each one is a finished JAX-format run folder (``run.yaml``, ``result.json``,
 ``policy.npz``) with its evaluation card (``card.md``, written by
 ``experiments/pretrained_card.py``) in ``flexdisassembly/data/pretrained/<NAME>/``.
 The text ``pretrained:NAME`` is accepted wherever a run folder is
-(:func:`flexdisassembly.agents.load_policy`, ``flexdis evaluate``, ``flexdis render``,
+(:func:`flexdisassembly.agents.load_run_policy`, ``flexdis evaluate``, ``flexdis render``,
 ``flexdis disassemble --local-planner``): :func:`resolve_run_dir` turns it into the
 folder. The package directory is read-only by contract: evaluations of a shipped
 policy are not cached (:func:`is_packaged` tells the evaluation code so).

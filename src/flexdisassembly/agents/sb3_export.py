@@ -4,8 +4,8 @@ Evaluating a run folder must never execute code from it. SB3's ``model.zip`` hol
 cloudpickle data and ``VecNormalize.save`` is a pickle, so a run folder from a stranger
 could run anything when loaded. This module writes, at the end of every SB3 run:
 
-* ``policy.npz``: the deterministic actor in the JAX backend's format
-  (:mod:`flexdisassembly.agents.jax_backend.policy`): ``actor/<i>/w`` (``x @ w``),
+* ``policy.npz``: the deterministic actor in the one policy-file format
+  (:mod:`flexdisassembly.agents.policy_file`): ``actor/<i>/w`` (``x @ w``),
   ``actor/<i>/b``, ``activation``, ``squash`` (``tanh`` for SAC's mean and DDPG's actor,
   ``clip`` for PPO's mean, as ``model.predict(deterministic=True)``), ``obs_mean``,
   ``obs_var`` and ``features`` (JSON of the agent config's features spec, ``""`` for the
@@ -14,7 +14,8 @@ could run anything when loaded. This module writes, at the end of every SB3 run:
   clip_obs, norm_obs), from which training resumes and a live VecNormalize is rebuilt.
 
 Both are read with ``np.load(allow_pickle=False)``: numbers and strings only, and
-:class:`NumpyPolicy` plays the actor with numpy alone (no torch, no JAX).
+:class:`~flexdisassembly.agents.policy_file.NumpyPolicy` plays the actor with numpy alone
+(no torch, no JAX), its input rounded as SB3 rounds it (``sb3_rounding``).
 """
 
 from __future__ import annotations
@@ -26,16 +27,12 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.agents.jax_backend.policy import JaxPolicy
-from flexdisassembly.agents.policy_file import PolicyFileError, read_npz, read_policy
+from flexdisassembly.agents.policy_file import CLIP_OBS, NORM_EPS, NumpyPolicy, PolicyFileError, load_npz_policy, read_npz
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.agents.run_folder import NORMALIZER_FILE as NORMALIZER_NPZ
 from flexdisassembly.agents.run_folder import POLICY_FILE
 from flexdisassembly.io import atomic_write_bytes
 
-#: The normalisation the numpy policy applies (SB3's VecNormalize defaults).
-NORM_EPS = 1e-8
-CLIP_OBS = 10.0
 SQUASH = {"sac": "tanh", "ddpg": "tanh", "ppo": "clip"}
 
 
@@ -155,30 +152,9 @@ def export_model(model: Any, algo: str, out_dir: str | Path, features: Any = Non
 
 
 # -- loading (numpy only) ------------------------------------------------------------------
-class NumpyPolicy(JaxPolicy):
-    """``reset(n)`` / ``__call__(obs (n, 5), info) -> actions (n, 3)``, deterministic, numpy only.
-
-    The JAX backend's policy of the same ``policy.npz`` format (features included), with
-    the network input rounded as SB3 rounds it (float32 observations, float32 after
-    normalising), so the actions match ``model.predict(deterministic=True)`` to 1e-5.
-    """
-
-    def __init__(self, arrays: dict[str, np.ndarray], name: str = "policy", horizon: int = 50):
-        super().__init__(arrays, horizon)
-        self.name = name
-
-    def network_input(self, x: np.ndarray) -> np.ndarray:
-        x = self.normalize_obs(np.asarray(x, np.float32).astype(np.float64))
-        return x.astype(np.float32).astype(np.float64)
-
-
-def load_npz_policy(path: str | Path, horizon: int = 50, name: str = "policy") -> Any:
-    """The policy of a ``policy.npz`` (either backend), checked and without pickle."""
-    return NumpyPolicy(read_policy(path), name, horizon)
-
-
-def load_sb3_policy(run_dir: str | Path) -> Any:
-    """The evaluation policy of a finished SB3 run folder: ``policy.npz`` only (no pickle)."""
+def load_sb3_policy(run_dir: str | Path) -> NumpyPolicy:
+    """The evaluation policy of a finished SB3 run folder: ``policy.npz`` only (no pickle),
+    played with SB3's float32 rounding so its actions match ``model.predict``."""
     run_dir = Path(run_dir)
     rc = RunConfig.load(run_dir)
     if not (run_dir / POLICY_FILE).is_file():
@@ -186,4 +162,5 @@ def load_sb3_policy(run_dir: str | Path) -> Any:
             f"policy: {str(run_dir / POLICY_FILE)!r} does not exist; a run trained before policy.npz existed can be "
             f"exported with flexdisassembly.agents.sb3_backend.export_sb3_policy (it unpickles model.zip: only for folders you wrote)"
         )
-    return load_npz_policy(run_dir / POLICY_FILE, rc.task_config.horizon, name=f"{rc.algo}:{run_dir.name}")
+    return load_npz_policy(run_dir / POLICY_FILE, rc.task_config.horizon, sb3_rounding=True,
+                           name=f"{rc.algo}:{run_dir.name}")

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.agents import load_policy
+from flexdisassembly.agents import load_run_policy
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.evaluation import evaluate_policy
 from flexdisassembly.experiments.executors import LocalExecutor, default_workers, raise_failures
@@ -81,7 +81,7 @@ def _evaluate(dirs: list[str], episodes: int) -> dict[str, dict[str, float]]:
     for test in BENCH_TESTS:
         sr, mr = [], []
         for d in dirs:
-            m, _ = evaluate_policy(load_policy(d), test, episodes)
+            m, _ = evaluate_policy(load_run_policy(d), test, episodes)
             sr.append(m["success_rate"])
             mr.append(m["mean_reward"])
         out[test] = {

@@ -12,7 +12,7 @@ from flexdisassembly.cli.common import (
     seed_int,
     task_settings,
 )
-from flexdisassembly.cli.shield import add_shield_option, apply_shield
+from flexdisassembly.cli.shield_option import add_shield_option, apply_shield
 from flexdisassembly.envs.simulators import add_simulator_option, simulator_factory
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
 from flexdisassembly.extras import require

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from flexdisassembly.baselines.controllers import CONTROLLERS
 from flexdisassembly.cli.common import pixels, print_table
-from flexdisassembly.cli.shield import add_shield_option
+from flexdisassembly.cli.shield_option import add_shield_option
 from flexdisassembly.extras import require, require_gl
 from flexdisassembly.io import atomic_write_json
 from flexdisassembly.planning.cell import TICK

@@ -16,13 +16,12 @@ from flexdisassembly.cli.common import (
     seed_int,
     task_settings,
 )
-from flexdisassembly.cli.policy_file import evaluate_file, file_group, split_policy_files
-from flexdisassembly.cli.shield import add_shield_option, evaluate_shielded
+from flexdisassembly.cli.shield_option import add_shield_option
 from flexdisassembly.envs.simulators import add_simulator_option
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.evaluation.metrics import THRESHOLDS_DEG
 from flexdisassembly.evaluation.cache import policy_digest
-from flexdisassembly.evaluation.runs import aggregate, config_differences, evaluate_run, family_key
+from flexdisassembly.evaluation.runs import aggregate, config_differences, evaluate_policy_file, evaluate_run, family_key
 from flexdisassembly.extras import require
 from flexdisassembly.io import atomic_write_json
 from flexdisassembly.robot.feasibility import shipped_map
@@ -41,6 +40,24 @@ def register(sub) -> None:
     add_shield_option(p)
     add_task_options(p)  # over each run's own settings; --reward: the reward used to score (adaptive)
     p.set_defaults(func=run)
+
+
+#: An exported policy (``flexdis export``), scored from the file alone.
+POLICY_FILE_SUFFIX = ".onnx"
+
+
+def split_policy_files(paths: list[str]) -> tuple[list[Path], list[str]]:
+    """``(exported .onnx files, the rest)``; a named ``.onnx`` file that is missing is one line."""
+    files = [Path(p) for p in paths if str(p).endswith(POLICY_FILE_SUFFIX)]
+    for f in files:
+        if not f.is_file():
+            raise FileNotFoundError(f"runs: {str(f)!r} does not exist (an exported policy, flexdis export)")
+    return files, [p for p in paths if not str(p).endswith(POLICY_FILE_SUFFIX)]
+
+
+def file_group(path: Path) -> str:
+    """The row label of an exported policy (one file: one sample)."""
+    return f"{path.name} (onnx)"
 
 
 def find_runs(paths: list[str]) -> list[Path]:
@@ -104,15 +121,8 @@ class Family:
 
 
 def _evaluate_one(args, run_dir: Path, tests: list, task: dict) -> dict[str, dict]:
-    out = {}
-    for test in tests:
-        if args.shield is None:
-            out[test.name] = evaluate_run(run_dir, test, args.episodes, seed=args.seed, env=args.sim, reward=args.reward,
-                                          task=task)
-        else:
-            out[test.name] = evaluate_shielded(run_dir, test, args.episodes, limit=args.shield, seed=args.seed,
-                                               env=args.sim, reward=args.reward, task=task)
-    return out
+    return {test.name: evaluate_run(run_dir, test, args.episodes, seed=args.seed, sim=args.sim, reward=args.reward,
+                                    task=task, shield=args.shield) for test in tests}
 
 
 def _legend(families: list[Family]) -> list[list]:
@@ -150,8 +160,8 @@ def run(args) -> int:
         fam.add(run_dir, rc.seed, policy_digest(run_dir), per_run[str(run_dir)])
     for path in files:  # exported policies: scored on their run's task (metadata), not cached; one row each
         fam = families.setdefault(f"file {path.resolve()}", Family(f"R{len(families) + 1}", file_group(path)))
-        per_run[str(path)] = {t.name: evaluate_file(path, t, args.episodes, seed=args.seed, env=args.sim,
-                                                    reward=args.reward, shield=args.shield, task=task) for t in tests}
+        per_run[str(path)] = {t.name: evaluate_policy_file(path, t, args.episodes, seed=args.seed, sim=args.sim,
+                                                           reward=args.reward, shield=args.shield, task=task) for t in tests}
         fam.add(path, 0, str(path.resolve()), per_run[str(path)])
     summary = {f"{fam.label} | {t.name}": fam.summary(t.name) for fam in families.values() for t in tests}
     # on the robot, elements its joints cannot hold are marked and not scored as the policy's failures

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from flexdisassembly.agents import load_policy as load_agent
-from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
+from flexdisassembly.baselines.controllers import CONTROLLERS
 from flexdisassembly.cli.common import (
     add_quiet_option,
     add_task_options,
@@ -16,7 +15,8 @@ from flexdisassembly.cli.common import (
     seed_int,
     task_settings,
 )
-from flexdisassembly.cli.shield import add_shield_option, apply_shield
+from flexdisassembly.cli.shield_option import add_shield_option, apply_shield
+from flexdisassembly.deployment.policy import load_policy
 from flexdisassembly.envs.film import film_episode
 from flexdisassembly.envs.simulators import add_simulator_option
 from flexdisassembly.extras import require, require_gl
@@ -27,7 +27,8 @@ VIDEO_SUFFIXES = (".mp4", ".gif")
 
 def register(sub) -> None:
     p = sub.add_parser("render", help="film one episode of a trained agent or a scripted controller")
-    p.add_argument("policy", help=f"a run folder (RUN_DIR), pretrained:NAME or a scripted controller ({', '.join(CONTROLLERS)})")
+    p.add_argument("policy", help=f"a run folder (RUN_DIR), pretrained:NAME, a policy file (.npz, .onnx) or a scripted "
+                                     f"controller ({', '.join(CONTROLLERS)})")
     p.add_argument("--scenario", type=scenario_arg, default=scenario_arg("S"), help="scenario text (S)")
     add_simulator_option(p, default="mujoco", help="simulator (mujoco: the robot; analytic: a top view)")
     p.add_argument("--out", type=out_path(), required=True, help="video file, .mp4 or .gif")
@@ -43,16 +44,6 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def load_policy(name: str, config):
-    """A scripted controller by name, or a trained agent from its run folder."""
-    if name in CONTROLLERS:
-        return make_controller(name, config)
-    if not (name.startswith("pretrained:") or Path(name).is_dir()):
-        raise FileNotFoundError(f"policy: {name!r} is neither a run folder, pretrained:NAME nor a controller "
-                                f"({', '.join(CONTROLLERS)})")
-    return load_agent(name)
-
-
 def run(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in VIDEO_SUFFIXES:
@@ -65,8 +56,8 @@ def run(args) -> int:
         require_gl()  # before loading the policy or the robot
 
     settings = task_settings(args)
-    policy = apply_shield(load_policy(args.policy, TaskConfig(**settings)), args, TaskConfig(**settings))
-    summary = film_episode(policy, args.scenario, out, env=args.sim, seed=args.seed, camera=args.camera,
+    policy = apply_shield(load_policy(args.policy, config=TaskConfig(**settings)), args, TaskConfig(**settings))
+    summary = film_episode(policy, args.scenario, out, sim=args.sim, seed=args.seed, camera=args.camera,
                            width=args.width, height=args.height, substeps=args.substeps, **settings)
     print(f"wrote {out} ({summary['frames']} frames, {summary['steps']} steps, success {summary['success']}, "
           f"final d {summary['final_distance']:.3f} m, theta {summary['final_theta_deg']:.1f} deg, "

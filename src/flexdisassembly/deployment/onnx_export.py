@@ -31,11 +31,10 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly.agents.features import make_features
-from flexdisassembly.agents.jax_backend.policy import CLIP_OBS, NORM_EPS, POLICY_FILE
-from flexdisassembly.agents.policy_file import check_policy
+from flexdisassembly.agents.policy_file import CLIP_OBS, NORM_EPS, check_policy, features_spec, read_policy
 from flexdisassembly.agents.pretrained import resolve_run_dir
 from flexdisassembly.agents.run_config import RunConfig, is_finished
-from flexdisassembly.deployment.npz_policy import features_spec, read_arrays
+from flexdisassembly.agents.run_folder import POLICY_FILE
 from flexdisassembly.deployment.onnx_trace import Graph, OnnxNumpy
 from flexdisassembly.extras import require
 from flexdisassembly.io import atomic_write_bytes
@@ -68,13 +67,13 @@ def policy_source(source: str | Path) -> tuple[dict[str, np.ndarray], dict[str, 
         if not npz.is_file():
             raise FileNotFoundError(f"export: {str(path)!r} has no {POLICY_FILE} (an SB3 run from before policy.npz was "
                                     "written; re-save it with flexdisassembly.agents.sb3_export)")
-        arrays = read_arrays(npz)
+        arrays = read_policy(npz)
         spec = rc.hyperparameters.get("features")
         if "features" not in arrays and spec and spec.get("type", "paper") != "paper":
             arrays["features"] = np.asarray(json.dumps(spec))
         return arrays, dict(rc.task), path.name
     if path.suffix == ".npz":
-        return read_arrays(path), {}, path.name
+        return read_policy(path), {}, path.name
     raise FileNotFoundError(f"export: {text!r} is neither a run folder, pretrained:NAME nor a policy.npz file")
 
 

@@ -1,15 +1,18 @@
-"""One policy interface for every kind of policy this project has.
+"""One policy interface for every kind of policy this project has, and the one
+name -> policy resolver: the CLI (``evaluate``, ``render``, ``disassemble``), the door
+planner's local planner and the ROS 2 controller all turn a name into a policy here.
 
 :func:`load_policy` accepts
 
 * a run folder of either backend, or ``pretrained:NAME`` (through
-  :func:`flexdisassembly.agents.load_policy`; a JAX run needs numpy only);
+  :func:`flexdisassembly.agents.load_run_policy`; numpy only);
 * a scripted controller by name (:data:`flexdisassembly.baselines.CONTROLLERS`):
   ``force_feedback`` needs nothing but the observation; ``ideal`` and ``deg45`` are
   *privileged*: they steer by the element's true extraction angle, which they read from
   ``info["phi_deg"]`` or from ``phi_deg=`` given here (on a real cell: the angle the
   door's model says);
-* a ``policy.npz`` file (:class:`~flexdisassembly.deployment.npz_policy.NpzPolicy`);
+* a ``policy.npz`` file (:class:`~flexdisassembly.agents.policy_file.NumpyPolicy`, the
+  one numpy player of the policy-file format);
 * an exported ``.onnx`` file (:class:`~flexdisassembly.deployment.onnx_policy.OnnxPolicy`,
   needs onnxruntime).
 
@@ -27,13 +30,15 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.agents import load_policy as load_agent
+from flexdisassembly.agents import load_run_policy
+from flexdisassembly.agents.policy_file import load_npz_policy
+from flexdisassembly.agents.pretrained import is_pretrained_spec, resolve_run_dir
 from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
-from flexdisassembly.deployment.npz_policy import NpzPolicy
 from flexdisassembly.deployment.onnx_policy import OnnxPolicy
 from flexdisassembly.task import TaskConfig
 
 PRIVILEGED = ("ideal", "deg45")
+__all__ = ["PRIVILEGED", "Policy", "load_policy", "run_label"]
 
 
 class Policy:
@@ -88,7 +93,8 @@ class Policy:
         return self(obs, info)
 
 
-def load_policy(spec: Any, *, config: TaskConfig | None = None, phi_deg: float | None = None) -> Policy:
+def load_policy(spec: Any, *, config: TaskConfig | None = None, phi_deg: float | None = None,
+                field: str = "policy") -> Policy:
     """The :class:`Policy` named by ``spec`` (see the module docstring for the forms).
 
     Args:
@@ -97,6 +103,8 @@ def load_policy(spec: Any, *, config: TaskConfig | None = None, phi_deg: float |
         config: task settings of scripted controllers (step size, horizon; SPEC.md's).
         phi_deg: the element's extraction angle for ``ideal``/``deg45`` (else they read
             ``info["phi_deg"]`` at every call).
+        field: the option or parameter ``spec`` came from, named in the error of a name
+            that is none of the forms (``--local-planner``, ``policy``).
     """
     if isinstance(spec, Policy):
         return spec
@@ -111,11 +119,20 @@ def load_policy(spec: Any, *, config: TaskConfig | None = None, phi_deg: float |
     if path.suffix == ".onnx":
         return Policy(OnnxPolicy(path), path.name, "onnx")
     if path.suffix == ".npz":
-        return Policy(NpzPolicy.from_file(path, cfg.horizon), path.name, "npz")
-    if not text.startswith("pretrained:") and not path.is_dir():
-        raise FileNotFoundError(f"policy: {text!r} is neither a run folder, pretrained:NAME, a .npz/.onnx file, "
+        return Policy(load_npz_policy(path, cfg.horizon), path.name, "npz")
+    if not is_pretrained_spec(text) and not path.is_dir():
+        raise FileNotFoundError(f"{field}: {text!r} is neither a run folder, pretrained:NAME, a .npz/.onnx file, "
                                 f"nor a scripted controller ({', '.join(CONTROLLERS)})")
 
-    batched = load_agent(text)  # features (if any) applied by the run's own policy, with its horizon
+    batched = load_run_policy(text)  # features (if any) applied by the run's own policy, with its horizon
     return Policy(batched, getattr(batched, "name", None) or path.name or text, "agent")
+
+
+def run_label(policy: Policy, spec: Any) -> str:
+    """How tables and the door run's JSON name ``policy`` (loaded from ``spec``): a run
+    folder by its folder's name (``pretrained:universal`` -> ``universal``; an SB3 run
+    ``algo:folder``), anything else by :attr:`Policy.name`."""
+    if policy.kind != "agent":
+        return policy.name
+    return getattr(policy.batched, "name", None) or resolve_run_dir(str(spec)).name
 

@@ -2,9 +2,9 @@
 under THESE settings, or it is not used.
 
 * The key hashes the policy file's content (SHA-256 of ``policy.npz``) with every
-  evaluation setting (test scenario text, episodes, first seed, simulator, the full task
-  config) and :data:`CACHE_VERSION`; a retrained, replaced or corrupted policy gets
-  another key, a missing one an error before any cache is read.
+  evaluation setting (test scenario text, episodes, first seed, simulator ``sim``, the
+  full task config) and :data:`CACHE_VERSION`; a retrained, replaced or corrupted policy
+  gets another key, a missing one an error before any cache is read.
 * The entry repeats the policy digest and the settings, and carries an HMAC of settings
   and metrics under this user's signing key (:func:`flexdisassembly.signing.mac`);
   :func:`read_entry` uses it only if the settings match and the HMAC verifies (a
@@ -28,7 +28,9 @@ from flexdisassembly import signing
 from flexdisassembly.agents.run_folder import POLICY_FILE
 from flexdisassembly.io import atomic_write_json, jsonable
 
-CACHE_VERSION = 2
+#: 3: the simulator's field is ``sim`` (was ``env``). An entry of version 2 has another
+#: key, so it is never found: its result is recomputed (and the old file left unread).
+CACHE_VERSION = 3
 #: The largest cache entry read (one entry is a few kB).
 MAX_ENTRY_BYTES = 1024 * 1024
 _MAC_LABEL = "flexdisassembly eval cache entry"
@@ -46,9 +48,9 @@ def policy_digest(run_dir: str | Path) -> str:
     return h.hexdigest()
 
 
-def settings(test_text: str, episodes: int, seed: int, env: str, task: dict[str, Any], digest: str) -> dict[str, Any]:
+def settings(test_text: str, episodes: int, seed: int, sim: str, task: dict[str, Any], digest: str) -> dict[str, Any]:
     return {"version": CACHE_VERSION, "policy_sha256": digest, "test": test_text, "episodes": int(episodes),
-            "seed": int(seed), "env": env, "task": task}
+            "seed": int(seed), "sim": sim, "task": task}
 
 
 def key(s: dict[str, Any]) -> str:

@@ -8,7 +8,8 @@ by the policy file's content and every setting (:mod:`flexdisassembly.evaluation
 a folder that cannot be written is evaluated uncached), so a rerun of ``reproduce`` or
 ``evaluate`` reuses them and a changed policy is evaluated afresh; shipped policies
 (``pretrained:NAME``) are evaluated afresh, never cached, so nothing is written into
-the installed package.
+the installed package. A shielded evaluation (``shield=``: the policy behind the force
+shield, :mod:`flexdisassembly.safety`) is not cached either: the cache keys plain runs.
 """
 
 from __future__ import annotations
@@ -22,16 +23,19 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly import scenarios
-from flexdisassembly.agents import load_policy
+from flexdisassembly.agents import load_run_policy
 from flexdisassembly.agents.pretrained import is_packaged, resolve_run_dir
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.agents.run_folder import EVAL_DIR
+from flexdisassembly.deployment.policy import load_policy
 from flexdisassembly.envs.simulators import simulator_factory
 from flexdisassembly.evaluation import cache as eval_cache
 from flexdisassembly.evaluation import intervals
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
 from flexdisassembly.evaluation.intervals import bootstrap_ci, iqm, rate_interval
 from flexdisassembly.physics.perturbations import LEVEL_FIELDS
+from flexdisassembly.safety import ForceShield
+from flexdisassembly.safety.margin import for_simulator
 from flexdisassembly.task import TaskConfig
 
 
@@ -55,26 +59,38 @@ def evaluation_task(run_task: dict[str, Any], reward: str = "adaptive", r_min: s
     return TaskConfig.from_kwargs(**settings)
 
 
-def _settings(run_dir: Path, test: str, episodes: int, seed: int, env: str, cfg: TaskConfig) -> dict[str, Any]:
-    return eval_cache.settings(test, episodes, seed, env, cfg.to_dict(), eval_cache.policy_digest(run_dir))
+def _settings(run_dir: Path, test: str, episodes: int, seed: int, sim: str, cfg: TaskConfig) -> dict[str, Any]:
+    return eval_cache.settings(test, episodes, seed, sim, cfg.to_dict(), eval_cache.policy_digest(run_dir))
 
 
-def cache_path(run_dir: str | Path, test: Any, episodes: int, *, seed: int = TEST_SEED, env: str = "analytic",
+def cache_path(run_dir: str | Path, test: Any, episodes: int, *, seed: int = TEST_SEED, sim: str = "analytic",
                reward: str = "adaptive", r_min: str | None = None) -> Path:
     """Where :func:`evaluate_run` caches these metrics (``.json``; traces: ``.npz``)."""
     run_dir = resolve_run_dir(run_dir)
     cfg = evaluation_config(RunConfig.load(run_dir), reward, r_min)
-    return run_dir / EVAL_DIR / f"{eval_cache.key(_settings(run_dir, scenarios.parse(test).text(), episodes, seed, env, cfg))}.json"
+    return run_dir / EVAL_DIR / f"{eval_cache.key(_settings(run_dir, scenarios.parse(test).text(), episodes, seed, sim, cfg))}.json"
 
 
-def cached_metrics(run_dir: str | Path, test: Any, episodes: int, *, seed: int = TEST_SEED, env: str = "analytic",
+def cached_metrics(run_dir: str | Path, test: Any, episodes: int, *, seed: int = TEST_SEED, sim: str = "analytic",
                    reward: str = "adaptive", r_min: str | None = None) -> dict[str, Any] | None:
     """What :func:`evaluate_run` cached for exactly these settings, or None; never evaluates
     (the tables of ``reproduce`` read the results its evaluation jobs wrote)."""
     run_dir = resolve_run_dir(run_dir)
     cfg = evaluation_config(RunConfig.load(run_dir), reward, r_min)
-    s = _settings(run_dir, scenarios.parse(test).text(), episodes, seed, env, cfg)
+    s = _settings(run_dir, scenarios.parse(test).text(), episodes, seed, sim, cfg)
     return eval_cache.read_entry(run_dir / EVAL_DIR / f"{eval_cache.key(s)}.json", s)
+
+
+def shielded_metrics(policy: Any, cfg: TaskConfig, test: Any, episodes: int, *, limit: float, seed: int = TEST_SEED,
+                     sim: str = "analytic") -> dict[str, Any]:
+    """The metrics of ``policy`` behind the force shield at ``limit`` N (with the margin
+    of the simulator ``sim``) on task ``cfg``, plus the largest force of any step
+    (``max_force``) and ``shield_limit``."""
+    shielded = ForceShield(policy, limit, cfg, margin=for_simulator(sim, cfg))
+    metrics, ro = evaluate_policy(shielded, test, episodes, seed=seed, config=cfg, make_env=simulator_factory(sim))
+    metrics["max_force"] = float(ro.force.max())
+    metrics["shield_limit"] = float(limit)
+    return metrics
 
 
 def evaluate_run(
@@ -83,31 +99,38 @@ def evaluate_run(
     episodes: int = 100,
     *,
     seed: int = TEST_SEED,
-    env: str = "analytic",
+    sim: str = "analytic",
     reward: str = "adaptive",
     r_min: str | None = None,
     keep_rollout: bool = False,
     policy: Any = None,
     task: dict[str, Any] | None = None,
+    shield: float | None = None,
 ) -> dict[str, Any]:
     """Metrics of one finished run (or ``pretrained:NAME``) on one test scenario (cached,
-    except for shipped policies). ``env``: the simulator, ``analytic`` or ``mujoco``
-    (:mod:`flexdisassembly.envs.simulators`), whatever agent backend trained the run;
-    ``task``: task settings over the run's (the cache key holds the resulting config)."""
+    except for shipped policies and shielded evaluations). ``sim``: the simulator,
+    ``analytic`` or ``mujoco`` (:mod:`flexdisassembly.envs.simulators`), whatever agent
+    backend trained the run; ``task``: task settings over the run's (the cache key holds
+    the resulting config); ``shield``: a force limit in N, to score the policy behind the
+    force shield (:func:`shielded_metrics`: adds ``max_force`` and ``shield_limit``)."""
     run_dir = resolve_run_dir(run_dir)
     rc = RunConfig.load(run_dir)
     scen = scenarios.parse(test)
     cfg = evaluation_config(rc, reward, r_min, task)
     own = policy is None
-    policy = policy or load_policy(run_dir)  # first: a missing or broken policy is an error, never a cache hit
+    policy = policy or load_run_policy(run_dir)  # first: a missing or broken policy is an error, never a cache hit
+    if shield is not None:
+        if keep_rollout:
+            raise ValueError("keep_rollout: a shielded evaluation is not cached, so it keeps no rollout; drop shield")
+        return shielded_metrics(policy, cfg, scen, episodes, limit=shield, seed=seed, sim=sim)
     if is_packaged(run_dir):
         if keep_rollout:
             raise ValueError(f"keep_rollout: {str(run_dir)!r} is a shipped policy (read-only); copy it to a run folder first")
-        return evaluate_policy(policy, scen, episodes, seed=seed, config=cfg, make_env=simulator_factory(env))[0]
-    make_env = simulator_factory(env)
+        return evaluate_policy(policy, scen, episodes, seed=seed, config=cfg, make_env=simulator_factory(sim))[0]
+    make_env = simulator_factory(sim)
     if not own:  # a policy object from the caller: its identity is unknown, nothing is cached
         return evaluate_policy(policy, scen, episodes, seed=seed, config=cfg, make_env=make_env)[0]
-    s = _settings(run_dir, scen.text(), episodes, seed, env, cfg)
+    s = _settings(run_dir, scen.text(), episodes, seed, sim, cfg)
     cache = run_dir / EVAL_DIR / f"{eval_cache.key(s)}.json"
     rollout_file = cache.with_suffix(".npz")
     cached = eval_cache.read_entry(cache, s)
@@ -115,7 +138,7 @@ def evaluate_run(
         return cached
     metrics, ro = evaluate_policy(policy, scen, episodes, seed=seed, config=cfg, make_env=make_env)
     about = {"run": str(run_dir), "test": scen.name, "test_text": scen.text(), "episodes": episodes, "seed": seed,
-             "env": env, "task": cfg.to_dict()}
+             "sim": sim, "task": cfg.to_dict()}
     try:  # the traces first: an entry that exists vouches for them
         if keep_rollout:
             cache.parent.mkdir(parents=True, exist_ok=True)
@@ -124,6 +147,21 @@ def evaluate_run(
         pass  # unwritable folder: write_entry below fails the same way and says so
     eval_cache.write_entry(cache, s, metrics, about)
     return metrics
+
+
+def evaluate_policy_file(path: str | Path, test: Any, episodes: int, *, seed: int = TEST_SEED, sim: str = "analytic",
+                         reward: str = "adaptive", shield: float | None = None,
+                         task: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Metrics of an exported ``.onnx`` policy on ``test`` (not cached: there is no run
+    folder to keep them in). The file carries its run's task settings (metadata
+    ``flexdisassembly.task``, written by ``flexdis export``), so it is scored on the task
+    its run folder would be, with the evaluation's reward and ``task`` settings
+    (:func:`evaluation_task`); ``shield`` as in :func:`evaluate_run`."""
+    policy = load_policy(path)
+    cfg = evaluation_task(policy.batched.task, reward, task=task)
+    if shield is not None:
+        return shielded_metrics(policy, cfg, test, episodes, limit=shield, seed=seed, sim=sim)
+    return evaluate_policy(policy, test, episodes, seed=seed, config=cfg, make_env=simulator_factory(sim))[0]
 
 
 def family_key(rc: RunConfig) -> str:

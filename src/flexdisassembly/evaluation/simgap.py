@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from flexdisassembly import scenarios
-from flexdisassembly.agents import load_policy
+from flexdisassembly.agents import load_run_policy
 from flexdisassembly.agents.pretrained import resolve_run_dir
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
@@ -85,7 +85,7 @@ def controller_factory(spec: str) -> Callable[[dict[str, Any]], tuple[Any, TaskC
         return scripted
     run_dir = resolve_run_dir(spec)
     rc = RunConfig.load(run_dir)
-    policy = load_policy(run_dir)
+    policy = load_run_policy(run_dir)
     clean = {name: getattr(TaskConfig(), name) for name in LEVEL_FIELDS}
     return lambda task: (policy, evaluation_config(rc, task={**clean, **task}))
 

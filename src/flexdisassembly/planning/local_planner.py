@@ -1,11 +1,12 @@
 """Local planners: what extracts the seal at one grasp point.
 
-The same policies as the analytic env, unchanged: a trained agent (a run folder of either
-backend, through :func:`flexdisassembly.agents.load_policy`) or a scripted controller
-(:func:`flexdisassembly.baselines.make_controller`: ``ideal``, ``force_feedback``,
-``deg45``). They see ``[ex, ey, ez, F, d]`` in the point's local frame and answer a
-normalised displacement in that frame; the privileged ``ideal`` reads the point's
-configured direction from ``info["phi_deg"]``.
+The same policies as the analytic env, unchanged, named as everywhere else and resolved
+by the one resolver (:func:`flexdisassembly.deployment.policy.load_policy`): a trained
+agent (a run folder of either backend, ``pretrained:NAME``), a scripted controller
+(``ideal``, ``force_feedback``, ``deg45``, ``estimate_line``) or a policy file. They see
+``[ex, ey, ez, F, d]`` in the point's local frame and answer a normalised displacement in
+that frame; the privileged ``ideal`` reads the point's configured direction from
+``info["phi_deg"]``.
 """
 
 from __future__ import annotations
@@ -14,9 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.agents import load_policy
-from flexdisassembly.agents.pretrained import resolve_run_dir
-from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
+from flexdisassembly.deployment.policy import load_policy, run_label
 from flexdisassembly.task import TaskConfig
 
 
@@ -27,7 +26,7 @@ class LocalPlanner:
     Args:
         policy: the batched policy.
         name: shown in tables and the JSON.
-        kind: ``"scripted"`` or ``"agent"``.
+        kind: ``"scripted"``, ``"agent"``, ``"npz"`` or ``"onnx"`` (:class:`~flexdisassembly.deployment.policy.Policy`'s).
     """
 
     def __init__(self, policy: Any, name: str, kind: str):
@@ -45,16 +44,10 @@ class LocalPlanner:
 
 
 def make_local_planner(spec: str, task: TaskConfig | None = None) -> LocalPlanner:
-    """``ideal``, ``force_feedback``, ``deg45``, a run folder (RUN_DIR) or ``pretrained:NAME``."""
-    task = task or TaskConfig()
-    if spec in CONTROLLERS:
-        return LocalPlanner(make_controller(spec, task), spec, "scripted")
-    path = resolve_run_dir(spec)
-    if not path.is_dir():
-        raise FileNotFoundError(f"--local-planner: {spec!r} is neither a run folder, pretrained:NAME nor a scripted "
-                                f"controller ({', '.join(CONTROLLERS)})")
-    policy = load_policy(path)
-    return LocalPlanner(policy, getattr(policy, "name", path.name), "agent")
+    """``ideal``, ``force_feedback``, ``deg45``, ``estimate_line``, a run folder (RUN_DIR),
+    ``pretrained:NAME`` or a policy file (``.npz``, ``.onnx``)."""
+    policy = load_policy(spec, config=task or TaskConfig(), field="--local-planner")
+    return LocalPlanner(policy, run_label(policy, spec), policy.kind)
 
 
 __all__ = ["LocalPlanner", "make_local_planner"]

@@ -3,8 +3,8 @@ in one ``jax.jit``-compiled, ``jax.vmap``-ed program (docs/agents.md, "JAX backe
 
 * :func:`train_seeds` trains a group of run configs (identical except seed) and writes
   each seed's run folder (``run.yaml``, ``policy.npz``, ``curve.csv``, ``result.json``);
-* :func:`load_jax_policy` returns the batched policy adapter of a finished run that the
-  shared evaluation code (:mod:`flexdisassembly.evaluation`) rolls out.
+* the runs it writes are played, as SB3's, by the one numpy player of the policy file
+  (:class:`flexdisassembly.agents.policy_file.NumpyPolicy`).
 
 Loading and evaluating a trained policy needs numpy only: the trainer (and with it JAX)
 is imported on first use of :func:`train_seeds`, not when this package is imported.
@@ -14,7 +14,6 @@ from typing import Any
 
 # First, before anything imports jax: it quiets XLA's C++ log of compilation-cache loads.
 from flexdisassembly.agents.jax_backend import compile_cache  # noqa: F401  # isort: skip
-from flexdisassembly.agents.jax_backend.policy import JaxPolicy, load_jax_policy
 
 
 def __getattr__(name: str) -> Any:
@@ -26,4 +25,4 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["JaxPolicy", "load_jax_policy", "train_seeds"]
+__all__ = ["train_seeds"]

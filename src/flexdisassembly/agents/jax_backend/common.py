@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from flexdisassembly.agents.jax_backend.policy import CLIP_OBS, NORM_EPS  # defined on the numpy side
+from flexdisassembly.agents.policy_file import CLIP_OBS, NORM_EPS  # defined on the numpy side
 
 RMS_EPS = 1e-4
 
