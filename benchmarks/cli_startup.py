@@ -6,10 +6,11 @@ SRC_A and SRC_B are ``src`` folders (e.g. this checkout's and one from
 ``git archive <commit> src | tar -x -C DIR``). For each case, a fresh interpreter with
 ``PYTHONPATH=SRC`` runs it; A and B alternate, so machine load hits both alike. Prints
 the median and minimum wall time per case and B's median over A's, then, per tree, how
-many modules each case leaves in ``sys.modules`` and which heavy optional packages
+many modules each case leaves in ``sys.modules`` (and how many of them are the
+package's) and which heavy optional packages
 (none expected: each command imports them when it runs).
 
-Cases: ``import flexdisassembly``; ``flexdis --help`` (builds every command's parser);
+Cases: ``import flexdisassembly``; ``import flexdisassembly.physics.force``; ``flexdis --help`` (builds every command's parser);
 ``flexdis pretrained`` (the same, then lists the shipped agents).
 """
 
@@ -25,10 +26,12 @@ import time
 HEAVY = ("jax", "torch", "mujoco", "matplotlib", "stable_baselines3", "optuna", "ray", "rclpy", "onnx", "onnxruntime")
 CASES = {
     "import flexdisassembly": "import flexdisassembly",
+    "import ...physics.force": "import flexdisassembly.physics.force",
     "flexdis --help": "from flexdisassembly.cli.main import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass",
     "flexdis pretrained": "from flexdisassembly.cli.main import main\nmain(['pretrained'])",
 }
-REPORT = "\nimport sys\nprint(len(sys.modules), ' '.join(sorted(m for m in %r if m in sys.modules)), file=sys.stderr)"
+REPORT = ("\nimport sys\nprint(len(sys.modules), len([m for m in sys.modules if m.split('.')[0] == 'flexdisassembly']), "
+          "' '.join(sorted(m for m in %r if m in sys.modules)), file=sys.stderr)")
 
 
 def _run(code: str, src: str) -> subprocess.CompletedProcess:
@@ -60,8 +63,8 @@ def main() -> None:
         print(f"{case:24s} {cells}  B/A {med['B'] / med['A']:.2f}")
     for case, code in CASES.items():
         for s, src in srcs.items():
-            n, _, heavy = _run(code + REPORT % (HEAVY,), src).stderr.strip().splitlines()[-1].partition(" ")
-            print(f"{case:24s} {s}: {n} modules, heavy: {heavy or 'none'}")
+            n, own, *heavy = _run(code + REPORT % (HEAVY,), src).stderr.strip().splitlines()[-1].split(" ")
+            print(f"{case:24s} {s}: {n} modules ({own} of the package), heavy: {' '.join(heavy).strip() or 'none'}")
 
 
 if __name__ == "__main__":

@@ -13,10 +13,9 @@ pytest.importorskip("onnxruntime")
 from policy_files import fake_jax_run, random_policy_arrays, recorded_observations, write_npz
 
 from flexdisassembly.agents.features import make_features
-from flexdisassembly.agents.jax_backend.policy import JaxPolicy
+from flexdisassembly.agents.policy_file import NumpyPolicy, load_npz_policy
 from flexdisassembly.cli.main import main
 from flexdisassembly.deployment import load_policy
-from flexdisassembly.deployment.npz_policy import NpzPolicy
 from flexdisassembly.deployment.onnx_policy import OnnxPolicy
 
 TOL = 1e-5
@@ -36,7 +35,7 @@ def test_trained_jax_run_exports_and_onnxruntime_alone_reproduces_it(tmp_path):
     train(RunConfig(algo="ppo", scenario="S", steps=4_096, seed=0, backend="jax"), run, log_every=10_000)
     out = tmp_path / "ppo.onnx"
     assert main(["export", str(run), "--out", str(out)]) == 0
-    reference = load_policy(run)  # the training backend's policy (JaxPolicy)
+    reference = load_policy(run)  # the run's policy, as evaluation plays it (NumpyPolicy)
     obs = recorded_observations(reference, "O", 16)
     expected = _replay(reference, obs)
     np.save(tmp_path / "obs.npy", obs.reshape(-1, 5))
@@ -67,12 +66,12 @@ def test_graph_with_features_matches_the_numpy_policy_composed_by_hand(tmp_path,
     assert main(["export", str(npz), "--out", str(out)]) == 0
     onnx_policy = OnnxPolicy(out)
     assert onnx_policy.input_dim == 5 and onnx_policy.spec == features  # the raw observation: features in the graph
-    obs = recorded_observations(NpzPolicy.from_file(npz), "UO", 12)
+    obs = recorded_observations(load_npz_policy(npz), "UO", 12)
 
-    class ByHand:  # JaxPolicy + the feature classes, composed as training composes them
+    class ByHand:  # the player's MLP alone + the feature classes, composed as training composes them
         def __init__(self):
-            bare = {k: v for k, v in arrays.items() if k != "features"}  # JaxPolicy alone would apply them
-            self.net, self.feat = JaxPolicy(bare), make_features(features)
+            self.net, self.feat = NumpyPolicy(arrays), make_features(features)
+            self.net.features = None  # the MLP alone: the features are composed here
 
         def reset(self, n):
             self.t = 0
@@ -88,8 +87,8 @@ def test_graph_with_features_matches_the_numpy_policy_composed_by_hand(tmp_path,
     got = _replay(onnx_policy, obs)
     assert np.abs(got - expected).max() <= TOL
     assert np.abs(expected).max() > 0.1  # not a degenerate all-zero policy
-    # the file's own policy (JaxPolicy applying its features) = the composition by hand, up to float32 rounding
-    np.testing.assert_allclose(_replay(NpzPolicy.from_file(npz), obs), expected, rtol=0, atol=1e-6)
+    # the file's own policy (NumpyPolicy applying its features) = the composition by hand, up to float32 rounding
+    np.testing.assert_allclose(_replay(load_npz_policy(npz), obs), expected, rtol=0, atol=1e-6)
 
 
 def test_export_refuses_bad_input_by_name(tmp_path, capsys):

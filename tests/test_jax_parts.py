@@ -16,7 +16,7 @@ import jax.numpy as jnp
 from flexdisassembly.agents.jax_backend.common import mlp_apply, mlp_init, normalize, rms_init, rms_update
 from flexdisassembly.agents.jax_backend.configs import DDPGConfig, PPOConfig, SACConfig
 from flexdisassembly.agents.jax_backend.interface import JaxAgent
-from flexdisassembly.agents.jax_backend.policy import PolicyFileError, load_jax_policy
+from flexdisassembly.agents.policy_file import PolicyFileError, load_npz_policy
 from flexdisassembly.agents.jax_backend.ppo import bootstrap_timeouts, gae
 from flexdisassembly.agents.jax_backend.replay import capacity, replay_add, replay_init, replay_sample
 from flexdisassembly.agents.jax_backend.trainer import POLICY_FILE, make_agent, save_policy
@@ -179,7 +179,7 @@ def test_saved_policy_loads_and_acts_as_the_trained_actor(tmp_path, algo):
     state = state._replace(rms=rms_update(state.rms, jax.random.normal(jax.random.PRNGKey(1), (16, 5)) * 3.0 + 1.0))
     arrays = jax.device_get(agent.policy(state))
     save_policy(tmp_path / POLICY_FILE, algo, arrays, agent.normalize_obs)
-    policy = load_jax_policy(tmp_path, horizon=50)
+    policy = load_npz_policy(tmp_path / POLICY_FILE, 50)
     assert policy.algo == algo and policy.normalize is True
 
     obs = np.asarray(jax.random.normal(jax.random.PRNGKey(2), (32, 5)) * 4.0, np.float32)
@@ -203,13 +203,13 @@ def test_saved_policy_loads_and_acts_as_the_trained_actor(tmp_path, algo):
 
 def test_policy_loader_refuses_bad_files_with_one_line(tmp_path):
     with pytest.raises(PolicyFileError, match=r"^policy\.npz: .* does not exist \(is the run finished\?\)$"):
-        load_jax_policy(tmp_path)
+        load_npz_policy(tmp_path / POLICY_FILE)
     (tmp_path / POLICY_FILE).write_bytes(b"PK\x03\x04 truncated")
     with pytest.raises(PolicyFileError, match=r"^policy\.npz: .* is not a readable npz file"):
-        load_jax_policy(tmp_path)
+        load_npz_policy(tmp_path / POLICY_FILE)
     np.savez(tmp_path / POLICY_FILE, algo=np.asarray("ppo"), activation=np.asarray("tanh"))
     with pytest.raises(PolicyFileError, match=r"lacks squash, normalize_observations, obs_mean"):
-        load_jax_policy(tmp_path)
+        load_npz_policy(tmp_path / POLICY_FILE)
     layers = mlp_init(jax.random.PRNGKey(0), [5, 4, 3], "orthogonal")
     good = {"actor/0/w": layers[0]["w"], "actor/0/b": layers[0]["b"], "actor/1/w": layers[1]["w"],
             "actor/1/b": layers[1]["b"], "obs_mean": np.zeros(5), "obs_var": np.ones(5)}
@@ -219,7 +219,7 @@ def test_policy_loader_refuses_bad_files_with_one_line(tmp_path):
     arrays["features"] = np.asarray(json.dumps({"type": "gru"}))
     np.savez(tmp_path / POLICY_FILE, **arrays)
     with pytest.raises(PolicyFileError, match=r"^policy\.npz: malformed actor or features \(features: unknown type 'gru'"):
-        load_jax_policy(tmp_path)
+        load_npz_policy(tmp_path / POLICY_FILE)
 
 
 # -- configs and the interface ----------------------------------------------------------------------

@@ -176,7 +176,7 @@ def _policy_file(path, w0, mean):
     ((7, 3), 5, r"expected actor/0/w of shape \(5, n\)"),
 ])
 def test_a_wrong_shape_policy_says_which_shape_it_expected(w0, mean, message, tmp_path):
-    from flexdisassembly.agents.sb3_export import load_npz_policy
+    from flexdisassembly.agents.policy_file import load_npz_policy
 
     with pytest.raises(ValueError, match=message):
         load_npz_policy(_policy_file(tmp_path / "policy.npz", w0, mean))

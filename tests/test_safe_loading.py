@@ -14,12 +14,8 @@ pytest.importorskip("stable_baselines3")
 
 from flexdisassembly.agents import RunConfig, load_run_policy, train
 from flexdisassembly.agents.sb3_backend import export_sb3_policy
-from flexdisassembly.agents.sb3_export import (
-    NumpyPolicy,
-    PolicyFileError,
-    load_normalizer,
-    load_npz_policy,
-)
+from flexdisassembly.agents.policy_file import NumpyPolicy, PolicyFileError, load_npz_policy
+from flexdisassembly.agents.sb3_export import load_normalizer
 
 TINY = {
     "sac": {"n_envs": 2, "learning_starts": 100, "batch_size": 32},
@@ -62,6 +58,7 @@ def test_numpy_policy_matches_sb3_predict(runs, algo):
     assert not (d / "vecnormalize.pkl").exists()
     policy = load_run_policy(d)
     assert isinstance(policy, NumpyPolicy) and policy.squash == ("clip" if algo == "ppo" else "tanh")
+    assert policy.sb3_rounding and policy.name == f"{algo}:{d.name}"
     model, vn = _sb3_reference(d, rc)
     obs = _observations()
     ref, _ = model.predict(vn.normalize_obs(obs), deterministic=True)
