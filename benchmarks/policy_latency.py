@@ -8,7 +8,7 @@ local_residual features with their direction estimate; random weights: latency d
 depend on the values),
 times ``act(obs)`` for ONE observation, the call a robot's control loop makes, through
 
-* ``numpy``: :class:`flexdisassembly.deployment.npz_policy.NpzPolicy` (the project's
+* ``numpy``: :class:`flexdisassembly.agents.policy_file.NumpyPolicy` (the project's
   numpy policy, float64);
 * ``onnxruntime``: :class:`flexdisassembly.deployment.onnx_policy.OnnxPolicy` on the
   exported graph (one intra-op thread), which holds the whole policy, features and state;

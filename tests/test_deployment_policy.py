@@ -75,3 +75,38 @@ def test_loading_and_evaluating_a_jax_run_imports_neither_jax_nor_torch(tmp_path
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stdout + out.stderr
     assert "IMPORTED []" in out.stdout
+
+
+# -- the one numpy player and the one resolver ---------------------------------------------------
+def test_one_numpy_player_plays_every_policy_file_and_sb3_rounding_is_a_flag(tmp_path):
+    """JAX run, SB3 run and a plain .npz are all played by agents.policy_file.NumpyPolicy; an
+    SB3 run's differs only by rounding the network input through float32, as SB3's torch does."""
+    from flexdisassembly.agents import load_run_policy
+    from flexdisassembly.agents.policy_file import NumpyPolicy
+
+    arrays = random_policy_arrays(seed=5)
+    jax_run = fake_jax_run(tmp_path / "jax", arrays)
+    sb3_run = fake_jax_run(tmp_path / "sb3", arrays)
+    (sb3_run / "run.yaml").write_text((sb3_run / "run.yaml").read_text().replace("backend: jax", "backend: sb3"))
+    plain = flexdisassembly.load_policy(write_npz(tmp_path / "p.npz", arrays)).batched
+    players = [load_run_policy(jax_run), load_run_policy(sb3_run), plain]
+    assert all(type(p) is NumpyPolicy for p in players)
+    assert [p.sb3_rounding for p in players] == [False, True, False] and players[1].name == "ppo:sb3"
+
+    obs = np.random.default_rng(1).uniform(-0.2, 0.3, (64, 5)) * [1, 1, 1, 400, 1]
+    x32 = ((obs.astype(np.float32).astype(np.float64) - arrays["obs_mean"]) / np.sqrt(arrays["obs_var"] + 1e-8))
+    x64 = (obs - arrays["obs_mean"]) / np.sqrt(arrays["obs_var"] + 1e-8)
+    for p, x in ((players[0], x64), (players[1], x32.astype(np.float32).astype(np.float64))):
+        np.testing.assert_array_equal(p.network_input(obs), np.clip(x, -10, 10))
+    assert np.abs(players[1].network_input(obs) - players[0].network_input(obs)).max() > 0  # the flag does something
+
+
+def test_the_resolver_names_the_field_and_labels_runs_by_folder(tmp_path):
+    from flexdisassembly.deployment.policy import load_policy, run_label
+
+    run = fake_jax_run(tmp_path / "my-run", random_policy_arrays(seed=2))
+    p = load_policy(str(run))
+    assert p.kind == "agent" and p.name == "my-run" and run_label(p, str(run)) == "my-run"
+    assert run_label(load_policy("ideal"), "ideal") == "ideal"
+    with pytest.raises(FileNotFoundError, match=r"^--local-planner: 'nowhere' is neither a run folder"):
+        load_policy("nowhere", field="--local-planner")

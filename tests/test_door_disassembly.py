@@ -178,7 +178,7 @@ def test_cli_disassemble_exits_1_when_points_are_left_and_keeps_the_results(tmp_
 
 def test_cli_disassemble_refuses_bad_input(capsys):
     assert cli(["disassemble", "--door", "small", "--local-planner", "no-such-run"]) == 2
-    assert "neither a run folder, pretrained:NAME nor a scripted controller" in capsys.readouterr().err
+    assert "--local-planner: 'no-such-run' is neither a run folder, pretrained:NAME" in capsys.readouterr().err
     assert cli(["disassemble", "--door", "small", "--local-planner", "ideal", "--video", "x.avi"]) == 2
     assert "--video" in capsys.readouterr().err
 

@@ -160,4 +160,4 @@ def test_render_command_rejects_bad_input(tmp_path, capsys):
     assert cli(["render", "ideal", "--out", str(tmp_path / "x.avi")]) == 2
     assert "--out" in capsys.readouterr().err
     assert cli(["render", str(tmp_path / "nope"), "--out", str(tmp_path / "x.gif")]) == 2
-    assert "neither a run folder, pretrained:NAME nor a controller" in capsys.readouterr().err
+    assert "is neither a run folder, pretrained:NAME" in capsys.readouterr().err

@@ -101,3 +101,25 @@ def test_render_and_disassemble_take_the_shield():
     parser = build_parser()
     assert parser.parse_args(["render", "ideal", "--out", "x.gif", "--shield", "600"]).shield == 600
     assert parser.parse_args(["disassemble", "--local-planner", "ideal", "--shield", "250"]).shield == 250
+
+
+def test_evaluate_run_shield_is_the_shielded_policy_uncached(tmp_path):
+    """``evaluate_run(shield=)``: the run's policy behind the shield with the simulator's
+    margin, scored as evaluate_policy scores it by hand; nothing cached; no rollout kept."""
+    from policy_files import fake_jax_run, random_policy_arrays
+
+    from flexdisassembly.agents import load_run_policy
+    from flexdisassembly.evaluation.runs import evaluate_run
+    from flexdisassembly.safety.margin import for_simulator
+
+    run = fake_jax_run(tmp_path / "run", random_policy_arrays(seed=4))
+    m = evaluate_run(run, "k=1500,phi=-85", 6, shield=100.0, sim="analytic")
+    cfg = TaskConfig(reward="adaptive")
+    shielded = ForceShield(load_run_policy(run), 100.0, cfg, margin=for_simulator("analytic", cfg))
+    by_hand, ro = evaluate_policy(shielded, "k=1500,phi=-85", 6, config=cfg)
+    assert m["max_force"] == float(ro.force.max()) <= 100 and m["shield_limit"] == 100.0
+    assert m["success_rate"] == by_hand["success_rate"] and m["mean_reward"] == by_hand["mean_reward"]
+    plain = evaluate_run(run, "k=1500,phi=-85", 6)
+    assert "max_force" not in plain and len(list((run / "eval").glob("*.json"))) == 1  # only the plain run is cached
+    with pytest.raises(ValueError, match="^keep_rollout: a shielded evaluation"):
+        evaluate_run(run, "k=1500,phi=-85", 6, shield=100.0, keep_rollout=True)

@@ -436,3 +436,20 @@ def test_export_sb3_policy_refuses_an_unsigned_model(tmp_path):
     with pytest.raises(signing.UntrustedFileError, match=r"run folder: .*\(model.zip\) not signed"):
         export_sb3_policy(run)
     assert not (tmp_path / "marker").exists()
+
+
+def test_a_cache_entry_of_the_env_era_is_recomputed_not_read(tmp_path):
+    """The cache key's simulator field is ``sim`` (version 3): an entry written under the
+    old ``env`` field (version 2), even validly signed, is never found; the result is fresh."""
+    from flexdisassembly.evaluation import cache as eval_cache
+    from flexdisassembly.evaluation.runs import cache_path, evaluate_run
+
+    run = fake_run(tmp_path / "run", weights="random")
+    new = eval_cache.settings("S", 4, 1_000_000, "analytic", {}, eval_cache.policy_digest(run))
+    assert new["version"] == 3 and new["sim"] == "analytic" and "env" not in new
+    fresh = evaluate_run(run, "SS", 4)
+    entry = json.loads(cache_path(run, "SS", 4).read_text())
+    assert entry["settings"]["sim"] == "analytic" and entry["sim"] == "analytic" and "env" not in entry["settings"]
+    old = {**{k: v for k, v in entry["settings"].items() if k != "sim"}, "version": 2, "env": "analytic"}
+    eval_cache.write_entry(run / "eval" / f"{eval_cache.key(old)}.json", old, {**fresh, "success_rate": 0.123}, {})
+    assert evaluate_run(run, "SS", 4)["success_rate"] == fresh["success_rate"] != 0.123
