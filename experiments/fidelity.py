@@ -52,12 +52,12 @@ def train(runs: Path, algo: str, seeds: int, steps: int) -> list[Path]:
 
 def final_states(run_dir: Path, test: str, episodes: int) -> tuple[np.ndarray, np.ndarray, dict]:
     """Final distance error |d - d_s| and final angle theta of each test episode."""
-    from flexdisassembly.agents import RunConfig, load_policy
+    from flexdisassembly.agents import RunConfig, load_run_policy
     from flexdisassembly.evaluation.evaluate import evaluate_policy
     from flexdisassembly.evaluation.runs import evaluation_config
 
     cfg = evaluation_config(RunConfig.load(run_dir))
-    metrics, ro = evaluate_policy(load_policy(run_dir), test, episodes, config=cfg)
+    metrics, ro = evaluate_policy(load_run_policy(run_dir), test, episodes, config=cfg)
     return np.abs(ro.final("distance") - cfg.extraction_distance), ro.final("theta_deg"), metrics
 
 

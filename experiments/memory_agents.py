@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.agents import RunConfig, load_policy
+from flexdisassembly.agents import RunConfig, load_run_policy
 from flexdisassembly.agents.jax_backend import train_seeds
 from flexdisassembly.agents.jax_backend.trainer import stderr_progress
 from flexdisassembly.baselines.controllers import make_controller
@@ -149,10 +149,10 @@ def main() -> None:
             evaluate(lambda n=name, k=kwargs: make_controller(n, cfg, **k), tests, args.episodes, args.noise)]}
     for item in args.run:
         name, _, run_dir = item.partition("=")
-        results[name] = {"run": run_dir, "seeds": [evaluate(lambda d=run_dir: load_policy(d), tests, args.episodes, args.noise)]}
+        results[name] = {"run": run_dir, "seeds": [evaluate(lambda d=run_dir: load_run_policy(d), tests, args.episodes, args.noise)]}
     for name, hp in designs.items():
         dirs, wall = train_design(name, hp, out, args.seeds, args.steps, args.scenario, {})
-        per_seed = [evaluate(lambda d=d: load_policy(d), tests, args.episodes, args.noise) for d in dirs]
+        per_seed = [evaluate(lambda d=d: load_run_policy(d), tests, args.episodes, args.noise) for d in dirs]
         results[name] = {"hyperparameters": hp, "train_wall_s": wall, "seeds": per_seed}
         print(f"{name}: trained+loaded in {wall:.0f} s", file=sys.stderr, flush=True)
     cmd = "python experiments/memory_agents.py " + " ".join(sys.argv[1:])

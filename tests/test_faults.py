@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import yaml
 
-from flexdisassembly.agents import RunConfig, load_policy
+from flexdisassembly.agents import RunConfig, load_run_policy
 from flexdisassembly.cli.main import main as cli
 from flexdisassembly.validation import NonFiniteActionError
 
@@ -681,7 +681,7 @@ def test_kill_9_of_sb3_train_resumes_from_its_checkpoint(tmp_path):
     result = _train_kill_resume(tmp_path, "sb3", 8_192, 1_024, "checkpoint/state.json")
     assert result["resumed_from"] >= 1_024 and result["steps"] >= 8_192
     assert not (tmp_path / "sb3" / "checkpoint").exists()
-    assert load_policy(tmp_path / "sb3")(np.zeros((1, 5), np.float32)).shape == (1, 3)
+    assert load_run_policy(tmp_path / "sb3")(np.zeros((1, 5), np.float32)).shape == (1, 3)
 
 
 @pytest.mark.slow  # two JAX compilations, about a minute on a loaded 2-core machine

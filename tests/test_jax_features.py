@@ -10,7 +10,7 @@ pytest.importorskip("jax")
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
-from flexdisassembly.agents import RunConfig, load_policy  # noqa: E402
+from flexdisassembly.agents import RunConfig, load_run_policy  # noqa: E402
 from flexdisassembly.agents.features import FeatureWrapper, make_features  # noqa: E402
 from flexdisassembly.agents.jax_backend import train_seeds  # noqa: E402
 from flexdisassembly.agents.jax_backend.features import FeatureEnv, FeatureEnvState  # noqa: E402
@@ -72,7 +72,7 @@ def test_jax_run_with_features_evaluates_through_numpy_policy(tmp_path):
     with np.load(dirs[0] / "policy.npz") as f:
         assert '"local_delta"' in str(f["features"])
         assert f["obs_mean"].shape == (make_features(hp["features"]).dim,)
-    policy = load_policy(dirs[0])
+    policy = load_run_policy(dirs[0])
     metrics, ro = evaluate_policy(policy, "S", 8)
     assert ro.episodes == 8 and np.isfinite(metrics["mean_reward"])
 

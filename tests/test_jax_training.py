@@ -5,7 +5,7 @@ import pytest
 
 pytest.importorskip("jax")
 
-from flexdisassembly.agents import RunConfig, load_policy  # noqa: E402
+from flexdisassembly.agents import RunConfig, load_run_policy  # noqa: E402
 from flexdisassembly.agents.curve import Curve  # noqa: E402
 from flexdisassembly.agents.jax_backend import train_seeds  # noqa: E402
 from flexdisassembly.agents.jax_backend.trainer import CHECKPOINT_FILE  # noqa: E402
@@ -46,7 +46,7 @@ def test_vmapped_training_beats_random_and_seeds_differ(tmp_path, algo, steps, r
             assert (d / name).is_file(), name
         assert not (d / CHECKPOINT_FILE).exists()
         assert RunConfig.load(d).same_run(rc)
-        policy = load_policy(d)  # dispatches on run.yaml's backend
+        policy = load_run_policy(d)  # dispatches on run.yaml's backend
         trained, _ = evaluate_policy(policy, "S", 30)
         assert trained["mean_reward"] > random["mean_reward"] + 0.3, (trained["mean_reward"], random["mean_reward"])
         rows = Curve.load_rows(d)
@@ -68,7 +68,7 @@ def test_a_seed_trains_the_same_alone_or_with_others(tmp_path):
     train_seeds(rcs, dirs)
     rcs1, dirs1 = _group("ppo", 2_048, [1], tmp_path / "alone")
     train_seeds(rcs1, dirs1)
-    a, b = load_policy(dirs[1]), load_policy(dirs1[0])
+    a, b = load_run_policy(dirs[1]), load_run_policy(dirs1[0])
     for la, lb in zip(a.layers, b.layers):
         np.testing.assert_allclose(la["w"], lb["w"], rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(a.obs_mean, b.obs_mean, rtol=1e-5)
@@ -98,7 +98,7 @@ def test_interrupted_group_resumes_from_its_checkpoint(tmp_path, monkeypatch, pe
     rcs2, dirs2 = _group("ppo", 6_144, [0, 1], tmp_path / "straight")
     train_seeds(rcs2, dirs2, log_every=2_048)
     for d, d2 in zip(dirs, dirs2):
-        np.testing.assert_array_equal(load_policy(d).layers[0]["w"], load_policy(d2).layers[0]["w"])
+        np.testing.assert_array_equal(load_run_policy(d).layers[0]["w"], load_run_policy(d2).layers[0]["w"])
         assert Curve.load_rows(d) == Curve.load_rows(d2)
     # finished runs are returned, not retrained
     again = train_seeds(rcs, dirs)

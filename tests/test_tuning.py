@@ -258,7 +258,7 @@ def test_intermediate_evaluation_sees_what_the_saved_policy_sees(tmp_path, featu
     """The pruner's scores come from the live model exactly as SB3Policy plays the saved one."""
     from stable_baselines3 import PPO
 
-    from flexdisassembly.agents import RunConfig, load_policy, train
+    from flexdisassembly.agents import RunConfig, load_run_policy, train
     from flexdisassembly.agents.sb3_backend import make_training_env
     from flexdisassembly.evaluation import evaluate_policy
     from flexdisassembly.tuning.objective import LivePolicy
@@ -271,7 +271,7 @@ def test_intermediate_evaluation_sees_what_the_saved_policy_sees(tmp_path, featu
     venv = load_normalizer(tmp_path / "vecnormalize.npz", make_training_env(rc).venv)
     model = PPO.load(tmp_path / "model.zip", env=venv, device="cpu")
     live, _ = evaluate_policy(LivePolicy(model, rc), "OO", 8, seed=2_000_000)
-    saved, _ = evaluate_policy(load_policy(tmp_path), "OO", 8, seed=2_000_000)
+    saved, _ = evaluate_policy(load_run_policy(tmp_path), "OO", 8, seed=2_000_000)
     import numpy as np
 
     # the saved policy is played in numpy float64 (policy.npz), the live one in torch float32
