@@ -10,7 +10,7 @@ pytest.importorskip("jax")
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
-from flexdisassembly.agents import RunConfig, load_policy  # noqa: E402
+from flexdisassembly.agents import RunConfig, load_run_policy  # noqa: E402
 from flexdisassembly.observation.features import FeatureWrapper, make_features  # noqa: E402
 from flexdisassembly.agents.jax_backend import train_seeds  # noqa: E402
 from flexdisassembly.agents.jax_backend.feature_env import FeatureEnv, FeatureEnvState  # noqa: E402
@@ -72,15 +72,15 @@ def test_jax_run_with_features_evaluates_through_numpy_policy(tmp_path):
     with np.load(dirs[0] / "policy.npz") as f:
         assert '"local_delta"' in str(f["features"])
         assert f["obs_mean"].shape == (make_features(hp["features"]).dim,)
-    policy = load_policy(dirs[0])
+    policy = load_run_policy(dirs[0])
     metrics, ro = evaluate_policy(policy, "S", 8)
     assert ro.episodes == 8 and np.isfinite(metrics["mean_reward"])
 
 
 def test_bad_features_are_refused_by_name(tmp_path):
-    with pytest.raises(ValueError, match="features: unknown type 'gru'"):  # at the run, before anything is built
-        RunConfig(algo="ppo", scenario="S", steps=2_048, backend="jax", hyperparameters={"features": {"type": "gru"}})
-    assert not (tmp_path / "r").exists()
+    rc = RunConfig(algo="ppo", scenario="S", steps=2_048, backend="jax", hyperparameters={"features": {"type": "gru"}})
+    with pytest.raises(ValueError, match="features: unknown type 'gru'"):
+        train_seeds([rc], [tmp_path / "r"])
 
 
 def test_a_shipped_config_name_works_where_a_config_path_does():

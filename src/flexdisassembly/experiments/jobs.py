@@ -59,12 +59,12 @@ class EvalJob:
 
     def cache_path(self, test: str) -> Path:
         """Where this job's metrics on ``test`` are cached (``.json``; kept traces: ``.npz``)."""
-        return cache_path(self.run_dir, test, self.episodes, seed=self.seed, env=self.sim, reward=self.reward,
+        return cache_path(self.run_dir, test, self.episodes, seed=self.seed, sim=self.sim, reward=self.reward,
                           r_min=self.r_min)
 
     def result(self, test: str) -> dict[str, Any] | None:
         """This job's metrics on ``test`` as it cached them; None if it has not run (or failed)."""
-        return cached_metrics(self.run_dir, test, self.episodes, seed=self.seed, env=self.sim, reward=self.reward,
+        return cached_metrics(self.run_dir, test, self.episodes, seed=self.seed, sim=self.sim, reward=self.reward,
                               r_min=self.r_min)
 
 
@@ -113,7 +113,7 @@ def run_eval_job(job: EvalJob) -> dict[str, dict[str, Any]]:
     """
     _limit_threads()
     return {
-        test: evaluate_run(job.run_dir, test, job.episodes, seed=job.seed, env=job.sim, reward=job.reward,
+        test: evaluate_run(job.run_dir, test, job.episodes, seed=job.seed, sim=job.sim, reward=job.reward,
                            r_min=job.r_min, keep_rollout=test in job.keep_rollout)
         for test in job.tests
     }
