@@ -81,7 +81,8 @@ def main() -> None:
     ap.add_argument("--out", default=None, help="Markdown file whose calibration section is (re)written")
     args = ap.parse_args()
 
-    from flexdisassembly.planning.door import door_config_dir, grasp_points, load_door
+    from flexdisassembly.planning.door_files import door_config_dir, load_door
+    from flexdisassembly.planning.grasp import grasp_points
     from flexdisassembly.planning.calibration import calibrate, fit_element, pull_test
 
     t0 = time.time()

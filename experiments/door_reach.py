@@ -29,7 +29,9 @@ def main() -> None:
     ap.add_argument("--heights", default="0.0,0.15,0.3")
     args = ap.parse_args()
 
-    from flexdisassembly.planning.door import Element, grasp_points, load_door
+    from flexdisassembly.planning.door_config import Element
+    from flexdisassembly.planning.door_files import load_door
+    from flexdisassembly.planning.grasp import grasp_points
     from flexdisassembly.planning.global_planner import GlobalPlanner
 
     base = load_door(args.door)

@@ -107,7 +107,7 @@ def main() -> None:
 
     from flexdisassembly.io import atomic_write_json
     from flexdisassembly.planning.disassembly import disassemble
-    from flexdisassembly.planning.door import load_door
+    from flexdisassembly.planning.door_files import load_door
 
     config = load_door(args.door)
     planners = [p for p in args.planners.split(",") if p] + list(args.agent)

@@ -8,14 +8,9 @@ import numpy as np
 import pytest
 import yaml
 
-from flexdisassembly.planning.door import (
-    DoorConfig,
-    DoorConfigError,
-    door_config_dir,
-    grasp_points,
-    load_door,
-    seal_vertices,
-)
+from flexdisassembly.planning.door_config import DoorConfig, DoorConfigError
+from flexdisassembly.planning.door_files import door_config_dir, load_door
+from flexdisassembly.planning.grasp import grasp_points, seal_vertices
 
 
 def test_shipped_doors_load():
@@ -114,7 +109,7 @@ def test_seal_polyline_passes_every_grasp_point():
 
 def test_generated_mjcf_compiles_with_the_seal_and_its_attachments():
     mujoco = pytest.importorskip("mujoco")
-    from flexdisassembly.planning.door import compile_scene, door_mjcf
+    from flexdisassembly.planning.scene import compile_scene, door_mjcf
 
     cfg = load_door("small")
     xml = door_mjcf(cfg, "deformable")

@@ -14,7 +14,8 @@ pytest.importorskip("mujoco", reason="the MuJoCo extra is not installed (pip ins
 
 from flexdisassembly.cli.main import main as cli  # noqa: E402
 from flexdisassembly.planning.disassembly import disassemble  # noqa: E402
-from flexdisassembly.planning.door import grasp_points, load_door  # noqa: E402
+from flexdisassembly.planning.door_files import load_door  # noqa: E402
+from flexdisassembly.planning.grasp import grasp_points  # noqa: E402
 from flexdisassembly.planning.global_planner import GlobalPlanner  # noqa: E402
 from flexdisassembly.planning.calibration import fit_element, pull_test  # noqa: E402
 

@@ -335,7 +335,7 @@ def test_mujoco_env_stops_the_move_at_the_force_limit():
 def test_door_force_limit_is_checked_every_tick():
     pytest.importorskip("mujoco")
     from flexdisassembly.planning.disassembly import disassemble
-    from flexdisassembly.planning.door import load_door
+    from flexdisassembly.planning.door_files import load_door
 
     door = load_door("small").replace(process={"force_limit": 60.0})
     result, cell = disassemble(door, "ideal", "analytic")

@@ -21,7 +21,7 @@ PACKAGE = Path(flexdisassembly.__file__).resolve().parent
 # -- package data ---------------------------------------------------------------------------
 def test_shipped_configs_live_inside_the_package():
     from flexdisassembly.agents.run_config import agent_config_dir, default_hyperparameters
-    from flexdisassembly.planning.door import door_config_dir, load_door
+    from flexdisassembly.planning.door_files import door_config_dir, load_door
     from flexdisassembly.tuning.space import tuning_config_dir
 
     for d, names in ((agent_config_dir(), {"ppo", "sac", "ddpg", "ppo_tuned"}), (tuning_config_dir(), {"ppo", "sac", "ddpg"}),

@@ -14,7 +14,7 @@ pytest.importorskip("mujoco", reason="the MuJoCo extra is not installed (pip ins
 import flexdisassembly  # noqa: E402,F401  (registers the env ids)
 from flexdisassembly.baselines.controllers import make_controller  # noqa: E402
 from flexdisassembly.cli.main import main as cli  # noqa: E402
-from flexdisassembly.envs.backends import ENV_BACKENDS, env_factory  # noqa: E402
+from flexdisassembly.envs.simulators import SIMULATORS, simulator_factory  # noqa: E402
 from flexdisassembly.envs.extraction import FlexibleExtractionEnv  # noqa: E402
 from flexdisassembly.envs.mujoco_env import FlexibleExtractionMujocoEnv, RobotConfig  # noqa: E402
 from flexdisassembly.evaluation.evaluate import evaluate_policy  # noqa: E402
@@ -71,7 +71,7 @@ def test_ideal_succeeds_on_s_o_and_u_on_the_robot():
     cfg = TaskConfig()
     for scenario in ("S", "O", "U"):
         metrics, ro = evaluate_policy(make_controller("ideal", cfg), scenario, 2, seed=1_000_000, config=cfg,
-                                      make_env=env_factory("mujoco"))
+                                      make_env=simulator_factory("mujoco"))
         assert metrics["success_rate"] == 1.0, scenario
         # Along p the force is k d: the robot's mean force stays near the ideal path's.
         assert metrics["force_ratio_ideal"] == pytest.approx(1.0, abs=0.05), scenario
@@ -80,16 +80,16 @@ def test_ideal_succeeds_on_s_o_and_u_on_the_robot():
 def test_deg45_fails_and_costs_more_force_on_the_robot_too():
     cfg = TaskConfig()
     metrics, _ = evaluate_policy(make_controller("deg45", cfg), "S", 1, seed=1_000_000, config=cfg,
-                                 make_env=env_factory("mujoco"))
+                                 make_env=simulator_factory("mujoco"))
     assert metrics["success_rate"] == 0.0
     assert metrics["force_ratio_ideal"] > 1.5
 
 
 def test_env_factory_knows_both_simulators():
-    assert ENV_BACKENDS == ("analytic", "mujoco")
-    assert env_factory("analytic") is None
-    with pytest.raises(ValueError, match="--env: unknown simulator 'gazebo'"):
-        env_factory("gazebo")
+    assert SIMULATORS == ("analytic", "mujoco")
+    assert simulator_factory("analytic") is None
+    with pytest.raises(ValueError, match="--sim: unknown simulator 'gazebo'"):
+        simulator_factory("gazebo")
 
 
 def test_settings_are_validated_naming_the_field():
@@ -109,7 +109,7 @@ def test_settings_are_validated_naming_the_field():
 
 def test_baseline_command_runs_on_the_robot(tmp_path, capsys):
     out = tmp_path / "m.json"
-    assert cli(["baseline", "ideal", "--env", "mujoco", "--scenario", "S", "--episodes", "1", "--json", str(out)]) == 0
+    assert cli(["baseline", "ideal", "--sim", "mujoco", "--scenario", "S", "--episodes", "1", "--json", str(out)]) == 0
     import json
 
     data = json.loads(out.read_text())

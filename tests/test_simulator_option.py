@@ -1,12 +1,12 @@
 """The two meanings of "backend" named apart: --backend is the agent backend (sb3/jax),
---sim the simulator (analytic/mujoco; --env, its old spelling, still accepted)."""
+--sim the simulator (analytic/mujoco; --env, its old spelling, is refused with a hint)."""
 
 import json
 
 import pytest
 
 from flexdisassembly.cli.main import build_parser, main
-from flexdisassembly.envs import backends, simulators
+from flexdisassembly.envs import simulators
 
 
 @pytest.mark.parametrize("argv", [
@@ -14,13 +14,18 @@ from flexdisassembly.envs import backends, simulators
     ["baseline", "ideal"],
     ["render", "ideal", "--out", "x.gif"],
 ])
-def test_sim_and_its_old_spelling_env(argv):
+def test_sim_and_its_old_spelling_env(argv, capsys):
     parser = build_parser()
-    for flag in ("--sim", "--env"):
-        assert parser.parse_args(argv + [flag, "analytic"]).sim == "analytic"
-        assert parser.parse_args(argv + [flag, "mujoco"]).sim == "mujoco"
+    assert parser.parse_args(argv + ["--sim", "analytic"]).sim == "analytic"
+    assert parser.parse_args(argv + ["--sim", "mujoco"]).sim == "mujoco"
     with pytest.raises(SystemExit):
         parser.parse_args(argv + ["--sim", "gazebo"])
+    capsys.readouterr()
+    for old in (["--env", "mujoco"], ["--env"]):
+        with pytest.raises(SystemExit) as exc:
+            parser.parse_args(argv + old)
+        assert exc.value.code == 2
+        assert capsys.readouterr().err.strip().splitlines()[-1].endswith("error: --env was renamed --sim")
 
 
 def test_train_backend_is_the_agent_backend():
@@ -30,19 +35,15 @@ def test_train_backend_is_the_agent_backend():
         parser.parse_args(["train", "--algo", "ppo", "--backend", "mujoco", "--out", "x"])
 
 
-def test_simulator_factory_and_the_old_module_name():
+def test_simulator_factory():
     assert simulators.simulator_factory("analytic") is None
     assert simulators.simulator_factory("mujoco") is simulators.make_mujoco_env
-    with pytest.raises(ValueError, match=r"^--sim/--env: unknown simulator 'gazebo'; allowed: analytic, mujoco"):
+    with pytest.raises(ValueError, match=r"^--sim: unknown simulator 'gazebo'; allowed: analytic, mujoco"):
         simulators.simulator_factory("gazebo")
-    assert backends.env_factory is simulators.simulator_factory and backends.ENV_BACKENDS == simulators.SIMULATORS
 
 
-def test_baseline_gives_the_same_result_under_either_spelling(tmp_path, capsys):
-    outs = []
-    for flag in ("--sim", "--env"):
-        out = tmp_path / f"{flag[2:]}.json"
-        assert main(["baseline", "ideal", flag, "analytic", "--scenario", "S", "--episodes", "2", "--json", str(out)]) == 0
-        outs.append(json.loads(out.read_text()))
-    assert outs[0] == outs[1] and outs[0]["env"] == "analytic"
+def test_baseline_runs_on_the_sim_it_is_given(tmp_path, capsys):
+    out = tmp_path / "sim.json"
+    assert main(["baseline", "ideal", "--sim", "analytic", "--scenario", "S", "--episodes", "2", "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["env"] == "analytic"
     assert "on analytic" in capsys.readouterr().out

@@ -12,7 +12,8 @@ from flexdisassembly.extras import require, require_gl
 from flexdisassembly.io import atomic_write_json
 from flexdisassembly.planning.cell import TICK
 from flexdisassembly.planning.disassembly import disassemble
-from flexdisassembly.planning.door import grasp_points, load_door
+from flexdisassembly.planning.door_files import load_door
+from flexdisassembly.planning.grasp import grasp_points
 from flexdisassembly.planning.global_planner import PlanningError
 from flexdisassembly.planning.local_planner import make_local_planner
 from flexdisassembly.planning.video import frame_strip

@@ -3,7 +3,7 @@
 "Simulator" is what the episodes run on; it is not the *agent backend* (``sb3`` or
 ``jax``, who trains: ``--backend``, :data:`flexdisassembly.agents.run_config.BACKENDS`).
 Training always runs on the analytic task; any trained policy can be evaluated on
-either simulator. ``--env`` is the old spelling of ``--sim`` and still accepted.
+either simulator. ``--env``, the old spelling of ``--sim``, is refused with a hint.
 
 ``simulator_factory(name)`` returns what :func:`flexdisassembly.evaluation.rollout` takes
 as ``make_env``: ``None`` for the analytic task (all episodes at once in the native
@@ -41,10 +41,21 @@ def simulator_factory(name: str) -> Callable[..., Any] | None:
         return None
     if name == "mujoco":
         return make_mujoco_env
-    raise ValueError(f"--sim/--env: unknown simulator {name!r}; allowed: {', '.join(SIMULATORS)}")
+    raise ValueError(f"--sim: unknown simulator {name!r}; allowed: {', '.join(SIMULATORS)}")
+
+
+def renamed(new: str) -> type[argparse.Action]:
+    """The action of a retired option: an argparse error naming its new spelling, exit 2
+    (``--env was renamed --sim``)."""
+    class Renamed(argparse.Action):
+        def __call__(self, parser, namespace, values, option_string=None):
+            parser.error(f"{option_string} was renamed {new}")
+
+    return Renamed
 
 
 def add_simulator_option(parser: argparse.ArgumentParser, default: str = "analytic", help: str = "simulator") -> None:
-    """``--sim {analytic,mujoco}`` (``args.sim``), with ``--env``, its old spelling, accepted."""
-    parser.add_argument("--sim", "--env", dest="sim", choices=SIMULATORS, default=default,
-                        help=f"{help} ({default}; --env is the old spelling)")
+    """``--sim {analytic,mujoco}`` (``args.sim``); ``--env``, its old spelling, is refused
+    with a one-line hint."""
+    parser.add_argument("--sim", dest="sim", choices=SIMULATORS, default=default, help=f"{help} ({default})")
+    parser.add_argument("--env", action=renamed("--sim"), nargs="?", default=argparse.SUPPRESS, help=argparse.SUPPRESS)

@@ -7,12 +7,10 @@ and a *planner manager* switches between the two until every point is done.
 
 Modules, one concept each:
 
-* :mod:`~flexdisassembly.planning.door`: the door's cell design and frames; gathers the
-  public names of the four modules below (``from flexdisassembly.planning.door import X``).
 * :mod:`~flexdisassembly.planning.door_config`: the door configuration's sections, validated.
 * :mod:`~flexdisassembly.planning.door_files`: shipped door configs and YAML files.
-* :mod:`~flexdisassembly.planning.grasp`: the seal's path, its grasp points with their local
-  frames and element parameters.
+* :mod:`~flexdisassembly.planning.grasp`: the cell design, the seal's path, its grasp points
+  with their local frames and element parameters.
 * :mod:`~flexdisassembly.planning.scene`: the MJCF scene of the cell.
 * :mod:`~flexdisassembly.planning.seal`: the deformable seal (a MuJoCo 1D flex rod held by
   attachments that let go when drawn out) and its runtime state.

@@ -33,14 +33,9 @@ from typing import Any, Callable
 import numpy as np
 
 from flexdisassembly.physics.force import force_components
-from flexdisassembly.planning.door import (
-    ROBOT_PREFIX,
-    DoorConfig,
-    GraspPoint,
-    base_pose_quat,
-    compile_scene,
-    grasp_points,
-)
+from flexdisassembly.planning.door_config import DoorConfig
+from flexdisassembly.planning.grasp import GraspPoint, grasp_points
+from flexdisassembly.planning.scene import ROBOT_PREFIX, base_pose_quat, compile_scene
 from flexdisassembly.planning.seal import SealState
 from flexdisassembly.robot.runtime import ElementPull, SimulatedArm
 from flexdisassembly.robot.timing import RobotTiming

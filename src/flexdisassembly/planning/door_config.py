@@ -5,7 +5,7 @@ dataclasses; every value is checked on construction and a bad one raises
 :class:`DoorConfigError` naming the setting and its allowed range. Reading the files is
 :mod:`~flexdisassembly.planning.door_files`; the grasp points built from a config,
 :mod:`~flexdisassembly.planning.grasp`. The door's frames and cell design:
-:mod:`flexdisassembly.planning.door`.
+:mod:`flexdisassembly.planning.grasp`.
 """
 
 from __future__ import annotations

@@ -1,10 +1,31 @@
 """The seal's path on the door and its grasp points, each with its local frame.
 
+Cell design (why the door lies flat). A fridge door is 0.6 m x 1.5 m; with its tool at a
+fixed orientation the iiwa 14 reaches a shell only about 0.4 m thick (docs/robot.md), so
+no single base pose covers the seal of a whole door. As in recycling cells, the door lies
+flat on a table, inner side (gasket) up, and the robot stands on a mobile base (an AMR or
+a linear axis; modelled as a kinematic base that positions but does not comply) which the
+global planner parks at a few *stations* around the door. The tool points down at the
+seal (along minus the door normal) and pulls away from the door, so the seal trails from
+the fingertips instead of running through the gripper; its yaw follows the seal so the
+fingers close across it.
+
 Each grasp point has its own local frame, the frame the local planner works in:
 ``x`` = the door normal (up, away from the door surface), ``y`` = the seal tangent in the
 direction the peel advances, ``z = x cross y`` (in the door plane, toward the door's
-interior). Corners get their own element; the tangent of a corner is the bisector of its
-two edges (:mod:`flexdisassembly.planning.door` has the whole picture).
+interior). The element's preferred direction is ``p = (cos phi, sin phi, 0)`` in that
+frame, as in SPEC.md: ``phi > 0`` leans the pull forward over the seal still attached,
+``phi < 0`` back over the part already peeled. Corners get their own ``k`` and ``phi``
+(the seal's mitred corner is stiffer and leans differently); the tangent of a corner is
+the bisector of its two edges.
+
+World frame: z up, the door centred on the z axis, its width along x and its length along
+y; the seal runs counter-clockwise seen from above, starting at the corner
+``(-x, -y)`` where its free end is.
+
+The door's other modules: :mod:`~flexdisassembly.planning.door_config` (the settings),
+:mod:`~flexdisassembly.planning.door_files` (shipped configs, YAML files) and
+:mod:`~flexdisassembly.planning.scene` (the MJCF scene of the cell).
 """
 
 from __future__ import annotations

@@ -18,10 +18,10 @@
 * the clock: one :class:`~flexdisassembly.robot.timing.RobotTiming`.
 
 Who uses it: the extraction env :class:`~flexdisassembly.envs.mujoco_env.FlexibleExtractionMujocoEnv`
-(and through it ``flexdis ros2 sim --robot``, ``flexdis render`` and every ``--env mujoco``
+(and through it ``flexdis ros2 sim --robot``, ``flexdis render`` and every ``--sim mujoco``
 evaluation), and the door cell :class:`~flexdisassembly.planning.cell.DoorCell`. What it
 does not own: the scene (``robot.model.scene_spec`` builds the extraction cell,
-``planning.door`` the door), the task (``TaskConfig``: actions, rewards, episode end),
+``planning.scene`` the door), the task (``TaskConfig``: actions, rewards, episode end),
 the seal model and the mobile base (the door cell's).
 """
 

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly import scenarios
-from flexdisassembly.envs.backends import make_mujoco_env
+from flexdisassembly.envs.simulators import make_mujoco_env
 from flexdisassembly.envs.extraction import FlexibleExtractionEnv
 from flexdisassembly.ros2 import interface as I
 from flexdisassembly.ros2 import params as P

@@ -1,6 +1,6 @@
 # The default door of `flexdis disassemble`: a refrigerator door lying flat, gasket up,
 # on the cell's table (docs/planning.md). Every setting not given here keeps its default
-# (src/flexdisassembly/planning/door.py); units are SI (m, N, N/m, kg, s, deg).
+# (src/flexdisassembly/planning/door_config.py); units are SI (m, N, N/m, kg, s, deg).
 name: refrigerator
 
 door:
