@@ -1,5 +1,6 @@
 """The package's import graph: no cycles, no import against the layer order
-(docs/architecture.md), and lazy internal imports only where they say why.
+(docs/architecture.md), and lazy internal imports only where they say why; no module
+re-exporting another's names (one home per name) and no function over 80 lines.
 
 The graph is read from the source with ``ast`` (nothing is imported), in two parts:
 module-level imports (run when the module is imported: these must not form a cycle) and
@@ -195,7 +196,7 @@ def graph() -> tuple[dict[str, tuple[Path, bool]], list[Edge]]:
 
 def test_the_graph_is_read(graph):
     mods, edges = graph
-    assert len(mods) > 100 and "flexdisassembly.planning.door" in mods
+    assert len(mods) > 100 and "flexdisassembly.planning.grasp" in mods
     names = {(e.src, e.dst) for e in edges if not e.lazy}
     assert ("flexdisassembly.planning.scene", "flexdisassembly.planning.seal") in names
     assert any(e.lazy for e in edges)  # imports inside functions are seen, and kept apart
@@ -423,3 +424,142 @@ def test_self_check_finds_a_silent_lazy_import(tmp_path):
     assert unjustified_lazy_imports(mods, edges) == []
     (tmp_path / PACKAGE / "robot.py").write_text("def f():\n    import mujoco\n")
     assert heavy_at_import(mods, edges)[f"{PACKAGE}.robot"] == set()
+
+
+# -- one home per name: no re-exports outside the ``__init__`` facades -----------------------
+#: Modules that re-export today and whose owners move the names to one home (issue 25):
+#: the owner empties this list as those branches merge. Each entry: module -> why it waits.
+REEXPORT_ALLOWED: dict[str, str] = {
+    "agents.run_config": "ALGOS and the run folder's names: the typed run spec's branch ('spec') rewrites this module",
+    "agents.jax_backend.policy": "the policy-file format moves to its own home ('homes')",
+    "deployment.npz_policy": "features_spec, with the policy-file format ('homes')",
+}
+
+
+def _package_of(name: str, is_pkg: bool) -> str:
+    return name if is_pkg else name.rpartition(".")[0]
+
+
+def reexports(name: str, path: Path, is_pkg: bool) -> list[str]:
+    """The names module ``name`` re-exports, one line each. A re-export is a name bound at
+    module level from another package module (``from flexdisassembly.x import n``, or
+    ``alias = n`` of such a name) that is listed in the module's ``__all__`` or never read
+    in the module: the module passes it on instead of using it. ``__init__`` facades may."""
+    if is_pkg:
+        return []
+    tree = ast.parse(path.read_text(), str(path))
+    bound: dict[str, tuple[str, int]] = {}  # local name -> (where from, line)
+    for node in tree.body:
+        if isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                pkg = _package_of(name, is_pkg)
+                for _ in range(node.level - 1):
+                    pkg = pkg.rpartition(".")[0]
+                base = f"{pkg}.{base}" if base else pkg
+            if base == PACKAGE or base.startswith(PACKAGE + "."):
+                for a in node.names:
+                    bound[a.asname or a.name] = (f"{_short(base)}.{a.name}", node.lineno)
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and isinstance(node.value, ast.Name) and node.value.id in bound:
+            for t in node.targets:
+                if isinstance(t, ast.Name) and not t.id.startswith("_"):
+                    bound[t.id] = (bound[node.value.id][0], node.lineno)
+    listed: set[str] = set()
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "__all__" for t in node.targets):
+            listed = {e.value for e in getattr(node.value, "elts", ()) if isinstance(e, ast.Constant)}
+    read = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Load)}
+    out = []
+    for local, (origin, line) in sorted(bound.items()):
+        if local in listed or local not in read:
+            why = "listed in __all__" if local in listed else "never used here"
+            out.append(f"{_short(name)}:{line}: {local} re-exports {origin} ({why}); import it from its home")
+    return out
+
+
+def test_no_module_re_exports_another_modules_names(graph):
+    mods, _ = graph
+    bad = [line for name, (path, is_pkg) in mods.items() if _short(name) not in REEXPORT_ALLOWED
+           for line in reexports(name, path, is_pkg)]
+    assert not bad, "re-exports (callers import from the real home; docs/architecture.md):\n" + "\n".join(bad)
+
+
+def test_the_re_export_allow_list_holds_only_re_exporters(graph):
+    """An entry that no longer re-exports is taken off the list (so it cannot hide a new one)."""
+    mods, _ = graph
+    stale = [m for m in REEXPORT_ALLOWED if f"{PACKAGE}.{m}" in mods
+             and not reexports(f"{PACKAGE}.{m}", *mods[f"{PACKAGE}.{m}"])]
+    assert not stale, f"take these off REEXPORT_ALLOWED (they re-export nothing now): {stale}"
+
+
+#: What the old ``planning/door.py`` was: a module of re-exports (and an alias, as ``envs/backends.py``).
+_SHIM = """from flexdisassembly.planning.door_config import DoorConfig, Element
+from flexdisassembly.planning.grasp import grasp_points, seal_height
+from flexdisassembly.envs.simulators import SIMULATORS, simulator_factory
+ENV_BACKENDS = SIMULATORS
+__all__ = ["DoorConfig", "grasp_points", "ENV_BACKENDS"]
+
+
+def f(x: Element):
+    return simulator_factory(x)
+"""
+
+
+def test_self_check_finds_re_exports(tmp_path):
+    (tmp_path / "door.py").write_text(_SHIM)
+    got = reexports(f"{PACKAGE}.planning.door", tmp_path / "door.py", False)
+    assert [g.split(" re-exports")[0] for g in got] == [
+        "planning.door:1: DoorConfig", "planning.door:4: ENV_BACKENDS", "planning.door:2: grasp_points",
+        "planning.door:2: seal_height"], got
+    assert any("grasp_points re-exports planning.grasp.grasp_points (listed in __all__)" in g for g in got)
+    assert any("ENV_BACKENDS re-exports envs.simulators.SIMULATORS (listed in __all__)" in g for g in got)
+    assert any("seal_height re-exports planning.grasp.seal_height (never used here)" in g for g in got)
+    assert reexports(f"{PACKAGE}.planning", tmp_path / "door.py", True) == []  # a facade may
+    (tmp_path / "uses.py").write_text("from flexdisassembly.planning.grasp import grasp_points\n\n"
+                                      "def f(c):\n    return grasp_points(c)\n")
+    assert reexports(f"{PACKAGE}.planning.cell", tmp_path / "uses.py", False) == []
+
+
+# -- functions that fit on a screen ---------------------------------------------------------
+MAX_FUNCTION_LINES = 80
+#: Functions over the limit whose split is another branch's work; the owner empties this at merge.
+LONG_ALLOWED = (
+    "agents.jax_backend.trainer._train_group",  # split by the 'tune' branch (issue 25 item 8)
+)
+
+
+def long_functions(mods: dict[str, tuple[Path, bool]], limit: int = MAX_FUNCTION_LINES) -> list[tuple[str, int]]:
+    """Every function or method (nested ones too) longer than ``limit`` lines, from its
+    ``def`` (decorators left out) to its last line, docstring and comments included."""
+    out = []
+    for name, (path, _) in mods.items():
+        def visit(node: ast.AST, prefix: str) -> None:
+            for child in ast.iter_child_nodes(node):
+                if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    n = child.end_lineno - child.lineno + 1
+                    if n > limit:
+                        out.append((f"{_short(name)}.{prefix}{child.name}", n))
+                    visit(child, f"{prefix}{child.name}.")
+                elif isinstance(child, ast.ClassDef):
+                    visit(child, f"{prefix}{child.name}.")
+                else:
+                    visit(child, prefix)
+
+        visit(ast.parse(path.read_text(), str(path)), "")
+    return sorted(out)
+
+
+def test_no_function_over_80_lines(graph):
+    mods, _ = graph
+    long = [f"{f}: {n} lines" for f, n in long_functions(mods) if f not in LONG_ALLOWED]
+    assert not long, f"functions over {MAX_FUNCTION_LINES} lines (split them by what they do):\n" + "\n".join(long)
+
+
+def test_self_check_finds_a_long_function(tmp_path):
+    pkg = tmp_path / PACKAGE
+    pkg.mkdir()
+    body = "\n".join(f"        x{i} = {i}" for i in range(79))
+    (pkg / "__init__.py").write_text("")
+    (pkg / "long.py").write_text(f"class A:\n    def f(self):\n{body}\n\n    def g(self):\n{body}\n        x = 1\n")
+    assert long_functions(modules(tmp_path)) == [("long.A.g", 81)]

@@ -14,7 +14,8 @@ import pytest
 ray = pytest.importorskip("ray")
 pytest.importorskip("stable_baselines3")
 
-from flexdisassembly.experiments.executors import JobFailure, LocalExecutor, make_executor  # noqa: E402
+from flexdisassembly.experiments.executor_common import JobFailure  # noqa: E402
+from flexdisassembly.experiments.executors import LocalExecutor, make_executor  # noqa: E402
 from flexdisassembly.experiments.protocol import Protocol  # noqa: E402
 from flexdisassembly.experiments.ray_executor import RayExecutor  # noqa: E402
 

@@ -28,7 +28,8 @@ import numpy as np
 from flexdisassembly.agents import load_policy
 from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.evaluation import evaluate_policy
-from flexdisassembly.experiments.executors import LocalExecutor, default_workers, raise_failures
+from flexdisassembly.experiments.executor_common import default_workers, raise_failures
+from flexdisassembly.experiments.executors import LocalExecutor
 from flexdisassembly.experiments.jobs import TrainJob, run_job
 
 BENCH_TESTS = ("SS", "OO")

@@ -19,7 +19,8 @@ from flexdisassembly.cli.common import (
     seeds_int,
     steps_int,
 )
-from flexdisassembly.experiments.protocol import TARGETS, Protocol
+from flexdisassembly.experiments.plan import TARGETS
+from flexdisassembly.experiments.protocol import Protocol
 from flexdisassembly.experiments.report import write_report
 from flexdisassembly.extras import require, require_any_backend, require_backend
 from flexdisassembly.runlock import folder_lock

@@ -29,7 +29,7 @@ from flexdisassembly.cli.common import (
     task_settings,
 )
 from flexdisassembly.experiments import paper
-from flexdisassembly.experiments.executors import JobFailure
+from flexdisassembly.experiments.executor_common import JobFailure
 from flexdisassembly.extras import FEATURES, missing_modules, require
 from flexdisassembly.tuning import storage as st
 from flexdisassembly.tuning.export import export_best

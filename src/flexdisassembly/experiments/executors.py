@@ -15,11 +15,11 @@ import os
 import traceback
 from typing import Any, Callable, Sequence
 
-from flexdisassembly.experiments.executor_common import JobFailure, JobProgress, JobsFailed, default_workers, raise_failures
+from flexdisassembly.experiments.executor_common import JobFailure, JobProgress, default_workers
 from flexdisassembly.experiments.lifeline import die_with_parent, terminate_workers
 from flexdisassembly.experiments.ray_executor import DEFAULT_MAX_RETRIES, RayExecutor
 
-__all__ = ["EXECUTORS", "JobFailure", "JobsFailed", "LocalExecutor", "default_workers", "make_executor", "raise_failures"]
+__all__ = ["EXECUTORS", "LocalExecutor", "make_executor"]
 
 
 def _call(fn: Callable[[Any], Any], job: Any) -> Any:

@@ -21,13 +21,14 @@ from typing import Any
 from flexdisassembly.agents.run_config import ALGOS, RunConfig, is_finished
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.experiments import paper
-from flexdisassembly.experiments.executors import JobFailure, LocalExecutor
+from flexdisassembly.experiments.executor_common import JobFailure
+from flexdisassembly.experiments.executors import LocalExecutor
 from flexdisassembly.experiments.jobs import EvalJob, TrainJob, run_job
-from flexdisassembly.experiments.plan import BASELINES, FIG2_TESTS, FIG2_TRAIN, TARGETS, RunSpec
+from flexdisassembly.experiments.plan import FIG2_TESTS, FIG2_TRAIN, TARGETS, RunSpec
 from flexdisassembly.experiments.targets import BUILDERS
 from flexdisassembly.scenarios import TABLE2_TEST, TABLE2_TRAIN
 
-__all__ = ["BASELINES", "FIG2_TESTS", "FIG2_TRAIN", "TARGETS", "Protocol", "RunSpec"]
+__all__ = ["Protocol"]
 
 
 def _first_of_each_algo_first(jobs: list[TrainJob]) -> list[TrainJob]:

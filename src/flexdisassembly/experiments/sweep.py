@@ -15,7 +15,8 @@ from typing import Any
 from flexdisassembly.agents.run_config import RunConfig, is_finished
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.evaluation.runs import aggregate, evaluate_run
-from flexdisassembly.experiments.executors import JobFailure, LocalExecutor, raise_failures
+from flexdisassembly.experiments.executor_common import JobFailure, raise_failures
+from flexdisassembly.experiments.executors import LocalExecutor
 from flexdisassembly.experiments.jobs import EvalJob, TrainJob, run_job
 from flexdisassembly.io import atomic_write_json, atomic_write_text
 

@@ -303,4 +303,4 @@ class DoorCell:
         self.arm.close()
 
 
-__all__ = ["CONTROL_DT", "DoorCell", "Grip", "TICK", "min_jerk"]
+__all__ = ["CONTROL_DT", "DoorCell", "Grip", "TICK"]

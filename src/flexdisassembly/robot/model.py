@@ -17,7 +17,7 @@ from importlib import resources
 
 import numpy as np
 
-from flexdisassembly.robot.kinematics import JOINT_LIMITS, TORQUE_LIMITS, VELOCITY_LIMITS
+from flexdisassembly.robot.kinematics import JOINT_LIMITS, TORQUE_LIMITS
 
 ROBOT_FILE = "iiwa14.xml"
 JOINT_NAMES = tuple(f"joint{i}" for i in range(1, 8))
@@ -162,7 +162,6 @@ __all__ = [
     "RobotLayout",
     "SERVO_KP",
     "SERVO_KV",
-    "VELOCITY_LIMITS",
     "check_model_limits",
     "robot_spec",
     "robot_xml",

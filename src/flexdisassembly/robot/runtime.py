@@ -381,4 +381,4 @@ class SimulatedArm:
             self._renderer_size = None
 
 
-__all__ = ["ElementPull", "RobotTiming", "SimulatedArm", "UnstableSimulationError", "min_jerk"]
+__all__ = ["ElementPull", "SimulatedArm", "UnstableSimulationError"]
