@@ -64,14 +64,7 @@ def _check_args(args) -> None:
 
 def run(args) -> int:
     _check_args(args)
-
-    require("mujoco", "flexdis disassemble (the robot cell)")
-    if args.video or args.frames:
-        require("video")
-        if args.video and args.video.lower().endswith(".mp4"):
-            require("mp4")
-        require_gl()
-
+    _require_pieces(args)
     config = load_door(args.door)
     n = len(grasp_points(config))
     render = None
@@ -87,13 +80,7 @@ def run(args) -> int:
         progress.advance(1, last=f"point {rec.index} {rec.status}" + (f" ({rec.reason})" if rec.reason else ""))
 
     try:
-        local = args.local_planner
-        if args.shield is not None:
-            shield_task = TaskConfig(horizon=config.process.horizon)
-            local = make_local_planner(args.local_planner, shield_task)
-            local.policy = ForceShield(local.policy, args.shield, shield_task,
-                                       margin=for_simulator("mujoco", shield_task))
-        result, cell = disassemble(config, local, args.seal, render=render, on_point_done=done)
+        result, cell = disassemble(config, _local_planner(args, config), args.seal, render=render, on_point_done=done)
     except PlanningError as exc:
         if args.debug:
             raise
@@ -101,6 +88,38 @@ def run(args) -> int:
         return 2
     finally:
         progress.close()
+    _print_results(args, config, result, n)
+    _write_outputs(args, config, result, cell)
+    if result.points_removed < n:
+        # The door is not done: a script running this must be able to tell (results above are kept).
+        print(f"flexdis disassemble: {n - result.points_removed} of {n} grasp points not removed", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _require_pieces(args) -> None:
+    """MuJoCo, and for a video or frames the video extra and an OpenGL context: one line each if missing."""
+    require("mujoco", "flexdis disassemble (the robot cell)")
+    if args.video or args.frames:
+        require("video")
+        if args.video and args.video.lower().endswith(".mp4"):
+            require("mp4")
+        require_gl()
+
+
+def _local_planner(args, config):
+    """``--local-planner`` as given, or with ``--shield`` the planner built here with the
+    force shield around its policy (its task: the door's horizon)."""
+    if args.shield is None:
+        return args.local_planner
+    shield_task = TaskConfig(horizon=config.process.horizon)
+    local = make_local_planner(args.local_planner, shield_task)
+    local.policy = ForceShield(local.policy, args.shield, shield_task, margin=for_simulator("mujoco", shield_task))
+    return local
+
+
+def _print_results(args, config, result, n: int) -> None:
+    """The per-point table, the door's table and a line per skipped point."""
     rows = [[p.index, p.kind, f"{p.k:g}", f"{p.phi_deg:+g}", p.station, p.status, "yes" if p.success else "no",
              p.retries, p.peak_force, p.mean_force, p.extraction_time_s, p.time_s, p.robot] for p in result.points]
     print_table(f"{config.name} door, {args.seal} seal, local planner {result.local_planner}: per grasp point",
@@ -114,9 +133,13 @@ def run(args) -> int:
     door_rows += [["total time (s, simulated)", f"{result.total_time_s:.1f}"], ["peak force (N)", f"{result.peak_force:.1f}"],
                   ["mean force (N)", f"{result.mean_force:.1f}"], ["stations", str(len(result.stations))]]
     print_table("door", ["", "value"], door_rows)
-    skipped = [p for p in result.points if p.status == "skipped"]
-    for p in skipped:
-        print(f"skipped point {p.index}: {p.reason}")
+    for p in result.points:
+        if p.status == "skipped":
+            print(f"skipped point {p.index}: {p.reason}")
+
+
+def _write_outputs(args, config, result, cell) -> None:
+    """``--json``, ``--video`` and ``--frames``; the cell is closed in any case."""
     if args.json:
         data = result.to_dict()
         data["command"] = " ".join(["flexdis"] + sys.argv[1:]) if sys.argv and sys.argv[0].endswith("flexdis") else None
@@ -132,8 +155,3 @@ def run(args) -> int:
             print(f"wrote {args.frames}")
     finally:
         cell.close()
-    if result.points_removed < n:
-        # The door is not done: a script running this must be able to tell (results above are kept).
-        print(f"flexdis disassemble: {n - result.points_removed} of {n} grasp points not removed", file=sys.stderr)
-        return 1
-    return 0

@@ -92,7 +92,18 @@ class CartesianController:
         self.model, self.data = model, data
         self.ref = mujoco.MjData(model)  # kinematics of the reference joints q_ref
         self.site = model.site(site).id
-        self.n = n = len(joints)
+        self.n = len(joints)
+        self._bind_joints(joints, limit_margin, speed_scale)
+        self._set_gains(tick, position_gain, orientation_gain, integral_gain, null_gain, posture_gain, posture_speed,
+                        sigma_0)
+        self.quat_des = np.asarray(orientation, dtype=np.float64).reshape(4) / np.linalg.norm(orientation)
+        self._init_state(max_integral)
+        self._allocate(damping)
+
+    def _bind_joints(self, joints: tuple[str, ...], limit_margin: float, speed_scale: float) -> None:
+        """Find the arm's joints, servos and dampers in the model (consecutive, in joint
+        order: the hot path works on slices) and their position and speed limits."""
+        model, n = self.model, self.n
         jids = [model.joint(j).id for j in joints]
         qadr = np.array([model.jnt_qposadr[j] for j in jids])
         dadr = np.array([model.jnt_dofadr[j] for j in jids])
@@ -116,6 +127,10 @@ class CartesianController:
         self.q_high = rng[:, 1] - limit_margin
         self.dq_max = speed_scale * VELOCITY_LIMITS[:n]
         self._inv_dq_max = 1.0 / self.dq_max
+
+    def _set_gains(self, tick: float, position_gain: float, orientation_gain: float, integral_gain: float,
+                   null_gain: float, posture_gain: float, posture_speed: float, sigma_0: float) -> None:
+        """The controller period and gains, checked: the IK is stable for ``0 < gain * tick < 2``."""
         if not tick > 0:
             raise ValueError(f"tick: must be > 0 s, got {tick!r}")
         self.tick = float(tick)
@@ -128,7 +143,10 @@ class CartesianController:
         self.posture_gain = float(posture_gain)
         self.posture_speed = float(posture_speed)
         self.sigma_0 = float(sigma_0)
-        self.quat_des = np.asarray(orientation, dtype=np.float64).reshape(4) / np.linalg.norm(orientation)
+
+    def _init_state(self, max_integral: float) -> None:
+        """The controller's state (references, integral term, posture motion) and its bounds."""
+        n = self.n
         self.home = np.zeros(n)
         self.q_ref = np.zeros(n)
         self.q_int = np.zeros(n)
@@ -141,7 +159,10 @@ class CartesianController:
         self._limit_0 = math.radians(10.0)
         self._inv_tau_max = 1.0 / TORQUE_LIMITS[:n]
         self._inv_tick = 1.0 / self.tick
-        # Work arrays and persistent views into MuJoCo's arrays.
+
+    def _allocate(self, damping: float) -> None:
+        """Work arrays and persistent views into MuJoCo's arrays: the hot path allocates nothing."""
+        model, data, n = self.model, self.data, self.n
         self._jac = np.zeros((6, model.nv))
         self._jacp, self._jacr = self._jac[:3], self._jac[3:]
         self._J = self._jac[:, self._dof]
