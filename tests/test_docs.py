@@ -16,7 +16,7 @@ DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
 #: Folders a repository path starts with: the checkout's own, and the package's (docs
 #: write `envs/vector.py` for `src/flexdisassembly/envs/vector.py`).
-TOP = ("src", "docs", "tests", "experiments", "benchmarks", ".ci", "configs")
+TOP = ("src", "docs", "tests", "studies", "benchmarks", ".ci", "configs")
 PACKAGE_DIRS = tuple(p.name for p in PACKAGE.iterdir() if p.is_dir() and not p.name.startswith("_"))
 PATH = re.compile(r"(?<![\w./:$-])((?:%s)/[\w./-]*[\w])" % "|".join(re.escape(t) for t in TOP + PACKAGE_DIRS))
 #: What a command writes (RUN_DIR/..., runs/..., figures/x.png as an output) is not a repository path.

@@ -14,7 +14,7 @@ from flexdisassembly.agents.run_config import RunConfig
 from flexdisassembly.envs import ENV_ID
 
 ROOT = Path(__file__).resolve().parents[1]
-SCRIPT = ROOT / "experiments" / "pretrained_card.py"
+SCRIPT = ROOT / "studies" / "pretrained_card.py"
 NAMES = list_pretrained()
 
 

@@ -101,7 +101,7 @@ def test_card_script_copies_only_the_needed_files_and_tabulates_every_scenario(t
         (src / f.name).write_bytes(f.read_bytes())
     (src / "curve.csv").write_text("step,x\n")  # must not be shipped
     dest = tmp_path / "pretrained"
-    r = subprocess.run([sys.executable, str(ROOT / "experiments" / "pretrained_card.py"), "--run", str(src), "--name",
+    r = subprocess.run([sys.executable, str(ROOT / "studies" / "pretrained_card.py"), "--run", str(src), "--name",
                         "tiny", "--episodes", "3", "--dest", str(dest)], capture_output=True, text=True, timeout=300, check=False)
     assert r.returncode == 0, r.stderr
     shipped = dest / "tiny"
@@ -119,7 +119,7 @@ def test_card_script_copies_only_the_needed_files_and_tabulates_every_scenario(t
 
     m, _ = evaluate_policy(load_policy(shipped), "UU", 3)
     assert f"| table2 | UU | {m['success_rate']:.2f} | {m['mean_reward']:.3f} | {m['force_ratio_ideal']:.2f} |" in card
-    bad = subprocess.run([sys.executable, str(ROOT / "experiments" / "pretrained_card.py"), "--run", str(tmp_path),
+    bad = subprocess.run([sys.executable, str(ROOT / "studies" / "pretrained_card.py"), "--run", str(tmp_path),
                           "--name", "x", "--dest", str(dest)], capture_output=True, text=True, timeout=120, check=False)
     assert bad.returncode != 0 and "not a finished run folder" in bad.stderr
 

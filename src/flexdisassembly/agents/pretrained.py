@@ -2,7 +2,7 @@
 
 Each one is a finished JAX-format run folder (``run.yaml``, ``result.json``,
 ``policy.npz``) with its evaluation card (``card.md``, written by
-``experiments/pretrained_card.py``) in ``flexdisassembly/data/pretrained/<NAME>/``.
+``studies/pretrained_card.py``) in ``flexdisassembly/data/pretrained/<NAME>/``.
 The text ``pretrained:NAME`` is accepted wherever a run folder is
 (:func:`flexdisassembly.agents.load_policy`, ``flexdis evaluate``, ``flexdis render``,
 ``flexdis disassemble --local-planner``): :func:`resolve_run_dir` turns it into the
@@ -74,7 +74,7 @@ def card_summary(name: str) -> str:
         return "(no card)"
     text = card.read_text()
     if text.startswith("---\n") and "\n---\n" in text[3:]:
-        text = text[text.index("\n---\n", 3) + 5:]  # the metadata header (experiments/pretrained_card.py)
+        text = text[text.index("\n---\n", 3) + 5:]  # the metadata header (studies/pretrained_card.py)
     for line in text.splitlines():
         line = line.strip()
         if line and not line.startswith(("#", "<!--")):

@@ -7,5 +7,5 @@ and figures built from the results.
 * :mod:`.results` (the evaluation results and curves the tables read), :mod:`.scripted`
   (the scripted controllers' rows), :mod:`.tables` (CSV, Markdown), :mod:`.targets` (one
   module per reproduce target), :mod:`.report`; :mod:`.paper` (the published numbers);
-* :mod:`.sweep` (a grid of runs for the studies in ``experiments/``).
+* :mod:`.sweep` (a grid of runs for the study scripts in the repository's ``studies/``).
 """

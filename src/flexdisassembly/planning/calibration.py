@@ -6,7 +6,7 @@ its neighbour. :func:`pull_test` measures it (quasi-static straight pulls from t
 point with a kinematic probe, in several directions) and :func:`fit_element` fits the
 SPEC force model to the measurements; :func:`calibrate` sets ``SealConfig.k_scale`` /
 ``phi_offset_deg`` so that the fitted element matches the configured one
-(``python experiments/door_calibration.py``).
+(``python studies/door_calibration.py``).
 """
 
 from __future__ import annotations

@@ -127,7 +127,7 @@ class SealConfig:
     ``seat_stiffness_ratio * k``) and lets go once drawn out ``release_distance`` along the
     preferred direction. ``k_scale`` and ``phi_offset_deg`` map a point's configured
     (effective) element onto its attachment spring; they come from the calibration pull
-    test (``python experiments/door_calibration.py``) and correct for the pull of the
+    test (``python studies/door_calibration.py``) and correct for the pull of the
     seal still attached ahead.
     """
 

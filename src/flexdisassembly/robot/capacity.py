@@ -11,7 +11,7 @@ line for two postures:
 * ``controller``: the posture the Cartesian controller holds, followed by IK continuation
   from the home posture with the null space pulled toward home (what the run-time
   controller converges to within a pull, checked by episodes in
-  ``experiments/robot_feasibility.py``);
+  ``studies/robot_feasibility.py``);
 * ``best``: the best elbow swivel at each point (the self-motion manifold traced both
   ways), the arm's physical bound that a better posture planner could reach.
 

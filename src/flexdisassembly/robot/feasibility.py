@@ -8,7 +8,7 @@ tool orientation. Beyond that a joint saturates, the pull drags the arm back tow
 and no controller of the task can hold the element at ``d_s``: a failure there is the
 robot's, not the policy's. The map is the static capacity of
 :mod:`flexdisassembly.robot.capacity` over a ``phi x d`` grid, shipped as package data
-(``data/robot/feasibility.json``, rebuilt by ``experiments/robot_feasibility.py``), so
+(``data/robot/feasibility.json``, rebuilt by ``studies/robot_feasibility.py``), so
 looking an element up needs neither MuJoCo nor time.
 """
 

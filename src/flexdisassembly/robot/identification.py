@@ -17,7 +17,7 @@ steps, 0 before the episode), lags it ``y_t = l y_{t-1} + (1 - l) x_t`` (``l = f
 Tracking: the executed displacement of a step against the commanded one (target minus
 measured TCP at the step's start), ``tracking_gain`` by least squares through 0.
 
-Pure numpy on plain arrays (the logging is the script's: ``experiments/robot_identification.py``).
+Pure numpy on plain arrays (the logging is the script's: ``studies/robot_identification.py``).
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ PARAMETERS = {"force_noise_std": (0.0, None), "force_bias_std": (0.0, None), "fo
 
 def identified_parameters(path: str | Path | None = None) -> dict:
     """The robot's identified sensor and tracking parameters (package data
-    ``data/robot/identification.json``, rebuilt by ``experiments/robot_identification.py``),
+    ``data/robot/identification.json``, rebuilt by ``studies/robot_identification.py``),
     as task settings: ``force_noise_std``, ``force_bias_std``, ``force_drift_std``,
     ``force_lag``, ``force_delay``, ``tracking_gain``."""
     if path is None:

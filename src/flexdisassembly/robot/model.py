@@ -40,7 +40,7 @@ class RobotLayout:
     Args:
         grasp_point: G in the world (= robot base) frame, m. The default, 0.35 m in
             front of the base axis and 0.90 m above the floor, was picked by a
-            reachability and joint-load study (``python experiments/robot_workspace.py``,
+            reachability and joint-load study (``python studies/robot_workspace.py``,
             docs/robot.md): from there the TCP reaches, at fixed orientation and inside
             the joint limits, all of the horizontal sector within 0.5 m of G that the
             scenarios use (phi -60..105 deg), the whole extraction circle ``d = d_s``

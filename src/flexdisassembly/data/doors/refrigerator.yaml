@@ -29,7 +29,7 @@ seal:
   stiffness_ratio: 2.0              # attachment: across / along its axis
   seat_stiffness_ratio: 10.0        # attachment: pushing into the door / along its axis
   release_distance: 0.25            # m drawn out along its axis before it lets go
-  # Calibration (python experiments/door_calibration.py --door refrigerator --write):
+  # Calibration (python studies/door_calibration.py --door refrigerator --write):
   # attachment spring = k * k_scale, axis = phi + phi_offset_deg, so that the pull test
   # recovers the configured element (docs/planning.md has the per-point table).
   k_scale: {straight: 0.8592, corner: 0.973}

@@ -16,7 +16,7 @@ seal:
   stretch_stiffness: 50.0
   segments_per_span: 2
   release_distance: 0.25
-  k_scale: {straight: 0.8554, corner: 0.9833}       # python experiments/door_calibration.py --door small --write
+  k_scale: {straight: 0.8554, corner: 0.9833}       # python studies/door_calibration.py --door small --write
   phi_offset_deg: {straight: -8.23, corner: -1.51}
 
 process:

@@ -1,7 +1,7 @@
 """Rebuild the simulated iiwa 14's feasibility map (package data) and its figure, and check
 it against full MuJoCo episodes of the ``ideal`` controller.
 
-    python experiments/robot_feasibility.py [--phi-step 5] [--points 12] [--margin 0.85]
+    python studies/robot_feasibility.py [--phi-step 5] [--points 12] [--margin 0.85]
         [--check-phi-step 15] [--check-k 10] [--episodes 3] [--figure docs/figures/robot_feasibility.png]
 
 1. Static capacity (``robot/capacity.py``) along the ideal line at every ``phi`` of the
@@ -38,7 +38,7 @@ def build_map(env, phi_grid, distances, margin: float) -> dict:
     return {
         "schema": SCHEMA,
         "about": "static holding capacity of the simulated iiwa 14 along the ideal line from G "
-                 "(rows phi_deg, columns distance); rebuilt by experiments/robot_feasibility.py",
+                 "(rows phi_deg, columns distance); rebuilt by studies/robot_feasibility.py",
         "layout": asdict(env.robot.layout),
         "extraction_distance": cfg.extraction_distance,
         "success_distance_tol": cfg.success_distance_tol,

@@ -1,7 +1,7 @@
 """The force shield measured: its guarantee (max force over every episode) and its cost
 (success and time) for good policies.
 
-    python experiments/shield.py --limit 600 --limit 300 --episodes 100 \
+    python studies/shield.py --limit 600 --limit 300 --episodes 100 \
         --agent RUN_DIR [--agent RUN_DIR ...] [--json FILE] [--out docs/deployment.md]
 
 Every policy (ideal, deg45, force_feedback, and each --agent run, through
@@ -70,7 +70,7 @@ def main() -> int:
         print(f"{names[p]}: done", file=sys.stderr, flush=True)
 
     lines = [HEADING, "",
-             "Rebuild: `python experiments/shield.py " + " ".join(f"--limit {x:g}" for x in limits)
+             "Rebuild: `python studies/shield.py " + " ".join(f"--limit {x:g}" for x in limits)
              + f" --episodes {args.episodes}" + "".join(f" --agent {names[a]}=RUN" for a in agents)
              + " --out docs/deployment.md` (agent runs: section 'Agents in these measurements').", "",
              f"Scenarios: Table 2 ({', '.join(TABLE2)}), the held-out elements ({', '.join(HELDOUT)}) and "

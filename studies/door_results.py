@@ -1,7 +1,7 @@
 """Remove the seal of a door with several local planners on both seal models and write the
 "Refrigerator door: hybrid planning" section of docs/results.md.
 
-    python experiments/door_results.py --door refrigerator --planners force_feedback,ideal \\
+    python studies/door_results.py --door refrigerator --planners force_feedback,ideal \\
         --agent RUN_DIR [--agent RUN_DIR ...] --json-dir DIR --frames docs/figures/door_strip.png \\
         --film RUN_DIR:deformable --out docs/results.md
 
@@ -156,7 +156,7 @@ def main() -> None:
     argv = list(sys.argv[1:])
     if "--note" in argv:  # the note is printed below the command, not inside it
         argv[argv.index("--note") + 1] = "<the paragraph below>"
-    command = "python experiments/door_results.py " + " ".join(a if " " not in a else repr(a) for a in argv)
+    command = "python studies/door_results.py " + " ".join(a if " " not in a else repr(a) for a in argv)
     frames_rel = None
     if args.frames and args.out:
         import os

@@ -4,7 +4,7 @@ Trains every algorithm on SS and OO under each R_min strategy (same seeds, same
 budget) and scores all of them with one yardstick (adaptive reward, symmetric R_min),
 so success rates and mean rewards compare across strategies.
 
-    python experiments/rmin_study.py --out runs/rmin --seeds 3 --steps 100000 --workers 2
+    python studies/rmin_study.py --out runs/rmin --seeds 3 --steps 100000 --workers 2
 
 Writes OUT/rmin_study.md and OUT/rmin_study.json; resumable (finished runs are kept).
 """
@@ -50,7 +50,7 @@ def main() -> None:
     rows.append("")
     rows.append("Mean success over all (algo, train, test) cells: " + ", ".join(
         f"{k.removeprefix('rmin_')} {sum(v) / len(v):.3f}" for k, v in summary.items()))
-    md = (f"# R_min study\n\n`python experiments/rmin_study.py --out {args.out} --seeds {args.seeds} --steps {args.steps} "
+    md = (f"# R_min study\n\n`python studies/rmin_study.py --out {args.out} --seeds {args.seeds} --steps {args.steps} "
           f"--episodes {args.episodes} --algos {args.algos} --backend {args.backend}`\n\n" + "\n".join(rows) + "\n")
     write_results(args.out, "rmin_study", md, result)
 

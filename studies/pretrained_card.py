@@ -1,7 +1,7 @@
 """Ship a finished JAX run folder as a pretrained policy, with its evaluation card.
 
-    python experiments/pretrained_card.py --run RUN_DIR --name NAME [--episodes 100] [--note TEXT]
-    python experiments/pretrained_card.py --header-only --name NAME
+    python studies/pretrained_card.py --run RUN_DIR --name NAME [--episodes 100] [--note TEXT]
+    python studies/pretrained_card.py --header-only --name NAME
 
 Copies the run folder's ``run.yaml``, ``result.json`` and ``policy.npz`` (nothing else)
 into ``src/flexdisassembly/data/pretrained/NAME/`` and writes ``card.md`` there: the
@@ -133,7 +133,7 @@ def card_text(name: str, rc: RunConfig, result: dict, res: dict, sets: dict[str,
                f"({rc.steps:,} steps, seed {rc.seed}, {rc.backend}); success: "
                + ", ".join(f"{s} {np.mean(v):.2f} (min {np.min(v):.2f})" for s, v in summ.items())
                + (f". {note}" if note else ""))
-    cmd = ("python experiments/pretrained_card.py --run RUN_DIR --name "
+    cmd = ("python studies/pretrained_card.py --run RUN_DIR --name "
            f"{name} --episodes {episodes}" + (f' --note "{note}"' if note else ""))
     lines = [f"# pretrained:{name}", "", summary, "",
              "## Use", "", "```bash", f"flexdis evaluate pretrained:{name} --test table2 --test heldout",

@@ -1,7 +1,7 @@
 """``flexdis ros2 demo`` on every held-out element, and the same elements through
 ``flexdis evaluate``'s rollout, side by side: DDS in the loop must change nothing.
 
-    python experiments/ros2_demo.py --policy force_feedback --policy LABEL=RUN ... \
+    python studies/ros2_demo.py --policy force_feedback --policy LABEL=RUN ... \
         --episodes 5 [--rate 20] [--sim mujoco] [--json FILE] [--out docs/deployment.md]
 
 Each demo runs the controller and the sim as two processes in a loopback-only network
@@ -61,7 +61,7 @@ def main() -> int:
                 raw.append(d)
                 print(f"{label} {scen}: demo {d['metrics']['success_rate']:.2f}, evaluate {ref['success_rate']:.2f}, "
                       f"{d['loop']['measured_rate_hz']:.1f} Hz", file=sys.stderr, flush=True)
-    lines = [HEADINGS[args.sim], "", "Rebuild: `python experiments/ros2_demo.py " + " ".join(f"--policy {p}" for p in args.policy)
+    lines = [HEADINGS[args.sim], "", "Rebuild: `python studies/ros2_demo.py " + " ".join(f"--policy {p}" for p in args.policy)
              + f" --episodes {args.episodes} --rate {args.rate:g}" + (" --sim mujoco" if robot else "")
              + " --out docs/deployment.md`" + " (agent runs: section 'Agents in these measurements').", "",
              f"Cell: {'the MuJoCo iiwa 14' if robot else 'the analytic element'}; the controller's shield at its "

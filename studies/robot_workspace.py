@@ -1,7 +1,7 @@
 """Where the simulated iiwa 14 can put its TCP at the fixed tool orientation, and what it
 costs its joints to hold the element there: the study behind ``RobotLayout``'s default.
 
-    python experiments/robot_workspace.py [--points 200] [--seed 0]
+    python studies/robot_workspace.py [--points 200] [--seed 0]
 
 For the default layout (G 0.35 m in front of the base axis, 0.90 m up, tool along +x)
 it solves the kinematic IK from the home posture (null space pulled toward it, joints

@@ -1,7 +1,7 @@
 """Calibrate the deformable seal of a door and report, per grasp point, the element the
 pull test recovers against the configured one.
 
-    python experiments/door_calibration.py --door refrigerator [--write] [--out docs/planning.md]
+    python studies/door_calibration.py --door refrigerator [--write] [--out docs/planning.md]
 
 1. Starting from an uncalibrated seal (``k_scale`` 1, ``phi_offset_deg`` 0), the fixed-point
    calibration of :func:`flexdisassembly.planning.seal.calibrate` pull-tests one reference
@@ -97,7 +97,7 @@ def main() -> None:
         rows.append((p, fit))
         print(f"point {p.index:2d} {p.kind:8s} k {p.element.k:g} -> {fit.k:.1f} N/m ({100 * (fit.k / p.element.k - 1):+.1f} %), "
               f"phi {p.element.phi_deg:+g} -> {fit.phi_deg:+.1f} deg", flush=True)
-    command = "python experiments/door_calibration.py " + " ".join(sys.argv[1:])
+    command = "python studies/door_calibration.py " + " ".join(sys.argv[1:])
     section = table(calibrated, rows, log, command.strip(), time.time() - t0)
     print(section)
     if args.write:

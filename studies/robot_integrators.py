@@ -2,7 +2,7 @@
 elasticity) against ``implicitfast`` (the robot env's): tracking and sensing of the
 ``ideal`` controller on S, O and U, 5 episodes each (seeds 1000000..1000004).
 
-    python experiments/robot_integrators.py
+    python studies/robot_integrators.py
 """
 
 from __future__ import annotations

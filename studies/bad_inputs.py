@@ -15,9 +15,9 @@ inputs**. Inputs: every numeric option of every command (except `ros2`) with hos
 values, scenario texts, scenario / config / door / space files, run folders and policy
 files, `--set` values, and other options (paths, lists, names).
 
-    python experiments/bad_inputs.py              # summary and every input that is not as expected
-    python experiments/bad_inputs.py --all        # every input
-    python experiments/bad_inputs.py --jobs 2     # processes at once (default 2)
+    python studies/bad_inputs.py              # summary and every input that is not as expected
+    python studies/bad_inputs.py --all        # every input
+    python studies/bad_inputs.py --jobs 2     # processes at once (default 2)
 """
 
 from __future__ import annotations

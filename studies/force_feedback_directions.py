@@ -8,7 +8,7 @@ grid with relative force-sensor noise (the controller reads ``F (1 + 0.02 n)``,
 :class:`flexdisassembly.evaluation.noise.RelativeForceNoise`; the CLI's ``--force-noise``
 is absolute), in-process with the same test seeds.
 
-    python experiments/force_feedback_directions.py --json RUNS/ff_directions.json \
+    python studies/force_feedback_directions.py --json RUNS/ff_directions.json \
         --figure docs/figures/force_feedback_directions.png --doc docs/evaluation.md
 """
 
@@ -133,7 +133,7 @@ def main() -> None:
         from flexdisassembly.io import write_marked_block
 
         doc = Path(args.doc)
-        script = (f"python experiments/force_feedback_directions.py --json RUNS/ff_directions.json --episodes {args.episodes}"
+        script = (f"python studies/force_feedback_directions.py --json RUNS/ff_directions.json --episodes {args.episodes}"
                   + (f" --noise-rel {args.noise_rel:g}" if noisy else "")
                   + (f" --figure {args.figure}" if args.figure else "") + f" --doc {args.doc}")
         try:

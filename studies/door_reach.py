@@ -1,7 +1,7 @@
 """The cell-layout study behind ``CellConfig.standoff`` and ``base_height``: how much of a
 straight seal run one base pose serves.
 
-    python experiments/door_reach.py [--door refrigerator]
+    python studies/door_reach.py [--door refrigerator]
 
 The base faces a long edge of the door (at the middle grasp point of that edge), at each
 ``standoff`` (base axis to the seal, horizontal) and ``base_height`` (base above the seal

@@ -6,7 +6,7 @@ scenario, then evaluates each seed's policy, ``force_feedback`` and the scripted
 without a force-sensor noise of ``--noise`` (relative: the reading is
 ``F (1 + noise N(0, 1))``; the env's ``force_noise_std`` is absolute, in N).
 
-    python experiments/memory_agents.py --out runs/memory --seeds 10 --steps 300000 --designs paper,local_delta,local_estimate
+    python studies/memory_agents.py --out runs/memory --seeds 10 --steps 300000 --designs paper,local_delta,local_estimate
 
 Writes OUT/memory_agents.json (every number) and OUT/memory_agents.md (the tables);
 resumable (finished runs are kept, as train_seeds does).
@@ -155,7 +155,7 @@ def main() -> None:
         per_seed = [evaluate(lambda d=d: load_policy(d), tests, args.episodes, args.noise) for d in dirs]
         results[name] = {"hyperparameters": hp, "train_wall_s": wall, "seeds": per_seed}
         print(f"{name}: trained+loaded in {wall:.0f} s", file=sys.stderr, flush=True)
-    cmd = "python experiments/memory_agents.py " + " ".join(sys.argv[1:])
+    cmd = "python studies/memory_agents.py " + " ".join(sys.argv[1:])
     what = (f"PPO (JAX), trained on {args.scenario}, {args.seeds} seeds x {args.steps:,} steps" if designs else
             "Run folders " + ", ".join(item.partition("=")[0] for item in args.run))
     md = (f"`{cmd}`\n\n{what}, "

@@ -6,7 +6,7 @@ steps nearer than ``--split`` (probing) and the rest (pulling), and the mean ang
 ``p`` during the pull, for a run folder and for ``force_feedback`` and ``estimate_line``
 on the same episodes.
 
-    python experiments/force_breakdown.py RUN_DIR --tests "SS;OU;k=300,phi=-90"
+    python studies/force_breakdown.py RUN_DIR --tests "SS;OU;k=300,phi=-90"
 """
 
 from __future__ import annotations

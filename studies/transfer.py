@@ -1,6 +1,6 @@
 """Sim-to-sim transfer table: each policy on the analytic env and on the MuJoCo robot.
 
-    python experiments/transfer.py [--baselines ideal,force_feedback,deg45] [--runs RUN_DIR ...]
+    python studies/transfer.py [--baselines ideal,force_feedback,deg45] [--runs RUN_DIR ...]
                                    [--scenarios S,O,U] [--episodes 100] [--seed 1000000]
                                    [--out docs/results.md]
 
@@ -94,7 +94,7 @@ def main() -> None:
     if not names:
         ap.error("nothing to evaluate: give --baselines and/or --runs")
     rows = evaluate(names, args.scenarios.split(","), args.episodes, args.seed)
-    command = "python experiments/transfer.py " + " ".join(sys.argv[1:])
+    command = "python studies/transfer.py " + " ".join(sys.argv[1:])
     section = table(rows, args.episodes, args.seed, command.strip())
     print(section)
     if args.out:

@@ -6,7 +6,7 @@ frame turned with the heading: rotation-equivariant and stiffness-invariant by
 construction; see ``flexdisassembly.agents.features``), same algorithms, same seeds,
 same budget, all trained on OO and tested on the five Table 2 scenarios.
 
-    python experiments/generalisation.py --out runs/generalisation --seeds 3 --steps 300000 --workers 2
+    python studies/generalisation.py --out runs/generalisation --seeds 3 --steps 300000 --workers 2
 
 Writes OUT/generalisation.md and .json; resumable (finished runs are kept).
 """
@@ -48,7 +48,7 @@ def main() -> None:
         rows.append(f"| {c['variant']} | {c['algo'].upper()} | {c['test']} | {c['seeds']} | {s['mean']:.2f} ± {s['std']:.2f} "
                     f"| {r['mean']:.3f} ± {r['std']:.3f} | {c['final_theta_deg']['mean']:.1f} | {c['final_distance']['mean']:.3f} "
                     f"| {c['force_ratio_ideal']['mean']:.2f} |")
-    md = (f"# Generalisation: trained on OO, tested on all Table 2 scenarios\n\n`python experiments/generalisation.py "
+    md = (f"# Generalisation: trained on OO, tested on all Table 2 scenarios\n\n`python studies/generalisation.py "
           f"--out {args.out} --seeds {args.seeds} --steps {args.steps} --episodes {args.episodes} --algos {args.algos}`\n\n"
           + "\n".join(rows) + "\n")
     write_results(args.out, "generalisation", md, result)

@@ -1,7 +1,7 @@
 """Identify the simulated iiwa 14's sensing and tracking from logged MuJoCo episodes, in the
 task's sim-gap perturbation names (package data ``data/robot/identification.json``).
 
-    python experiments/robot_identification.py [--episodes 5] [--scenarios S,O,U]
+    python studies/robot_identification.py [--episodes 5] [--scenarios S,O,U]
         [--policies ideal,force_feedback,estimate_line,random] [--doc docs/robot.md]
 
 Every step of ``episodes`` episodes per policy and scenario (test seeds from 1000000;
@@ -123,8 +123,8 @@ def main() -> None:
     params["tracking_gain"] = pooled["tracking"]["tracking_gain"]
     doc = {"schema": SCHEMA,
            "about": "the simulated iiwa 14's sensor and tracking in the task's perturbation names; "
-                    "rebuilt by experiments/robot_identification.py",
-           "command": f"python experiments/robot_identification.py --episodes {args.episodes} --scenarios {args.scenarios} "
+                    "rebuilt by studies/robot_identification.py",
+           "command": f"python studies/robot_identification.py --episodes {args.episodes} --scenarios {args.scenarios} "
                       f"--policies {args.policies}",
            "parameters_from": "controllers pooled" if directed else "all pooled",
            "parameters": params, "fits": fits}

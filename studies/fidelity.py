@@ -10,7 +10,7 @@ windows ``w`` (``|d - d_s| <= w``) and direction thresholds ``a`` (``theta <= a`
 the final states. It then reads off which ``(w, a)`` reproduce the paper's success
 column within ``--tol`` on every test scenario, per algorithm.
 
-    python experiments/fidelity.py --runs runs/fidelity --seeds 5 --steps 300000 \
+    python studies/fidelity.py --runs runs/fidelity --seeds 5 --steps 300000 \
         --figure docs/figures/fidelity_thresholds.png --doc docs/fidelity.md
 
 Training is resumable (finished seeds are kept); the rollouts take seconds.
@@ -204,7 +204,7 @@ def main() -> None:
     reads = {a: read_off(grids[a], paper[a], args.tol) for a in ALGOS}
     wall = time.perf_counter() - t0
     print(json.dumps({"read_off": reads, "success_per_seed": per_seed}, indent=1))
-    command = (f"python experiments/fidelity.py --runs RUNS --seeds {args.seeds} --steps {args.steps} "
+    command = (f"python studies/fidelity.py --runs RUNS --seeds {args.seeds} --steps {args.steps} "
                f"--episodes {args.episodes} --tol {args.tol:g}"
                + (f" --figure {args.figure}" if args.figure else "") + (f" --doc {args.doc}" if args.doc else ""))
     from flexdisassembly.io import atomic_write_json, write_marked_block

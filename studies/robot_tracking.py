@@ -1,7 +1,7 @@
 """How well the simulated robot does what the analytic env assumes: tracking, orientation,
 sensed vs model force, per control step, for scripted and random actions.
 
-    python experiments/robot_tracking.py [--episodes 3] [--ik-every N] [--physics-dt S] [--policies ideal,random]
+    python studies/robot_tracking.py [--episodes 3] [--ik-every N] [--physics-dt S] [--policies ideal,random]
 
 Per scenario (S, O, U) it runs ``ideal`` episodes and random-action episodes on the
 MuJoCo env and prints, over all control steps: the tracking error (measured TCP to the
