@@ -160,7 +160,7 @@ def find_cycle(edges: list[Edge]) -> list[str] | None:
 
 
 def top_package(module: str) -> str:
-    """``flexdisassembly.planning.door`` -> ``planning``; the package itself -> ``__init__``."""
+    """``flexdisassembly.planning.grasp`` -> ``planning``; the package itself -> ``__init__``."""
     parts = module.split(".")
     return parts[1] if len(parts) > 1 else "__init__"
 
@@ -229,7 +229,7 @@ def test_every_package_has_a_layer(graph):
 
 
 def _short(module: str) -> str:
-    """``flexdisassembly.planning.door`` -> ``planning.door``; the package itself -> ``__init__``."""
+    """``flexdisassembly.planning.grasp`` -> ``planning.grasp``; the package itself -> ``__init__``."""
     return module[len(PACKAGE) + 1:] or "__init__"
 
 
