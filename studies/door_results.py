@@ -142,7 +142,7 @@ def main() -> None:
                 atomic_write_json(path, data)
             if film:
                 if args.frames:
-                    from flexdisassembly.planning.video import frame_strip
+                    from flexdisassembly.planning.frame_strip import frame_strip
 
                     frame_strip(cell.frames, args.frames)
                     print(f"wrote {args.frames}", file=sys.stderr)

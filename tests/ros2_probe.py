@@ -29,7 +29,7 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from std_srvs.srv import Trigger
 
-from flexdisassembly.ros2 import interface as I
+from flexdisassembly.ros2 import topics as I
 from flexdisassembly.ros2 import status
 from flexdisassembly.ros2.launch import stop
 
@@ -319,7 +319,7 @@ def tick_error(out) -> None:
 
     from rclpy.executors import SingleThreadedExecutor
 
-    from flexdisassembly.ros2.controller import ControllerNode
+    from flexdisassembly.ros2.controller_node import ControllerNode
     from flexdisassembly.ros2.policy_runtime import Runtime
 
     rclpy.init()

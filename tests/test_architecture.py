@@ -563,3 +563,32 @@ def test_self_check_finds_a_long_function(tmp_path):
     (pkg / "__init__.py").write_text("")
     (pkg / "long.py").write_text(f"class A:\n    def f(self):\n{body}\n\n    def g(self):\n{body}\n        x = 1\n")
     assert long_functions(modules(tmp_path)) == [("long.A.g", 81)]
+
+
+# -- names a newcomer can follow -------------------------------------------------------------
+#: File names that two folders of src/ share, each with why it may. The owner takes an entry
+#: off when the branch named in it merges (issue 25 item 5).
+SHARED_FILE_NAMES: dict[str, str] = {
+    "__init__.py": "every package has one",
+    "simgap.py": "evaluation/ (the sim-gap suite) and figures/ (its figure): the folder says which",
+    "features.py": "agents/ and agents/jax_backend/: renamed by the 'spec' branch",
+    "policy.py": "agents/jax_backend/ and deployment/: renamed by the 'homes' branch",
+    "policy_file.py": "agents/ and cli/: renamed by the 'homes' branch",
+    "shield.py": "safety/ and cli/: cli/shield.py's logic moves by the 'homes' branch",
+}
+
+
+def shared_file_names(src: Path = SRC) -> dict[str, list[str]]:
+    """File name -> its folders under the package, for names found in two folders or more."""
+    seen: dict[str, list[str]] = {}
+    for path in sorted((src / PACKAGE).rglob("*.py")):
+        seen.setdefault(path.name, []).append(str(path.parent.relative_to(src / PACKAGE)))
+    return {name: folders for name, folders in seen.items() if len(folders) > 1}
+
+
+def test_no_two_files_share_a_name_unless_the_folders_tell_them_apart():
+    shared = {n: f for n, f in shared_file_names().items() if n not in SHARED_FILE_NAMES}
+    assert not shared, ("files with one name in two folders (rename one for what it holds, e.g. "
+                        f"ros2/controller_node.py; or say why in SHARED_FILE_NAMES): {shared}")
+    stale = sorted(set(SHARED_FILE_NAMES) - set(shared_file_names()))
+    assert not stale, f"take these off SHARED_FILE_NAMES (only one file has the name now): {stale}"

@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from flexdisassembly import scenarios  # noqa: E402
-from flexdisassembly.cli.common import task_settings  # noqa: E402
+from flexdisassembly.cli.options import task_settings  # noqa: E402
 from flexdisassembly.cli.main import build_parser, main  # noqa: E402
 from flexdisassembly.task import TaskConfig  # noqa: E402
 from flexdisassembly.validation import EPISODES_MAX, HORIZON_MAX, SEED_MAX, SEEDS_MAX, STEPS_MAX  # noqa: E402

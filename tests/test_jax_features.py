@@ -85,7 +85,7 @@ def test_bad_features_are_refused_by_name(tmp_path):
 
 def test_a_shipped_config_name_works_where_a_config_path_does():
     from flexdisassembly.cli.cmd_train import resolve
-    from flexdisassembly.cli.common import agent_config_arg
+    from flexdisassembly.cli.options import agent_config_arg
     from flexdisassembly.cli.main import build_parser
 
     rc = resolve(build_parser().parse_args(["train", "--config", "ppo_memory", "--backend", "jax", "--out", "x"]))

@@ -32,7 +32,7 @@ def bomb_under(key: str) -> str:
 def loaders(tmp_path: Path):
     """(what, call) for every loader of the boundary, each reading the file given."""
     from flexdisassembly.agents.run_config import RunConfig
-    from flexdisassembly.cli.common import agent_config_arg
+    from flexdisassembly.cli.options import agent_config_arg
     from flexdisassembly.planning.door_files import load_door
     from flexdisassembly.tuning.space import load_space
 
@@ -224,7 +224,7 @@ def test_a_long_value_is_shown_briefly_in_the_error(tmp_path):
     """No repr() of an unbounded value in an error line (a file's value can be long)."""
     import argparse
 
-    from flexdisassembly.cli.common import agent_config_arg
+    from flexdisassembly.cli.options import agent_config_arg
     from flexdisassembly.planning.door_files import load_door
 
     (tmp_path / "s.yaml").write_text("k: [" + "1, " * 5_000 + "1]\nphi: 0\n")

@@ -150,7 +150,7 @@ def test_rerun_resumes_the_study_and_samples_what_an_uninterrupted_run_samples(t
     assert a.get_trials()[2].params != a.get_trials()[1].params
     # the export is an agent config that train and reproduce accept, holding the best trial
     from flexdisassembly.cli.cmd_train import resolve
-    from flexdisassembly.cli.common import agent_config_arg
+    from flexdisassembly.cli.options import agent_config_arg
 
     best = max((t for t in b.get_trials() if t.state == TrialState.COMPLETE), key=lambda t: t.value)
     rc = resolve(build_parser().parse_args(["train", "--algo", "ppo", "--config", str(export), "--out", "x"]))
@@ -244,7 +244,7 @@ def test_storage_urls_are_checked():
 def test_the_shipped_tuned_config_is_an_agent_config_train_and_reproduce_accept():
     from flexdisassembly.agents import RunConfig
     from flexdisassembly.agents.run_config import agent_config_dir
-    from flexdisassembly.cli.common import agent_config_arg
+    from flexdisassembly.cli.options import agent_config_arg
 
     path = agent_config_dir() / "ppo_tuned.yaml"
     algo, hp = agent_config_arg(f"ppo={path}")

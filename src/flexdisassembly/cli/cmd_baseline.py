@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from flexdisassembly import scenarios
 from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
-from flexdisassembly.cli.common import (
+from flexdisassembly.cli.options import (
     add_task_options,
     episodes_int,
     print_table,

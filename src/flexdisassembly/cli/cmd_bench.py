@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from flexdisassembly.agents.run_config import ALGOS
 from flexdisassembly.benchmarking.training import bench_training
-from flexdisassembly.cli.common import (
+from flexdisassembly.cli.options import (
     episodes_int,
     name_list,
     out_path,

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from flexdisassembly.baselines.controllers import CONTROLLERS
-from flexdisassembly.cli.common import pixels, print_table
+from flexdisassembly.cli.options import pixels, print_table
 from flexdisassembly.cli.shield import add_shield_option
 from flexdisassembly.extras import require, require_gl
 from flexdisassembly.io import atomic_write_json
@@ -16,7 +16,7 @@ from flexdisassembly.planning.door_files import load_door
 from flexdisassembly.planning.grasp import grasp_points
 from flexdisassembly.planning.global_planner import PlanningError
 from flexdisassembly.planning.local_planner import make_local_planner
-from flexdisassembly.planning.video import frame_strip
+from flexdisassembly.planning.frame_strip import frame_strip
 from flexdisassembly.progress import Progress
 from flexdisassembly.robot.video import write_video
 from flexdisassembly.safety import ForceShield, for_simulator

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from flexdisassembly.agents.pretrained import resolve_run_dir
 from flexdisassembly.agents.run_config import RunConfig
-from flexdisassembly.cli.common import (
+from flexdisassembly.cli.options import (
     add_task_options,
     episodes_int,
     print_table,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from flexdisassembly.cli.common import out_path
+from flexdisassembly.cli.options import out_path
 from flexdisassembly.deployment.onnx_export import export_onnx
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from flexdisassembly.cli.common import add_task_options, out_path, task_settings
+from flexdisassembly.cli.options import add_task_options, out_path, task_settings
 from flexdisassembly.figures.fields import plot_fields
 from flexdisassembly.scenarios import K_MAX
 from flexdisassembly.task import TaskConfig

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from flexdisassembly.agents.pretrained import card_summary, list_pretrained
-from flexdisassembly.cli.common import print_table
+from flexdisassembly.cli.options import print_table
 
 
 def register(sub) -> None:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from flexdisassembly.agents import load_policy as load_agent
 from flexdisassembly.baselines.controllers import CONTROLLERS, make_controller
-from flexdisassembly.cli.common import (
+from flexdisassembly.cli.options import (
     add_quiet_option,
     add_task_options,
     out_path,

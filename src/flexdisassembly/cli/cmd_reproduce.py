@@ -8,7 +8,7 @@ from pathlib import Path
 
 from flexdisassembly.agents import fastest_backend, hyperparams
 from flexdisassembly.agents.run_config import ALGOS, BACKENDS
-from flexdisassembly.cli.common import (
+from flexdisassembly.cli.options import (
     add_executor_options,
     add_quiet_option,
     agent_config_arg,

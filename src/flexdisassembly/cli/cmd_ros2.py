@@ -11,10 +11,10 @@ import math
 import subprocess
 import sys
 
-from flexdisassembly.cli.common import positive_int, scenario_arg
+from flexdisassembly.cli.options import positive_int, scenario_arg
 from flexdisassembly.envs.simulators import SIMULATORS
 from flexdisassembly.io import atomic_write_json
-from flexdisassembly.ros2 import interface as I
+from flexdisassembly.ros2 import topics as I
 from flexdisassembly.ros2 import launch, netns, require_rclpy
 from flexdisassembly.ros2 import params as P
 from flexdisassembly.ros2.demo import check as check_demo
@@ -131,8 +131,8 @@ def run_controller(args) -> int:
     _check(args)
     if args.policy is not None:
         _check_policy(args)
-    # lazy: rclpy (extra `ros`), imported by ros2.controller; a missing rclpy is one line (MissingPiece)
-    from flexdisassembly.ros2.controller import spin
+    # lazy: rclpy (extra `ros`), imported by ros2.controller_node; a missing rclpy is one line (MissingPiece)
+    from flexdisassembly.ros2.controller_node import spin
 
     return spin(list(args.ros_args) + P.ros_overrides(_controller_params(args)), activate=args.activate)
 

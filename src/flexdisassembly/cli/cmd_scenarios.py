@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from flexdisassembly import scenarios
-from flexdisassembly.cli.common import print_table
+from flexdisassembly.cli.options import print_table
 
 
 def register(sub) -> None:

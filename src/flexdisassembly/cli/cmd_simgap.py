@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from flexdisassembly.cli.common import add_quiet_option, episodes_int, print_table, scenarios_arg, seed_int
+from flexdisassembly.cli.options import add_quiet_option, episodes_int, print_table, scenarios_arg, seed_int
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.evaluation.simgap import DEFAULT_CELLS, PERTURBATIONS, parse_cells, run_suite, table_rows
 from flexdisassembly.experiments.tables import md_table

@@ -6,7 +6,7 @@ from typing import Any
 
 from flexdisassembly.agents import fastest_backend, train
 from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, agent_config_path, shipped_config_algo
-from flexdisassembly.cli.common import (
+from flexdisassembly.cli.options import (
     add_quiet_option,
     add_task_options,
     out_path,

@@ -15,7 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from flexdisassembly.agents.run_config import ALGOS
-from flexdisassembly.cli.common import (
+from flexdisassembly.cli.options import (
     add_executor_options,
     add_task_options,
     episodes_int,

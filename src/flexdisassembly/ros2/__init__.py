@@ -2,11 +2,11 @@
 simulated cell behind the same topics, a cell brought up as a launch file would, and a
 demo that runs them over DDS.
 
-* :mod:`~flexdisassembly.ros2.interface`: topic and service names (relative), QoS, frames,
+* :mod:`~flexdisassembly.ros2.topics`: topic and service names (relative), QoS, frames,
   rates, and the conversions between messages and the observation ``[ex, ey, ez, F, d]``;
 * :mod:`~flexdisassembly.ros2.params`: the controller's parameters (type, range, live or
   between extractions), the docs' table and the shipped parameters file;
-* :class:`~flexdisassembly.ros2.controller.ControllerNode` (``flexdis ros2 controller``), a
+* :class:`~flexdisassembly.ros2.controller_node.ControllerNode` (``flexdis ros2 controller``), a
   lifecycle node; its policy and shield: :mod:`~flexdisassembly.ros2.policy_runtime`; its
   status: :mod:`~flexdisassembly.ros2.status` (``diagnostic_msgs/DiagnosticArray``);
 * :class:`~flexdisassembly.ros2.sim.SimNode` (``flexdis ros2 sim``);

@@ -20,7 +20,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from flexdisassembly.ros2 import interface as I
+from flexdisassembly.ros2 import topics as I
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ import numpy as np
 from flexdisassembly import scenarios
 from flexdisassembly.envs.simulators import make_mujoco_env
 from flexdisassembly.envs.extraction import FlexibleExtractionEnv
-from flexdisassembly.ros2 import interface as I
+from flexdisassembly.ros2 import topics as I
 from flexdisassembly.ros2 import params as P
 from flexdisassembly.ros2 import init, require_rclpy, spin_until_interrupted
 

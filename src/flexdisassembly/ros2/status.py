@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from flexdisassembly.ros2.interface import set_stamp
+from flexdisassembly.ros2.topics import set_stamp
 
 #: DiagnosticStatus levels (diagnostic_msgs/DiagnosticStatus: OK=0, WARN=1, ERROR=2).
 LEVEL = {"idle": 0, "running": 0, "done": 0, "stopped": 0, "hold": 1, "error": 2}

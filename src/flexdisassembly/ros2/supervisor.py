@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from flexdisassembly.ros2 import interface as I
+from flexdisassembly.ros2 import topics as I
 from flexdisassembly.ros2 import require_rclpy, status
 
 require_rclpy()

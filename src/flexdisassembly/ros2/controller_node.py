@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.ros2 import interface as I
+from flexdisassembly.ros2 import topics as I
 from flexdisassembly.ros2 import params as P
 from flexdisassembly.ros2 import init, require_rclpy, spin_until_interrupted, status
 from flexdisassembly.ros2.policy_runtime import Runtime, build_runtime, reshield
