@@ -40,7 +40,6 @@ def register(sub) -> None:
     t.add_argument("--episodes", type=episodes_int(), default=100, help="test episodes per agent and test (100)")
     t.add_argument("--out", type=out_path(), default=None, help="keep the run folders here (default: a temporary folder)")
     t.add_argument("--json", default=None, metavar="FILE", help="write the measurements to FILE")
-    t.add_argument("--debug", action="store_true", help="show tracebacks")
     t.set_defaults(func=run)
 
 

@@ -45,7 +45,6 @@ def register(sub) -> None:
     add_shield_option(p)
     p.add_argument("--no-progress", "--quiet", action="store_true", dest="no_progress",
                    help="no progress output (bar on a terminal, a line per point otherwise)")
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.set_defaults(func=run)
 
 

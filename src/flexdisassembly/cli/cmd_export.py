@@ -10,7 +10,6 @@ def register(sub) -> None:
     p = sub.add_parser("export", help="export a trained policy (run folder, pretrained:NAME, policy.npz) to ONNX")
     p.add_argument("run", help="run folder (either agent backend), pretrained:NAME, or a policy.npz file")
     p.add_argument("--out", type=out_path(), required=True, help="the .onnx file to write")
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.set_defaults(func=run)
 
 

@@ -40,7 +40,6 @@ def register(sub) -> None:
                    help="agent config of one algorithm (repeatable), e.g. ppo=ppo_tuned (a shipped config) or ppo=FILE")
     add_executor_options(p, "parallel processes, or Ray CPUs (all cores)")
     p.add_argument("--quick", action="store_true", help="a small preset that finishes in minutes")
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
     add_quiet_option(p)
     p.set_defaults(func=run)
 

@@ -90,8 +90,6 @@ def register(sub) -> None:
                    help="use the host's network instead of a private loopback-only namespace")
     d.set_defaults(func=run_demo)
     p.set_defaults(func=lambda args: p.print_help() or 2)
-    for q in (c, m, e, d):
-        q.add_argument("--debug", action="store_true", help="show tracebacks")
     for q in (c, m, e):
         q.add_argument("--ros-args", nargs=argparse.REMAINDER, default=[], dest="ros_args", help=ROS_ARGS_HELP)
 
@@ -187,7 +185,8 @@ def run_demo(args) -> int:
     if not args.host_network and not netns.inside():
         check_demo(args.policy, args.scenario, **_demo_settings(args))  # at once, before the namespace and the nodes
         # the same demo again, inside a fresh loopback-only network namespace; it dies with this process
-        cmd = netns.isolated_command([sys.executable, "-m", "flexdisassembly.cli.main", *_argv(args)])
+        debug = ["--debug"] if args.debug else []
+        cmd = netns.isolated_command([sys.executable, "-m", "flexdisassembly.cli.main", *debug, *_argv(args)])
         return launch.wait(launch.start(cmd, env=netns.isolated_env()))
 
     result = demo(args.policy, args.scenario.canonical(), args.episodes, robot=robot, seed=_or(args.seed, 1_000_000),

@@ -30,7 +30,6 @@ def register(sub) -> None:
     p.add_argument("--json", default=None, help="write the results here")
     p.add_argument("--figure", default=None, help="write the figure here (.png)")
     p.add_argument("--markdown", default=None, help="write the table here as Markdown (the means over elements first)")
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
     add_quiet_option(p)
     p.set_defaults(func=run)
 

@@ -196,7 +196,6 @@ def add_task_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--reward", choices=("adaptive", "fixed"), default=None, help="reward (adaptive)")
     g.add_argument("--r-min", choices=("symmetric", "zero", "workspace"), default=None, dest="r_min", help="R_min strategy")
     g.add_argument("--force-limit", type=float, default=None, dest="force_limit", help="damage termination above this force, N")
-    g.add_argument("--debug", action="store_true", help="show tracebacks")
 
 
 def task_settings(args: argparse.Namespace) -> dict[str, Any]:
