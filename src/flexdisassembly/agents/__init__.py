@@ -23,8 +23,8 @@ from flexdisassembly.agents.policy_file import read_policy
 
 
 def fastest_backend() -> str:
-    """``jax`` where JAX is installed (about 100x SB3's throughput on the whole protocol,
-    with equal results; docs/benchmarks.md), else ``sb3``."""
+    """``jax`` where JAX is installed (the faster backend on the whole protocol, with equal
+    results; the measured ratio and its command: docs/benchmarks.md), else ``sb3``."""
     import importlib.util
 
     return "jax" if importlib.util.find_spec("jax") is not None and importlib.util.find_spec("optax") is not None else "sb3"

@@ -1,7 +1,8 @@
 """JAX's persistent compilation cache, switched on for every JAX training.
 
-Why: a short run spends most of its time in XLA's compiler (15 to 30 s per algorithm
-and scenario on 2 cores), and a second run of the same program compiles it again.
+Why: a short run spends most of its time in XLA's compiler (measured per algorithm in
+docs/benchmarks.md, "Compilation cache"), and a second run of the same program compiles
+it again.
 JAX can keep compiled executables on disk and load them instead; this module turns
 that on with defaults that suit this project:
 
