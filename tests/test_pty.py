@@ -1,7 +1,8 @@
 """Every long command once on a pseudo-terminal (80 columns): it exits 0 and draws its
-progress bar, and the bar fits. A progress-bar bug (a bar drawn only on a terminal, as
-``disassemble --shield``'s was) fails here, where tests that capture the output cannot
-see it."""
+progress bar, the bar fits, and its last frame is a finished count (``n/n``). A
+progress-bar bug (a bar drawn only on a terminal, as ``disassemble --shield``'s was, or
+another writer's line on the bar's) fails here, where tests that capture the output
+cannot see it. Tiny budgets: each command runs a few seconds of work."""
 
 from __future__ import annotations
 
@@ -57,12 +58,22 @@ def run_on_a_terminal(args: list[str], cwd, timeout: float = 240.0) -> tuple[int
     return rc, ANSI.sub("", b"".join(chunks).decode("utf-8", "replace"))
 
 
+COUNT = re.compile(r"━ (\d+(?:\.\d+)?k?)/(\d+(?:\.\d+)?k?)\b")
+
+
+def bar_frames(text: str) -> list[str]:
+    """Every frame of a progress bar drawn (each ``\r``-separated piece of a line with the bar)."""
+    return [f for line in text.replace("\r\n", "\n").split("\n") for f in line.split("\r")
+            if "━" in f and not TABLE.search(f)]
+
+
 def assert_a_bar_that_fits(text: str, count: str) -> None:
-    frames = [f for line in text.replace("\r\n", "\n").split("\n") for f in line.split("\r")
-              if "━" in f and not TABLE.search(f)]
+    frames = bar_frames(text)
     assert frames, f"no progress bar drawn:\n{text[-2000:]}"
     assert all(len(f.rstrip()) <= COLUMNS for f in frames), max(frames, key=len)
     assert any(count in f for f in frames), (count, frames[-3:])  # the count is whole, not cut
+    last = COUNT.search(frames[-1])  # a sane last line: the bar's own count, finished
+    assert last and last.group(1) == last.group(2), f"last progress frame not a finished n/n: {frames[-1]!r}"
 
 
 def _needs(*modules: str) -> None:
@@ -76,6 +87,14 @@ def test_train_on_a_terminal(tmp_path):
                                   "--out", str(tmp_path / "r")], tmp_path)
     assert rc == 0, text[-2000:]
     assert_a_bar_that_fits(text, "2k/2k")
+
+
+def test_train_on_the_sb3_backend_on_a_terminal(tmp_path):
+    _needs("stable_baselines3")
+    rc, text = run_on_a_terminal(["train", "--algo", "sac", "--backend", "sb3", "--scenario", "SS", "--steps", "300",
+                                  "--seed", "0", "--out", str(tmp_path / "r")], tmp_path)
+    assert rc == 0, text[-2000:]
+    assert_a_bar_that_fits(text, "/")
 
 
 def test_reproduce_on_a_terminal(tmp_path):
@@ -99,7 +118,7 @@ def test_disassemble_on_a_terminal(tmp_path, shield):
 def test_render_on_a_terminal(tmp_path):
     _needs("mujoco", "imageio")
     rc, text = run_on_a_terminal(["render", "ideal", "--scenario", "U", "--width", "64", "--height", "48",
-                                  "--out", str(tmp_path / "e.gif")], tmp_path)
+                                  "--horizon", "10", "--out", str(tmp_path / "e.gif")], tmp_path)
     if rc != 0 and "OpenGL" in text:
         pytest.skip("no offscreen OpenGL here")
     assert rc == 0, text[-2000:]
