@@ -7,6 +7,7 @@ cannot see it. Tiny budgets: each command runs a few seconds of work."""
 from __future__ import annotations
 
 import fcntl
+import importlib.util
 import os
 import pty
 import re
@@ -77,8 +78,13 @@ def assert_a_bar_that_fits(text: str, count: str) -> None:
 
 
 def _needs(*modules: str) -> None:
+    """Skip without ``modules``, found without importing them: importing JAX here would set
+    ``TF_CPP_MIN_LOG_LEVEL=1`` in this process's environment, which every command below
+    inherits, and XLA's C++ warnings (one per cached program it loads) would then be
+    written across the bar: a terminal a user's shell does not give."""
     for m in modules:
-        pytest.importorskip(m, reason=f"{m} is not installed")
+        if importlib.util.find_spec(m) is None:
+            pytest.skip(f"{m} is not installed")
 
 
 def test_train_on_a_terminal(tmp_path):
