@@ -554,6 +554,8 @@ def test_no_function_over_80_lines(graph):
     mods, _ = graph
     long = [f"{f}: {n} lines" for f, n in long_functions(mods) if f not in LONG_ALLOWED]
     assert not long, f"functions over {MAX_FUNCTION_LINES} lines (split them by what they do):\n" + "\n".join(long)
+    stale = sorted(set(LONG_ALLOWED) - {f for f, _ in long_functions(mods)})
+    assert not stale, f"take these off LONG_ALLOWED (they fit in {MAX_FUNCTION_LINES} lines now): {stale}"
 
 
 def test_self_check_finds_a_long_function(tmp_path):
