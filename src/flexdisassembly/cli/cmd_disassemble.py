@@ -6,16 +6,17 @@ import sys
 from pathlib import Path
 
 from flexdisassembly.baselines.controllers import CONTROLLERS
-from flexdisassembly.cli.common import pixels, print_table
+from flexdisassembly.cli.options import pixels, print_table
 from flexdisassembly.cli.shield_option import add_shield_option
 from flexdisassembly.extras import require, require_gl
 from flexdisassembly.io import atomic_write_json
 from flexdisassembly.planning.cell import TICK
 from flexdisassembly.planning.disassembly import disassemble
-from flexdisassembly.planning.door import grasp_points, load_door
+from flexdisassembly.planning.door_files import load_door
+from flexdisassembly.planning.grasp import grasp_points
 from flexdisassembly.planning.global_planner import PlanningError
 from flexdisassembly.planning.local_planner import make_local_planner
-from flexdisassembly.planning.video import frame_strip
+from flexdisassembly.planning.frame_strip import frame_strip
 from flexdisassembly.progress import Progress
 from flexdisassembly.robot.video import write_video
 from flexdisassembly.safety import ForceShield, for_simulator
@@ -44,7 +45,6 @@ def register(sub) -> None:
     add_shield_option(p)
     p.add_argument("--no-progress", "--quiet", action="store_true", dest="no_progress",
                    help="no progress output (bar on a terminal, a line per point otherwise)")
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.set_defaults(func=run)
 
 
@@ -63,14 +63,7 @@ def _check_args(args) -> None:
 
 def run(args) -> int:
     _check_args(args)
-
-    require("mujoco", "flexdis disassemble (the robot cell)")
-    if args.video or args.frames:
-        require("video")
-        if args.video and args.video.lower().endswith(".mp4"):
-            require("mp4")
-        require_gl()
-
+    _require_pieces(args)
     config = load_door(args.door)
     n = len(grasp_points(config))
     render = None
@@ -86,13 +79,7 @@ def run(args) -> int:
         progress.advance(1, last=f"point {rec.index} {rec.status}" + (f" ({rec.reason})" if rec.reason else ""))
 
     try:
-        local = args.local_planner
-        if args.shield is not None:
-            shield_task = TaskConfig(horizon=config.process.horizon)
-            local = make_local_planner(args.local_planner, shield_task)
-            local.policy = ForceShield(local.policy, args.shield, shield_task,
-                                       margin=for_simulator("mujoco", shield_task))
-        result, cell = disassemble(config, local, args.seal, render=render, on_point_done=done)
+        result, cell = disassemble(config, _local_planner(args, config), args.seal, render=render, on_point_done=done)
     except PlanningError as exc:
         if args.debug:
             raise
@@ -100,6 +87,38 @@ def run(args) -> int:
         return 2
     finally:
         progress.close()
+    _print_results(args, config, result, n)
+    _write_outputs(args, config, result, cell)
+    if result.points_removed < n:
+        # The door is not done: a script running this must be able to tell (results above are kept).
+        print(f"flexdis disassemble: {n - result.points_removed} of {n} grasp points not removed", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _require_pieces(args) -> None:
+    """MuJoCo, and for a video or frames the video extra and an OpenGL context: one line each if missing."""
+    require("mujoco", "flexdis disassemble (the robot cell)")
+    if args.video or args.frames:
+        require("video")
+        if args.video and args.video.lower().endswith(".mp4"):
+            require("mp4")
+        require_gl()
+
+
+def _local_planner(args, config):
+    """``--local-planner`` as given, or with ``--shield`` the planner built here with the
+    force shield around its policy (its task: the door's horizon)."""
+    if args.shield is None:
+        return args.local_planner
+    shield_task = TaskConfig(horizon=config.process.horizon)
+    local = make_local_planner(args.local_planner, shield_task)
+    local.policy = ForceShield(local.policy, args.shield, shield_task, margin=for_simulator("mujoco", shield_task))
+    return local
+
+
+def _print_results(args, config, result, n: int) -> None:
+    """The per-point table, the door's table and a line per skipped point."""
     rows = [[p.index, p.kind, f"{p.k:g}", f"{p.phi_deg:+g}", p.station, p.status, "yes" if p.success else "no",
              p.retries, p.peak_force, p.mean_force, p.extraction_time_s, p.time_s, p.robot] for p in result.points]
     print_table(f"{config.name} door, {args.seal} seal, local planner {result.local_planner}: per grasp point",
@@ -113,9 +132,13 @@ def run(args) -> int:
     door_rows += [["total time (s, simulated)", f"{result.total_time_s:.1f}"], ["peak force (N)", f"{result.peak_force:.1f}"],
                   ["mean force (N)", f"{result.mean_force:.1f}"], ["stations", str(len(result.stations))]]
     print_table("door", ["", "value"], door_rows)
-    skipped = [p for p in result.points if p.status == "skipped"]
-    for p in skipped:
-        print(f"skipped point {p.index}: {p.reason}")
+    for p in result.points:
+        if p.status == "skipped":
+            print(f"skipped point {p.index}: {p.reason}")
+
+
+def _write_outputs(args, config, result, cell) -> None:
+    """``--json``, ``--video`` and ``--frames``; the cell is closed in any case."""
     if args.json:
         data = result.to_dict()
         data["command"] = " ".join(["flexdis"] + sys.argv[1:]) if sys.argv and sys.argv[0].endswith("flexdis") else None
@@ -131,8 +154,3 @@ def run(args) -> int:
             print(f"wrote {args.frames}")
     finally:
         cell.close()
-    if result.points_removed < n:
-        # The door is not done: a script running this must be able to tell (results above are kept).
-        print(f"flexdis disassemble: {n - result.points_removed} of {n} grasp points not removed", file=sys.stderr)
-        return 1
-    return 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from flexdisassembly.baselines.controllers import CONTROLLERS
-from flexdisassembly.cli.common import (
+from flexdisassembly.cli.options import (
     add_quiet_option,
     add_task_options,
     out_path,

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from flexdisassembly.agents import fastest_backend, hyperparams
 from flexdisassembly.agents.run_config import ALGOS, BACKENDS
-from flexdisassembly.cli.common import (
+from flexdisassembly.cli.options import (
     add_executor_options,
     add_quiet_option,
     agent_config_arg,
@@ -19,7 +19,8 @@ from flexdisassembly.cli.common import (
     seeds_int,
     steps_int,
 )
-from flexdisassembly.experiments.protocol import TARGETS, Protocol
+from flexdisassembly.experiments.plan import TARGETS
+from flexdisassembly.experiments.protocol import Protocol
 from flexdisassembly.experiments.report import write_report
 from flexdisassembly.extras import require, require_any_backend, require_backend
 from flexdisassembly.runlock import folder_lock
@@ -39,7 +40,6 @@ def register(sub) -> None:
                    help="agent config of one algorithm (repeatable), e.g. ppo=ppo_tuned (a shipped config) or ppo=FILE")
     add_executor_options(p, "parallel processes, or Ray CPUs (all cores)")
     p.add_argument("--quick", action="store_true", help="a small preset that finishes in minutes")
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
     add_quiet_option(p)
     p.set_defaults(func=run)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from flexdisassembly.cli.common import add_quiet_option, episodes_int, print_table, scenarios_arg, seed_int
+from flexdisassembly.cli.options import add_quiet_option, episodes_int, print_table, scenarios_arg, seed_int
 from flexdisassembly.evaluation.evaluate import TEST_SEED
 from flexdisassembly.evaluation.simgap import DEFAULT_CELLS, PERTURBATIONS, parse_cells, run_suite, table_rows
 from flexdisassembly.experiments.tables import md_table
@@ -30,7 +30,6 @@ def register(sub) -> None:
     p.add_argument("--json", default=None, help="write the results here")
     p.add_argument("--figure", default=None, help="write the figure here (.png)")
     p.add_argument("--markdown", default=None, help="write the table here as Markdown (the means over elements first)")
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
     add_quiet_option(p)
     p.set_defaults(func=run)
 

@@ -5,7 +5,7 @@ dataclasses; every value is checked on construction and a bad one raises
 :class:`DoorConfigError` naming the setting and its allowed range. Reading the files is
 :mod:`~flexdisassembly.planning.door_files`; the grasp points built from a config,
 :mod:`~flexdisassembly.planning.grasp`. The door's frames and cell design:
-:mod:`flexdisassembly.planning.door`.
+:mod:`flexdisassembly.planning.grasp`.
 """
 
 from __future__ import annotations
@@ -127,7 +127,7 @@ class SealConfig:
     ``seat_stiffness_ratio * k``) and lets go once drawn out ``release_distance`` along the
     preferred direction. ``k_scale`` and ``phi_offset_deg`` map a point's configured
     (effective) element onto its attachment spring; they come from the calibration pull
-    test (``python experiments/door_calibration.py``) and correct for the pull of the
+    test (``python studies/door_calibration.py``) and correct for the pull of the
     seal still attached ahead.
     """
 

@@ -1,7 +1,7 @@
 """The cell-layout study behind ``CellConfig.standoff`` and ``base_height``: how much of a
 straight seal run one base pose serves.
 
-    python experiments/door_reach.py [--door refrigerator]
+    python studies/door_reach.py [--door refrigerator]
 
 The base faces a long edge of the door (at the middle grasp point of that edge), at each
 ``standoff`` (base axis to the seal, horizontal) and ``base_height`` (base above the seal
@@ -29,7 +29,9 @@ def main() -> None:
     ap.add_argument("--heights", default="0.0,0.15,0.3")
     args = ap.parse_args()
 
-    from flexdisassembly.planning.door import Element, grasp_points, load_door
+    from flexdisassembly.planning.door_config import Element
+    from flexdisassembly.planning.door_files import load_door
+    from flexdisassembly.planning.grasp import grasp_points
     from flexdisassembly.planning.global_planner import GlobalPlanner
 
     base = load_door(args.door)
