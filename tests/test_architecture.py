@@ -433,8 +433,6 @@ def test_self_check_finds_a_silent_lazy_import(tmp_path):
 #: the owner empties this list as those branches merge. Each entry: module -> why it waits.
 REEXPORT_ALLOWED: dict[str, str] = {
     "agents.run_config": "ALGOS and the run folder's names: the typed run spec's branch ('spec') rewrites this module",
-    "agents.jax_backend.policy": "the policy-file format moves to its own home ('homes')",
-    "deployment.npz_policy": "features_spec, with the policy-file format ('homes')",
 }
 
 
@@ -575,10 +573,6 @@ def test_self_check_finds_a_long_function(tmp_path):
 SHARED_FILE_NAMES: dict[str, str] = {
     "__init__.py": "every package has one",
     "simgap.py": "evaluation/ (the sim-gap suite) and figures/ (its figure): the folder says which",
-    "features.py": "agents/ and agents/jax_backend/: renamed by the 'spec' branch",
-    "policy.py": "agents/jax_backend/ and deployment/: renamed by the 'homes' branch",
-    "policy_file.py": "agents/ and cli/: renamed by the 'homes' branch",
-    "shield.py": "safety/ and cli/: cli/shield.py's logic moves by the 'homes' branch",
 }
 
 

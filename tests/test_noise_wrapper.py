@@ -38,7 +38,7 @@ def test_bad_rel_is_refused(rel):
 
 def test_one_formula_for_training_and_evaluation_noise():
     """The evaluation wrapper and the JAX training env read the same formula and range."""
-    from flexdisassembly.observation import noise
+    from flexdisassembly.observation import relative_noise as noise
 
     f, n = np.array([0.0, 2.0, 5.0]), np.array([0.3, -0.5, -40.0])
     assert np.array_equal(noise.sensed_force(f, 0.1, n), np.maximum(f * (1 + 0.1 * n), 0.0))

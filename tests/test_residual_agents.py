@@ -66,7 +66,7 @@ def test_training_noise_range():
     from flexdisassembly.agents.jax_backend.feature_env import FeatureEnv
     from flexdisassembly.agents.run_config import RunConfig
     from flexdisassembly.envs.jax_env import JaxExtractionEnv
-    from flexdisassembly.observation.noise import noise_range
+    from flexdisassembly.observation.relative_noise import noise_range
 
     assert noise_range(0.02) == (0.02, 0.02) and noise_range([0, 0.02]) == (0.0, 0.02)
     for bad in ([0.03, 0.01], "0.02", True, [0, 2], -0.1, [0.01]):

@@ -24,7 +24,7 @@ from typing import Any, ClassVar
 
 from flexdisassembly.agents import hyperparams
 from flexdisassembly.observation.features import make_features
-from flexdisassembly.observation.noise import noise_range
+from flexdisassembly.observation.relative_noise import noise_range
 
 
 def _backend_error(backend: str, key: str, allowed: str, value: Any) -> ValueError:

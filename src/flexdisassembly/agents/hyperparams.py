@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.observation.noise import noise_range
+from flexdisassembly.observation.relative_noise import noise_range
 from flexdisassembly.validation import brief
 
 #: The algorithms and the agent backends ("agent backend": what trains the policy;

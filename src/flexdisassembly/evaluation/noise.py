@@ -3,7 +3,7 @@
 The environment's ``force_noise_std`` is absolute (N). A force/torque sensor's error
 grows with the load, so the shipped-policy cards and the direction study also test
 with noise *proportional* to the force: the policy reads ``F (1 + rel n)``,
-``n ~ N(0, 1)`` (clipped at 0): :func:`flexdisassembly.observation.noise.sensed_force`,
+``n ~ N(0, 1)`` (clipped at 0): :func:`flexdisassembly.observation.relative_noise.sensed_force`,
 the formula (and range) the JAX backend's ``force_noise_rel`` trains with. Only what the policy sees changes; rewards and metrics keep the true force, as
 with the environment's own noise.
 """
@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.observation.noise import noise_range, sensed_force
+from flexdisassembly.observation.relative_noise import noise_range, sensed_force
 
 FORCE_COLUMN = 3  # observation [ex, ey, ez, F, d]
 

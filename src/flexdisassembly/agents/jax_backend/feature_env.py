@@ -9,7 +9,7 @@ formulas are the numpy classes' own pure methods, called with ``jax.numpy``, so 
 SB3 path and this one compute the same features (tests/test_jax_features.py).
 
 Optional training-time sensor noise ``force_noise_rel``: the force reading the agent
-sees is :func:`flexdisassembly.observation.noise.sensed_force`, ``F (1 + force_noise_rel
+sees is :func:`flexdisassembly.observation.relative_noise.sensed_force`, ``F (1 + force_noise_rel
 * N(0, 1))`` (the env's ``force_noise_std`` is absolute, in N; a relative noise is what
 a force sensor's spec sheet gives). The
 reward and the true force are untouched. A range ``[lo, hi]`` draws the level once per
@@ -33,7 +33,7 @@ import jax.numpy as jnp
 from flexdisassembly.agents.agent_config import AgentConfig
 from flexdisassembly.envs.jax_env import EnvParams, EnvState, JaxExtractionEnv
 from flexdisassembly.observation.features import LocalFrameHistory, check_task_geometry, make_features
-from flexdisassembly.observation.noise import noise_range, sensed_force
+from flexdisassembly.observation.relative_noise import noise_range, sensed_force
 
 
 class FeatureState(NamedTuple):
