@@ -24,19 +24,20 @@ D_S = 1.0 / 3.0
 
 def levels(n=1, **kw):
     base = dict(noise_std=0.0, bias=0.0, drift_std=0.0, lag=0.0, delay=0, quantum=0.0, friction=0.0,
-                hardening=0.0, hysteresis=0.0, gain=1.0)
+                hardening=0.0, hysteresis=0.0, gain=1.0, motion=0.0)
     base.update(kw)
     return Levels(*(np.full(n, v, dtype=np.int64 if k == "delay" else np.float64) for k, v in base.items()))
 
 
-def readings(forces, lv, depth=1, noise=None, drift=None):
+def readings(forces, lv, depth=1, noise=None, drift=None, moved=None):
     """The sensor's readings of a sequence of true forces (one episode)."""
     state = sensor_start((1,), depth, np)
     out = []
     for t, f in enumerate(forces):
         n = 0.0 if noise is None else np.array([noise[t]])
         m = 0.0 if drift is None else np.array([drift[t]])
-        r, state = sensor_step(state, np.array([f]), lv, n, m)
+        s = 0.0 if moved is None else np.array([moved[t]])
+        r, state = sensor_step(state, np.array([f]), lv, n, m, s)
         out.append(float(r[0]))
     return np.array(out)
 
@@ -70,13 +71,54 @@ def test_drift_is_a_random_walk_and_noise_is_white():
     np.testing.assert_allclose(got, 100.0 + 0.2 * np.cumsum(m) + 0.5 * n, rtol=1e-12)
 
 
+@pytest.mark.parametrize("lag", [0.0, 0.5])
+def test_motion_offset_is_gain_times_the_step_after_the_lag(lag):
+    """``max(y_t + g s_t, 0)``: the offset follows the step's move at once (it is the
+    sensor's reaction to the motion, not a force the lag filters)."""
+    forces = np.linspace(0.0, 20.0, 12)
+    moved = np.abs(np.sin(np.arange(12))) * 0.05
+    got = readings(forces, levels(lag=lag, motion=-40.0), moved=moved)
+    lagged = readings(forces, levels(lag=lag))
+    np.testing.assert_allclose(got, np.maximum(lagged - 40.0 * moved, 0.0), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("backend", ["single", "vector", "jax"])
+def test_motion_offset_in_every_env(backend):
+    """Pull 5 cm along p of k = 100 (F = 5 N), then hold: the reading is ``5 - 40 * 0.05 = 3`` N
+    after the pull, 5 N while held, and 0 at the reset (no move yet)."""
+    task = dict(force_motion_gain=-40.0)
+    pull, rest = np.array([1.0, 0.0, 0.0]), np.zeros(3)
+    if backend == "jax":
+        jax = pytest.importorskip("jax")
+        from flexdisassembly.envs.jax_env import JaxExtractionEnv
+
+        env = JaxExtractionEnv("k=100,phi=0", **task)
+        obs, st = env.reset_to(100.0, 0.0, np.zeros(3))
+        step = jax.jit(env.step)
+        got = [float(obs[3])]
+        for a in (pull, rest):
+            obs, st, *_ = step(st, a)
+            got.append(float(obs[3]))
+    else:
+        n = 1 if backend == "single" else 4
+        env = FlexibleExtractionEnv("k=100,phi=0", **task) if n == 1 else \
+            FlexibleExtractionVectorEnv(n, "k=100,phi=0", **task)
+        _, info = env.reset(seed=0, options={"offset": [0.0, 0.0, 0.0]})
+        got = [float(np.ravel(info["sensed_force"])[0])]
+        for a in (pull, rest):
+            info = env.step(a if n == 1 else np.tile(a, (n, 1)))[4]
+            got.append(float(np.ravel(info["sensed_force"])[-1]))
+    np.testing.assert_allclose(got, [0.0, 3.0, 5.0], atol=1e-5)
+
+
 def test_reading_is_clipped_at_zero():
     assert readings([1.0], levels(bias=-5.0))[0] == 0.0
 
 
 def test_draw_levels_in_ranges_and_bias_scaled():
     ranges = {name: (0.0, 0.0) for name in LEVEL_FIELDS}
-    ranges.update(force_lag=(0.2, 0.6), force_delay=(1, 3), tracking_gain=(1.0, 1.0), force_bias_std=(2.0, 2.0))
+    ranges.update(force_lag=(0.2, 0.6), force_delay=(1, 3), tracking_gain=(1.0, 1.0), force_bias_std=(2.0, 2.0),
+                  force_motion_gain=(-60.0, -20.0))
     u = np.random.default_rng(1).random((2000, len(LEVEL_FIELDS)))
     normal = np.random.default_rng(2).standard_normal(2000)
     lv = draw_levels(ranges, u, normal)
@@ -84,6 +126,7 @@ def test_draw_levels_in_ranges_and_bias_scaled():
     assert set(np.unique(lv.delay)) == {1, 2, 3}
     np.testing.assert_allclose(lv.bias, 2.0 * normal)
     assert np.all(lv.gain == 1.0)
+    np.testing.assert_allclose(lv.motion, -60.0 + 40.0 * u[:, LEVEL_FIELDS.index("force_motion_gain")])
 
 
 def test_friction_adds_exactly_c():
@@ -160,7 +203,7 @@ def test_force_limit_uses_the_true_force():
 def test_single_and_vector_env_agree():
     kw = dict(force_noise_std=[0.0, 1.0], force_bias_std=0.5, force_drift_std=0.1, force_lag=[0.0, 0.5],
               force_delay=[0, 2], force_quantum=0.1, friction_force=1.0, stiffness_hardening=0.5, hysteresis=0.3,
-              tracking_gain=[0.8, 1.0])
+              tracking_gain=[0.8, 1.0], force_motion_gain=[-60.0, -20.0])
     vec = FlexibleExtractionVectorEnv(3, "UU", **kw)
     vo, _ = vec.reset(seed=3)
     singles = [FlexibleExtractionEnv("UU", **kw) for _ in range(3)]
@@ -183,7 +226,8 @@ def test_numpy_and_jax_agree():
     from flexdisassembly.envs.jax_env import JaxExtractionEnv
 
     kw = dict(force_noise_std=[0.0, 1.0], force_bias_std=0.5, force_drift_std=0.1, force_lag=[0.0, 0.5],
-              force_delay=[0, 2], friction_force=1.0, stiffness_hardening=0.5, hysteresis=0.3, tracking_gain=[0.8, 1.0])
+              force_delay=[0, 2], friction_force=1.0, stiffness_hardening=0.5, hysteresis=0.3, tracking_gain=[0.8, 1.0],
+              force_motion_gain=[-60.0, -20.0])
     env = FlexibleExtractionEnv("UU", **kw)
     obs, _ = env.reset(seed=5)
     pert = env._pert
@@ -219,7 +263,7 @@ def test_jax_draws_levels_per_episode():
 @pytest.mark.parametrize("field, value", [
     ("force_lag", 1.0), ("force_lag", [0.5, 0.2]), ("force_delay", 1.5), ("force_delay", 51), ("hysteresis", -0.1),
     ("stiffness_hardening", -0.7), ("tracking_gain", 0.0), ("force_quantum", math.inf), ("friction_force", [0, 1, 2]),
-    ("force_noise_std", True),
+    ("force_noise_std", True), ("force_motion_gain", 1001.0), ("force_motion_gain", [-20.0, -60.0]),
 ])
 def test_bad_settings_name_the_field(field, value):
     with pytest.raises(ValueError, match=f"^{field}: must be"):

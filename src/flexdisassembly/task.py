@@ -46,6 +46,8 @@ class TaskConfig:
         friction_force, stiffness_hardening, hysteresis: the force law's Coulomb friction
             (N), stiffness change ``k (1 + h d / d_s)`` and unloading loss in [0, 1).
         tracking_gain: the executed move is this times the commanded one.
+        force_motion_gain: the sensor reads this times the length of the step's move on
+            top of the force (N per m; the robot's is about -40, docs/robot.md).
             Every perturbation (``force_noise_std`` too) is a level or a range ``[lo, hi]``
             from which each episode draws its level uniformly (for robust training).
         extraction_distance: ``d_s``, where extraction happens (m).
@@ -83,6 +85,7 @@ class TaskConfig:
     stiffness_hardening: float | tuple[float, float] = 0.0
     hysteresis: float | tuple[float, float] = 0.0
     tracking_gain: float | tuple[float, float] = 1.0
+    force_motion_gain: float | tuple[float, float] = 0.0
 
     def __post_init__(self) -> None:
         check_count("horizon", self.horizon, 1, HORIZON_MAX)
@@ -129,6 +132,8 @@ class TaskConfig:
             return 0.0, False, 1.0, True
         if name == "tracking_gain":
             return 0.0, True, 2.0, False
+        if name == "force_motion_gain":
+            return -1000.0, False, 1000.0, False
         return 0.0, False, math.inf, True
 
     def level_range(self, name: str) -> tuple[float, float]:

@@ -188,12 +188,14 @@ class JaxExtractionEnv:
                                  state.d_prev, cfg.extraction_distance)
         return force_components(e[0], e[1], e[2], p[0], p[1], p[2], state.k, cfg.constraint_force)
 
-    def _observe(self, state: EnvState):
-        """Observation, true force state, and the state with the sensor advanced by this reading."""
+    def _observe(self, state: EnvState, moved: Any = 0.0):
+        """Observation, true force state, and the state with the sensor advanced by this
+        reading; ``moved``: the length of the step's move (m; 0 at the reset)."""
         fs = self._forces(state)
         sensed = fs.total
         if state.pert is not None:
-            sensed, sensor = sensor_step(state.sensor, fs.total, state.pert, state.noise[state.t], state.drift[state.t])
+            sensed, sensor = sensor_step(state.sensor, fs.total, state.pert, state.noise[state.t], state.drift[state.t],
+                                         moved)
             state = state._replace(sensor=sensor)
         elif self.config.force_noise_std > 0:
             sensed = sensed_force(fs.total, self.config.force_noise_std, state.noise[state.t])
@@ -210,8 +212,10 @@ class JaxExtractionEnv:
                                            state.p[0], state.p[1], state.p[2], state.k, state.pert)
         if state.pert is not None:
             state = state._replace(d_prev=jnp.sqrt(jnp.sum(state.e * state.e)))
-        state = state._replace(e=jnp.stack([ex, ey, ez]), t=state.t + 1)
-        obs, fs, state = self._observe(state)
+        e_new = jnp.stack([ex, ey, ez])
+        moved = jnp.sqrt(jnp.sum((e_new - state.e) ** 2))
+        state = state._replace(e=e_new, t=state.t + 1)
+        obs, fs, state = self._observe(state, moved)
         reward = self.reward_spec(fs.distance, fs.total, state.coeffs)
         ok = success(fs.distance, fs.along, cfg)
         terminated = jnp.zeros((), bool)

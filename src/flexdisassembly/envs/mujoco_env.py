@@ -241,6 +241,7 @@ class FlexibleExtractionMujocoEnv(HorizonSpec, gym.Env):
         a = finite_actions(action, (3,))  # NaN / inf refused before they reach IK
         cfg = self.config
         x = self.data.site_xpos[self._tcp]
+        x_before = x.copy()
         e = move(x[0] - self._Gx, x[1] - self._Gy, x[2] - self._Gz, float(a[0]), float(a[1]), float(a[2]),
                  cfg.max_step, cfg.workspace_radius)
         start = self._target
@@ -249,7 +250,7 @@ class FlexibleExtractionMujocoEnv(HorizonSpec, gym.Env):
         self.step_frames = []
         self._run(start, self._target, self.robot.control_dt, record=self.render_mode == "rgb_array")
         self._t += 1
-        obs, info, state = self._observe()
+        obs, info, state = self._observe(float(np.linalg.norm(self.data.site_xpos[self._tcp] - x_before)))
         crossed = self.arm.stopped_at_limit
         reward, terminated, truncated, ok = step_outcome(state, self._t, cfg, self.reward_spec, self._coeffs, crossed)
         info["damaged"] = bool(damage(state.total, crossed, cfg))
@@ -284,7 +285,9 @@ class FlexibleExtractionMujocoEnv(HorizonSpec, gym.Env):
         returns ``F_ee`` (N)."""
         return self.arm.apply_element_force()
 
-    def _observe(self):
+    def _observe(self, moved: float = 0.0):
+        """Observation, info and the model force state; ``moved``: the TCP's travel in the
+        step (m), for the sensor's motion term (a perturbation on top of the arm's own)."""
         d = self.data
         x = d.site_xpos[self._tcp]
         ex, ey, ez = float(x[0]) - self._Gx, float(x[1]) - self._Gy, float(x[2]) - self._Gz
@@ -292,7 +295,8 @@ class FlexibleExtractionMujocoEnv(HorizonSpec, gym.Env):
         sensed = self.arm.sensed_force()
         if self._pert is not None:  # the sensor perturbations on the arm's F/T reading
             noise = None if self._noise is None else np.asarray([self._noise])
-            sensed = float(self._pert.read(np.zeros(1, np.int64), np.array([sensed]), np.array([self._t]), noise)[0])
+            sensed = float(self._pert.read(np.zeros(1, np.int64), np.array([sensed]), np.array([self._t]), noise,
+                                         np.array([moved]))[0])
         elif self._noise is not None:
             sensed = float(sensed_force(sensed, self.config.force_noise_std, self._noise[self._t]))
         raw = np.array((ex, ey, ez, sensed, state.distance))

@@ -12,9 +12,14 @@ Sensor, one reading per step ``t`` (``t = 0`` is the reset), from the true force
   (tared at rest before the element pulls), so ``x_t = 0`` for ``t < D``;
 * first-order lag ``l``: ``y_t = l y_{t-1} + (1 - l) x_t``, ``y_{-1} = 0``;
 * bias ``b ~ N(0, force_bias_std^2)``, drawn once per episode;
+* motion ``g s_t``: ``s_t`` is the length of the step's executed move (m, 0 at the reset)
+  and ``g = force_motion_gain`` (N per m moved in a step). The simulated iiwa's sensed
+  force differs from the model force mostly by its motion (tool inertia, unsettled
+  contact): about -8.0 N per m/s of TCP speed (docs/robot.md), -40 N per m of step at its
+  0.2 s control period;
 * drift, a random walk: ``w_t = w_{t-1} + force_drift_std m_t``, ``w_{-1} = 0``;
 * white noise ``force_noise_std n_t``;
-* the reading ``max(y_t + b + w_t + sigma n_t, 0)`` (a norm), rounded to the nearest
+* the reading ``max(y_t + b + w_t + g s_t + sigma n_t, 0)`` (a norm), rounded to the nearest
   multiple of ``force_quantum``.
 
 Force law (the true force, which the force limit and the metrics use):
@@ -47,8 +52,9 @@ LEVEL_FIELDS = (
     "stiffness_hardening",
     "hysteresis",
     "tracking_gain",
+    "force_motion_gain",
 )
-SENSOR_FIELDS = LEVEL_FIELDS[:6]
+SENSOR_FIELDS = LEVEL_FIELDS[:6] + ("force_motion_gain",)
 LAW_FIELDS = ("friction_force", "stiffness_hardening", "hysteresis")
 ACTUATOR_FIELDS = ("tracking_gain",)
 
@@ -66,6 +72,7 @@ class Levels(NamedTuple):
     hardening: Any  # h
     hysteresis: Any  # in [0, 1)
     gain: Any  # executed / commanded move
+    motion: Any = 0.0  # N per m moved in the step (the sensed offset of motion)
 
 
 class SensorState(NamedTuple):
@@ -91,7 +98,7 @@ def draw_levels(ranges: dict[str, tuple[float, float]], u: Any, bias_normal: Any
     return Levels(
         value["force_noise_std"], value["force_bias_std"] * bias_normal, value["force_drift_std"],
         value["force_lag"], value["force_delay"], value["force_quantum"], value["friction_force"],
-        value["stiffness_hardening"], value["hysteresis"], value["tracking_gain"],
+        value["stiffness_hardening"], value["hysteresis"], value["tracking_gain"], value["force_motion_gain"],
     )
 
 
@@ -108,14 +115,15 @@ def quantize(x: Any, quantum: Any) -> Any:
 
 
 def sensor_step(state: SensorState, true_force: Any, levels: Levels, noise_normal: Any,
-                drift_normal: Any) -> tuple[Any, SensorState]:
-    """One reading from the true force now: ``(reading, next state)``; see the module."""
+                drift_normal: Any, moved: Any = 0.0) -> tuple[Any, SensorState]:
+    """One reading from the true force now: ``(reading, next state)``; ``moved``: the length
+    of the move just executed (m; 0 at the reset); see the module."""
     xp = namespace(state.history, true_force)
     history = xp.concatenate([true_force[..., None], state.history[..., :-1]], axis=-1)
     delayed = xp.take_along_axis(history, levels.delay[..., None], axis=-1)[..., 0]
     filtered = levels.lag * state.filtered + (1.0 - levels.lag) * delayed
     drift = state.drift + levels.drift_std * drift_normal
-    reading = quantize(sensed_force(filtered + levels.bias + drift, levels.noise_std, noise_normal), levels.quantum)
+    reading = quantize(sensed_force(filtered + levels.bias + drift + levels.motion * moved, levels.noise_std, noise_normal), levels.quantum)
     return reading, SensorState(history, filtered, drift)
 
 
