@@ -70,3 +70,27 @@ def test_a_robust_runs_training_ranges_are_not_its_test_task(tmp_path):
     cfg = evaluation_config(rc)
     assert (cfg.force_noise_std, cfg.force_lag, cfg.horizon) == (0.0, 0.2, 40)
     assert evaluation_config(rc, task={"force_bias_std": 1.0}).force_bias_std == 1.0
+
+
+def test_robot_mean_leaves_out_infeasible_elements():
+    """An element the feasibility map calls infeasible is marked in the table and left out of
+    the robot cell's mean; the analytic cells keep every element."""
+    from flexdisassembly.evaluation.simgap import mean_over_elements
+
+    def m(s, f, **extra):
+        return dict(success_rate=s, force_ratio_ideal=f, mean_reward=0.0, mean_force=1.0, max_force=2.0, **extra)
+
+    results = {"ideal": {"k=300,phi=0": {"clean": m(1.0, 1.0), "robot": m(1.0, 1.1)},
+                         "k=1500,phi=-85": {"clean": m(1.0, 1.0), "robot": m(0.0, 1.5, infeasible=True)}}}
+    mean = mean_over_elements(results)["ideal"]
+    assert mean["robot"]["success_rate"] == 1.0 and mean["robot"]["force_ratio_ideal"] == pytest.approx(1.1)
+    assert mean["clean"]["success_rate"] == 1.0
+    result = {"controllers": ["ideal"], "cells": [{"name": "clean"}, {"name": "robot"}], "results": results, "mean": {
+        "ideal": mean}}
+    rows = table_rows(result)[1]
+    assert rows[1] == ["ideal | k=1500,phi=-85", "1.00 / 1.00", "0.00 / 1.50 (infeasible)"]
+
+
+def test_motion_cell_is_the_identified_offset():
+    (cell,) = parse_cells("motion")
+    assert cell.task == {"force_motion_gain": -40.0} and cell.name == "motion -40"

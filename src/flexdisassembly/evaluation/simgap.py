@@ -5,6 +5,10 @@ the clean task, or the MuJoCo robot (``robot``: the clean task on the simulated 
 Every controller meets the same elements and start offsets in every cell (one seed for
 all; a perturbed task draws its levels after the elements,
 :mod:`flexdisassembly.envs.sampling`), so the differences are the controllers'.
+
+On the robot an element the feasibility map calls infeasible (the arm cannot carry its
+pull, :mod:`flexdisassembly.robot.feasibility`) is still run, but marked and left out of
+the robot cell's mean: its failures are the arm's, not the controller's.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ PERTURBATIONS: dict[str, tuple[str, tuple[float, ...]]] = {
     "hardening": ("stiffness_hardening", (0.5,)),
     "hysteresis": ("hysteresis", (0.3,)),
     "gain": ("tracking_gain", (0.8,)),
+    "motion": ("force_motion_gain", (-40.0,)),
 }
 #: The default suite (``robot`` is asked for: it runs the MuJoCo arm, episode by episode).
 DEFAULT_CELLS = ("clean", "noise", "bias", "lag", "friction")
@@ -106,6 +111,8 @@ def run_suite(controllers: list[str], cells: list[Cell], elements: list[Any], ep
                                               make_env=simulator_factory(cell.sim))
                 kept = {key: float(metrics[key]) for key in KEPT}
                 kept["max_force"] = float(ro.force.max())
+                if cell.sim == "mujoco" and _infeasible(elem):
+                    kept["infeasible"] = True
                 results[spec][elem.name][cell.name] = kept
             if progress:
                 progress(f"{spec} | {cell.name}: done")
@@ -114,15 +121,26 @@ def run_suite(controllers: list[str], cells: list[Cell], elements: list[Any], ep
             "results": results, "mean": mean_over_elements(results)}
 
 
+def _infeasible(elem: scenarios.Scenario) -> bool:
+    """Whether the robot's feasibility map calls the element (wholly) infeasible."""
+    from flexdisassembly.robot.feasibility import shipped_map  # lazy: package data read only for robot cells
+
+    return shipped_map().label(elem).startswith("infeasible")
+
+
 def mean_over_elements(results: dict[str, Any]) -> dict[str, dict[str, dict[str, float]]]:
-    """Per controller and cell, each kept metric averaged over the elements."""
+    """Per controller and cell, each kept metric averaged over the elements (on the robot,
+    over the feasible ones)."""
     out: dict[str, dict[str, dict[str, float]]] = {}
     for spec, by_elem in results.items():
         per_cell: dict[str, list[dict[str, float]]] = {}
         for cells in by_elem.values():
             for cell, m in cells.items():
-                per_cell.setdefault(cell, []).append(m)
-        out[spec] = {cell: {key: sum(m[key] for m in ms) / len(ms) for key in ms[0]} for cell, ms in per_cell.items()}
+                per_cell.setdefault(cell, [])
+                if not m.get("infeasible"):
+                    per_cell[cell].append(m)
+        out[spec] = {cell: {key: sum(m[key] for m in ms) / len(ms) for key in KEPT + ("max_force",)} if ms else {}
+                     for cell, ms in per_cell.items()}
     return out
 
 
@@ -134,6 +152,13 @@ def table_rows(result: dict[str, Any]) -> tuple[list[str], list[list[Any]]]:
     for spec in result["controllers"]:
         by_elem = dict(result["results"][spec], mean=result["mean"][spec])
         for elem, ms in by_elem.items():
-            rows.append([f"{spec} | {elem}"] + [f"{ms[c]['success_rate']:.2f} / {ms[c]['force_ratio_ideal']:.2f}"
-                                                for c in cells])
+            rows.append([f"{spec} | {elem}"] + [_entry(ms.get(c, {})) for c in cells])
     return ["controller | element"] + cells, rows
+
+
+def _entry(m: dict[str, Any]) -> str:
+    """``success / force-to-ideal``; ``(infeasible)`` marks an element the arm cannot extract."""
+    if not m:
+        return "-"
+    text = f"{m['success_rate']:.2f} / {m['force_ratio_ideal']:.2f}"
+    return text + " (infeasible)" if m.get("infeasible") else text
