@@ -1,6 +1,7 @@
 """Ship a finished JAX run folder as a pretrained policy, with its evaluation card.
 
     python experiments/pretrained_card.py --run RUN_DIR --name NAME [--episodes 100] [--note TEXT]
+        [--train-command TEXT] [--simgap SIMGAP.md --simgap-command TEXT]
     python experiments/pretrained_card.py --header-only --name NAME
 
 Copies the run folder's ``run.yaml``, ``result.json`` and ``policy.npz`` (nothing else)
@@ -9,7 +10,10 @@ training command (rebuilt from ``run.yaml``), the seeds, and a table of success,
 reward and force / ideal on every Table 2 scenario and every ``heldout`` element, beside
 ``force_feedback`` on the same test episodes, with and without force sensor noise of
 2 % of the force, and the force / ideal of the scripted ``estimate_line`` (the residual
-agents' base) on the same episodes. The card is computed from the copied files, and the folder appears
+agents' base) on the same episodes. ``--simgap``: a ``flexdis simgap --markdown`` table
+(a robust policy's sim-gap suite) is added to the card with the command that rebuilt it;
+``--train-command``: the training command to print where ``run.yaml``'s task has settings
+the ``train`` flags cannot spell (``flexdis train --config ppo_robust_motion ...``). The card is computed from the copied files, and the folder appears
 whole (written beside it, then renamed), so a half-written policy is never shipped.
 
 Sensor noise: :class:`flexdisassembly.evaluation.noise.RelativeForceNoise` (the force
@@ -104,6 +108,7 @@ def card_header(name: str, rc: RunConfig, rows: list[tuple[str, str, dict[str, f
 
 def table_rows(body: str) -> list[tuple[str, str, dict[str, float]]]:
     """``(set, scenario, metrics)`` of every per-scenario row of a card's table, read back from its text."""
+    body = body.split("\n## Sim gap\n")[0]  # the evaluation table only, not the sim-gap suite's
     lines = [line for line in body.splitlines() if line.startswith("| ")]
     titles = [c.strip() for c in lines[0].strip("|").split("|")]
     col = {key: titles.index(title) for key, _, title, _ in HEADER_METRICS}
@@ -124,8 +129,17 @@ def split_card(text: str) -> tuple[str, str]:
     return "", text
 
 
+def simgap_section(path: str | None, command: str) -> list[str]:
+    """The card's sim-gap section: the suite's Markdown table and its command (none without ``path``)."""
+    if not path:
+        return []
+    return ["", "## Sim gap", "", "The sim-gap suite (success / force-to-ideal; docs/generalisation.md, \"Sim gap\"), "
+            "the same episodes for every controller; on the robot only elements the feasibility map calls feasible:",
+            "", "```bash", command, "```", "", Path(path).read_text().rstrip()]
+
+
 def card_text(name: str, rc: RunConfig, result: dict, res: dict, sets: dict[str, list[str]], episodes: int,
-              note: str, policy_bytes: bytes, wall: float) -> str:
+              note: str, policy_bytes: bytes, wall: float, train_cmd: str = "") -> str:
     feats = rc.hyperparameters.get("features")
     obs = f"features {feats}" if feats else "paper observation [e, F, d]"
     summ = {s: [res[t]["agent"]["success_rate"] for t in tests] for s, tests in sets.items()}
@@ -142,7 +156,7 @@ def card_text(name: str, rc: RunConfig, result: dict, res: dict, sets: dict[str,
              "```python", "from flexdisassembly.agents import load_policy",
              f'policy = load_policy("pretrained:{name}")  # batched: policy.reset(n); actions = policy(obs, info)', "```", "",
              "## Training", "", f"- Observation: {obs}; algorithm {rc.algo.upper()}, backend {rc.backend}.",
-             f"- Command: `{train_command(rc)}`; the shipped `run.yaml` repeats it exactly: "
+             f"- Command: `{train_cmd or train_command(rc)}`; the shipped `run.yaml` repeats it exactly: "
              f"`flexdis train --config run.yaml --out RUN_DIR`.",
              f"- Training seed: {rc.seed}; {result.get('steps', rc.steps):,} env steps in {result.get('wall_s', float('nan')):.0f} s "
              f"({result.get('steps_per_s', float('nan')):,.0f} steps/s, {result.get('seeds_in_program', 1)} seed(s) in the program; "
@@ -199,6 +213,9 @@ def main() -> int:
     ap.add_argument("--name", required=True, help="the policy's name (pretrained:NAME)")
     ap.add_argument("--episodes", type=int, default=100, help="test episodes per scenario (100)")
     ap.add_argument("--note", default="", help="one sentence for the card's summary line (what the policy is for)")
+    ap.add_argument("--train-command", default="", help="the training command shown (default: rebuilt from run.yaml)")
+    ap.add_argument("--simgap", default=None, help="a flexdis simgap --markdown table to add to the card")
+    ap.add_argument("--simgap-command", default="", help="the command(s) that rebuilt --simgap's table")
     ap.add_argument("--header-only", action="store_true",
                     help="rewrite the metadata header of the shipped card NAME from its table; nothing is evaluated")
     ap.add_argument("--dest", default=None, help=argparse.SUPPRESS)  # tests: ship elsewhere than the package
@@ -232,7 +249,8 @@ def main() -> int:
     tests = [scenarios.parse(t) for ts in sets.values() for t in ts]
     res = evaluate_all(tmp, tests, args.episodes)
     text = card_text(args.name, rc, read_json(tmp / "result.json"), res, sets, args.episodes, args.note,
-                     (tmp / "policy.npz").read_bytes(), time.perf_counter() - t0)
+                     (tmp / "policy.npz").read_bytes(), time.perf_counter() - t0, args.train_command)
+    text = text + "\n".join(simgap_section(args.simgap, args.simgap_command)) + ("\n" if args.simgap else "")
     atomic_write_text(tmp / CARD_FILE, text)
     os.chmod(tmp / CARD_FILE, 0o644)
     old = root / f".{args.name}.old"
