@@ -25,6 +25,7 @@ from flexdisassembly.envs.simulators import simulator_factory
 from flexdisassembly.evaluation.evaluate import TEST_SEED, evaluate_policy
 from flexdisassembly.evaluation.runs import evaluation_config
 from flexdisassembly.physics.perturbations import LEVEL_FIELDS
+from flexdisassembly.robot.feasibility import shipped_map
 from flexdisassembly.task import TaskConfig
 
 #: The named perturbations: task setting and default levels (units of the setting).
@@ -123,8 +124,6 @@ def run_suite(controllers: list[str], cells: list[Cell], elements: list[Any], ep
 
 def _infeasible(elem: scenarios.Scenario) -> bool:
     """Whether the robot's feasibility map calls the element (wholly) infeasible."""
-    from flexdisassembly.robot.feasibility import shipped_map  # lazy: package data read only for robot cells
-
     return shipped_map().label(elem).startswith("infeasible")
 
 
