@@ -337,3 +337,24 @@ def test_robust_training_on_the_jax_backend(tmp_path):
     train_seeds([rc], [tmp_path / "robust"])
     assert load_policy(tmp_path / "robust") is not None
     assert not evaluation_config(RunConfig.load(tmp_path / "robust")).perturbed
+
+
+def test_mujoco_motion_offset_follows_the_arms_travel():
+    """On the robot the motion term uses the TCP's actual travel in the step (on top of
+    what the arm's own F/T reading already holds)."""
+    pytest.importorskip("mujoco")
+    from flexdisassembly.envs.mujoco_env import FlexibleExtractionMujocoEnv
+
+    runs = []
+    for task in ({}, {"force_motion_gain": -40.0}):
+        env = FlexibleExtractionMujocoEnv("k=300,phi=0", **task)
+        obs, info = env.reset(seed=0)
+        row = [(obs[:3].copy(), info["sensed_force"])]
+        for _ in range(3):
+            obs, _, _, _, info = env.step(np.array([1.0, 0.0, 0.0]))
+            row.append((obs[:3].copy(), info["sensed_force"]))
+        runs.append(row)
+        env.close()
+    for (e0, _), (e1, clean), (_, moved) in zip(runs[0][:-1], runs[0][1:], runs[1][1:]):
+        assert moved == pytest.approx(clean - 40.0 * np.linalg.norm(e1 - e0), abs=1e-4)
+    assert runs[1][0][1] == pytest.approx(runs[0][0][1], abs=1e-9)  # no move at the reset
