@@ -1,7 +1,8 @@
 """Robust (perturbed) against plain env throughput: the JAX env's compiled, vmapped loop
-and the native vector env, on the task of ``ppo_robust`` and on the clean task.
+and the native vector env, on the task of ``ppo_robust`` (or ``ppo_robust_motion``:
+``--task motion``, the robot's identified sensor) and on the clean task.
 
-    python benchmarks/simgap_throughput.py [--envs 4096] [--repeats 5] [--json FILE]
+    python benchmarks/simgap_throughput.py [--envs 4096] [--repeats 5] [--task robust|motion] [--json FILE]
 
 Clean and robust runs alternate ``--repeats`` times in one process (the median of each
 is kept), so a shared machine's load moves both alike; the ratio is the figure to read.
@@ -16,6 +17,9 @@ import time
 
 ROBUST = {"force_noise_std": [0.0, 2.0], "force_bias_std": [0.0, 1.0], "force_lag": [0.0, 0.5],
           "friction_force": [0.0, 2.0]}
+#: ppo_robust_motion's task (the identified robot sensor, with its motion term).
+MOTION = {"force_noise_std": [0.0, 2.0], "force_bias_std": [0.0, 1.0], "force_lag": [0.0, 0.1],
+          "force_motion_gain": [-60.0, -20.0], "tracking_gain": [0.98, 1.0]}
 STEPS = 200
 
 
@@ -71,11 +75,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--envs", type=int, default=4096)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--task", choices=("robust", "motion"), default="robust")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    out = {"envs": args.envs, "steps": STEPS, "robust_task": ROBUST}
+    task = ROBUST if args.task == "robust" else MOTION
+    out = {"envs": args.envs, "steps": STEPS, "robust_task": task}
     for name, make in (("jax", jax_runner), ("numpy_vector", numpy_runner)):
-        clean, robust = make({}, args.envs), make(ROBUST, args.envs)
+        clean, robust = make({}, args.envs), make(task, args.envs)
         times = {"clean": [], "robust": []}
         for _ in range(args.repeats):
             times["clean"].append(timed(clean))
