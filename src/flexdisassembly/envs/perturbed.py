@@ -24,6 +24,7 @@ class EpisodePerturbations:
     def __init__(self, n: int, config: TaskConfig):
         self.config = config
         self.depth = config.level_range("force_delay")[1] + 1
+        self.motion = config.level_range("force_motion_gain") != (0.0, 0.0)  # else no step lengths to keep
         zeros = np.zeros(n)
         self.levels = Levels(zeros.copy(), zeros.copy(), zeros.copy(), zeros.copy(), np.zeros(n, np.int64),
                              zeros.copy(), zeros.copy(), zeros.copy(), zeros.copy(), np.ones(n), zeros.copy())
@@ -48,17 +49,18 @@ class EpisodePerturbations:
     def before_move(self, ex: Any, ey: Any, ez: Any) -> None:
         """Remember the position and distance before the step (hysteresis: is the step
         unloading? the sensor's motion term: how far did it move?)."""
-        e = np.stack([np.asarray(v, dtype=np.float64).reshape(-1) for v in (ex, ey, ez)], axis=-1)
-        self.e_prev = e.reshape(self.e_prev.shape)
-        self.d_prev = np.sqrt(np.sum(e * e, axis=-1)).reshape(self.d_prev.shape)
-        self.fresh[:] = False
+        self.d_prev = np.sqrt(np.asarray(ex) ** 2 + np.asarray(ey) ** 2 + np.asarray(ez) ** 2).reshape(self.d_prev.shape)
+        if self.motion:
+            self.e_prev = np.stack([np.asarray(v, dtype=np.float64).reshape(-1) for v in (ex, ey, ez)], axis=-1)
+            self.fresh[:] = False
 
     def force(self, ex: Any, ey: Any, ez: Any, px: Any, py: Any, pz: Any, k: Any) -> ForceState:
         """The true force state under the episodes' force law (at the position after the
         step, whose length the next reading's motion term uses: 0 in a new episode)."""
         cfg = self.config
-        e = np.stack([np.asarray(v, dtype=np.float64).reshape(-1) for v in (ex, ey, ez)], axis=-1)
-        self.moved = np.where(self.fresh, 0.0, np.sqrt(np.sum((e - self.e_prev) ** 2, axis=-1)))
+        if self.motion:
+            e = np.stack([np.asarray(v, dtype=np.float64).reshape(-1) for v in (ex, ey, ez)], axis=-1)
+            self.moved = np.where(self.fresh, 0.0, np.sqrt(np.sum((e - self.e_prev) ** 2, axis=-1)))
         return element_force(ex, ey, ez, px, py, pz, k, cfg.constraint_force, self.levels, self.d_prev,
                              cfg.extraction_distance)
 
