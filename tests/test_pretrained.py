@@ -133,3 +133,22 @@ def test_evaluate_run_never_caches_a_shipped_policy():
     with pytest.raises(ValueError, match="is a shipped policy"):
         evaluate_run(f"pretrained:{NAME}", "OO", 3, keep_rollout=True)
     assert _snapshot(pretrained_root()) == before
+
+
+def test_card_sim_gap_section_and_its_table_stays_out_of_the_header(tmp_path):
+    """A robust policy's card carries the sim-gap suite's table and command; the metadata
+    header is read from the evaluation table only."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("pretrained_card", ROOT / "experiments" / "pretrained_card.py")
+    card = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(card)
+    md = tmp_path / "simgap.md"
+    md.write_text("| controller | element | clean |\n|---|---|\n| x | mean | 1.00 / 1.07 |\n")
+    section = card.simgap_section(str(md), "flexdis simgap --controller x")
+    assert section[1] == "## Sim gap" and "flexdis simgap --controller x" in section and section[-1].endswith("1.07 |")
+    assert card.simgap_section(None, "") == []
+    body = ("| set | scenario | success | mean reward | force / ideal | success, 2% noise |\n|---|---|---|---|---|---|\n"
+            "| table2 | SS | 1.00 | 0.900 | 1.05 | 0.98 |\n\n" + "\n".join(section) + "\n")
+    assert card.table_rows(body) == [("table2", "SS", {"success_rate": 1.0, "mean_reward": 0.9, "force_ratio_ideal": 1.05,
+                                                         "success_rate_noise": 0.98})]
