@@ -25,7 +25,7 @@ def test_the_table_covers_the_algorithms_and_the_agent_backends():
 
 
 #: Shipped configs that use JAX-only training aids (force_shaping, force_noise_rel).
-JAX_ONLY_CONFIGS = {"ppo_residual", "ppo_robust"}
+JAX_ONLY_CONFIGS = {"ppo_residual", "ppo_robust", "ppo_robust_motion"}
 
 
 def test_every_shipped_agent_config_is_accepted_by_both_backends():
