@@ -50,7 +50,10 @@ def plot_suite(result: dict[str, Any], path: str | Path) -> Path:
                 ax.set_xlabel(_unit(family, result))
             if j == 0:
                 ax.set_ylabel(label)
-    axes[1, 0].legend(fontsize=7)
+    # One legend under the grid, never over a panel's lines.
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=7, frameon=False)
+    fig._flexdis_bottom = 0.07  # the legend's strip, kept free by save_figure's layout
     fig.suptitle(f"sim gap: {len(result['elements'])} elements x {result['episodes']} episodes, "
                  f"mean over elements", fontsize=9)
     return save_figure(fig, path)

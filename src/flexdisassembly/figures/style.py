@@ -74,7 +74,8 @@ def save_figure(fig, path: str | Path) -> Path:
         fig.tight_layout(rect=(0, bottom, 1, 1))
         fig.text(0.01, 0.01, text, ha="left", va="bottom", fontsize=7, color="0.25")
     else:
-        fig.tight_layout()
+        # A figure-level legend under the grid asks for its strip (``_flexdis_bottom``, a fraction).
+        fig.tight_layout(rect=(0, getattr(fig, "_flexdis_bottom", 0.0), 1, 1))
     fd, tmp = user_mode_temp(path)  # the user's umask, not mkstemp's 0600
     os.close(fd)
     try:
