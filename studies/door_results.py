@@ -29,7 +29,7 @@ def describe(planner: str) -> str:
     from flexdisassembly.agents.run_config import RunConfig
 
     rc = RunConfig.load(p)
-    return f"{rc.algo} ({rc.backend}) trained on {rc.scenario}, {rc.steps:,} steps, seed {rc.seed} (`{p}`)"
+    return f"{rc.algo} ({rc.backend}) trained on {rc.scenario.canonical()}, {rc.steps:,} steps, seed {rc.seed} (`{p}`)"
 
 
 def label(planner: str) -> str:
@@ -39,7 +39,7 @@ def label(planner: str) -> str:
     from flexdisassembly.agents.run_config import RunConfig
 
     rc = RunConfig.load(p)
-    return f"{rc.algo} {rc.scenario} ({p.name})"
+    return f"{rc.algo} {rc.scenario.canonical()} ({p.name})"
 
 
 def section(config, runs, command: str, note: str, frames: str | None) -> str:

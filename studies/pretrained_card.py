@@ -50,7 +50,7 @@ TASK_FLAGS = {"horizon": "--horizon", "force_noise_std": "--force-noise", "rewar
 def train_command(rc: RunConfig) -> str:
     """The ``flexdis train`` command that trains this run (hyperparameters that differ
     from the shipped defaults as ``--set``)."""
-    parts = ["flexdis train", f"--algo {rc.algo}", f"--scenario {rc.scenario}", f"--steps {rc.steps}",
+    parts = ["flexdis train", f"--algo {rc.algo}", f"--scenario {rc.scenario.canonical()}", f"--steps {rc.steps}",
              f"--seed {rc.seed}", f"--backend {rc.backend}"]
     defaults = default_hyperparameters(rc.algo)
     for key, value in rc.hyperparameters.items():
@@ -58,7 +58,7 @@ def train_command(rc: RunConfig) -> str:
             text = yaml.safe_dump(value, default_flow_style=True, width=10_000).strip()
             text = text[:-4].strip() if text.endswith(("\n...", " ...")) else text
             parts.append(f"--set '{key}={text}'")
-    for key, value in rc.task.items():
+    for key, value in rc.task.overrides().items():
         parts.append(f"{TASK_FLAGS[key]} {value}" if key in TASK_FLAGS else f"(task setting {key}={value!r})")
     return " ".join(parts) + " --out RUN_DIR"
 
@@ -129,7 +129,7 @@ def card_text(name: str, rc: RunConfig, result: dict, res: dict, sets: dict[str,
     feats = rc.hyperparameters.get("features")
     obs = f"features {feats}" if feats else "paper observation [e, F, d]"
     summ = {s: [res[t]["agent"]["success_rate"] for t in tests] for s, tests in sets.items()}
-    summary = (f"{rc.algo.upper()}, {obs if not feats else 'memory features'}, trained on {rc.scenario} "
+    summary = (f"{rc.algo.upper()}, {obs if not feats else 'memory features'}, trained on {rc.scenario.canonical()} "
                f"({rc.steps:,} steps, seed {rc.seed}, {rc.backend}); success: "
                + ", ".join(f"{s} {np.mean(v):.2f} (min {np.min(v):.2f})" for s, v in summ.items())
                + (f". {note}" if note else ""))

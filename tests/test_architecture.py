@@ -431,9 +431,7 @@ def test_self_check_finds_a_silent_lazy_import(tmp_path):
 # -- one home per name: no re-exports outside the ``__init__`` facades -----------------------
 #: Modules that re-export today and whose owners move the names to one home (issue 25):
 #: the owner empties this list as those branches merge. Each entry: module -> why it waits.
-REEXPORT_ALLOWED: dict[str, str] = {
-    "agents.run_config": "ALGOS and the run folder's names: the typed run spec's branch ('spec') rewrites this module",
-}
+REEXPORT_ALLOWED: dict[str, str] = {}
 
 
 def _package_of(name: str, is_pkg: bool) -> str:

@@ -9,7 +9,8 @@ import pytest
 import yaml
 
 from flexdisassembly.agents import hyperparams
-from flexdisassembly.agents.run_config import ALGOS, BACKENDS, agent_config_dir, default_hyperparameters
+from flexdisassembly.agents.hyperparams import ALGOS, BACKENDS
+from flexdisassembly.agents.run_config import agent_config_dir, default_hyperparameters
 from flexdisassembly.cli.main import build_parser
 from flexdisassembly.cli.main import main as cli
 
@@ -196,9 +197,13 @@ def test_reproduce_config_checks_the_chosen_backends_keys(tmp_path, config_file,
                                       "not a ppo setting (not read by the SB3 backend) (the jax backend reads it: "
                                       "--backend jax); allowed: batch_size, ")
     assert not (tmp_path / "o2").exists()
-    with pytest.raises(SystemExit):  # a key neither backend reads: refused while parsing
-        build_parser().parse_args(["reproduce", "table2", "--config", f"ppo={config_file('use_sde: true')}", "--out", "x"])
-    assert "'use_sde' is not a ppo setting (read by neither agent backend)" in capsys.readouterr().err
+    # a key neither backend reads: the same one check (RunConfig's), before any job
+    rc = cli(["reproduce", "table2", "--backend", "jax", "--config", f"ppo={config_file('use_sde: true')}",
+              "--out", str(tmp_path / "o3")])
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert rc == 2 and err.startswith("flexdis reproduce: error: --config ppo=...: hyperparameters: 'use_sde' is not "
+                                      "a ppo setting (not read by the JAX backend)")
+    assert not (tmp_path / "o3").exists()
 
 
 def test_train_set_refuses_a_key_of_the_other_backend_before_training(tmp_path, capsys):

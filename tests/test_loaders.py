@@ -224,13 +224,18 @@ def test_a_long_value_is_shown_briefly_in_the_error(tmp_path):
     """No repr() of an unbounded value in an error line (a file's value can be long)."""
     import argparse
 
-    from flexdisassembly.cli.options import agent_config_arg
+    from flexdisassembly.cli.main import build_parser
+    from flexdisassembly.cli.cmd_reproduce import build_protocol
     from flexdisassembly.planning.door_files import load_door
 
     (tmp_path / "s.yaml").write_text("k: [" + "1, " * 5_000 + "1]\nphi: 0\n")
     (tmp_path / "c.yaml").write_text("net_arch: [" + "0, " * 5_000 + "0]\n")
     (tmp_path / "d.yaml").write_text("process: {force_limit: [" + "1, " * 5_000 + "1]}\n")
-    for call, path in ((scenarios.parse, "s.yaml"), (lambda p: agent_config_arg(f"ppo={p}"), "c.yaml"), (load_door, "d.yaml")):
+    def reproduce_config(p: str) -> None:  # --config's keys are checked once, by build_protocol
+        build_protocol(build_parser().parse_args(["reproduce", "table2", "--backend", "jax", "--config", f"ppo={p}",
+                                                  "--out", str(tmp_path / "o")]))
+
+    for call, path in ((scenarios.parse, "s.yaml"), (reproduce_config, "c.yaml"), (load_door, "d.yaml")):
         with pytest.raises((ValueError, argparse.ArgumentTypeError)) as err:
             call(str(tmp_path / path))
         assert len(str(err.value)) < 300 and "..." in str(err.value), str(err.value)[:400]

@@ -72,7 +72,7 @@ def test_shipped_pretrained_folders_still_load(name):
     assert "resumed_from_step" not in r
     assert list(r)[: len(RESULT_FIELDS)] == list(RESULT_FIELDS)
     assert r["resumed_from"] is None and r["backend"] == "jax" and r["steps"] == raw["steps"]
-    assert RunConfig.load(d).scenario == r["scenario"]
+    assert RunConfig.load(d).scenario.canonical() == r["scenario"]
     assert load_run_policy(f"pretrained:{name}") is not None
 
 

@@ -75,7 +75,7 @@ def test_a_train_job_travels_without_a_parse(tmp_path, parses):
     again = pickle.loads(pickle.dumps(job))
     assert not parses
     rc = again.runs[0][0]
-    assert rc == job.runs[0][0] and rc.hyperparameters.batch_size == 256 and rc.scenario_obj.name == "SS"
+    assert rc == job.runs[0][0] and rc.hyperparameters.batch_size == 256 and rc.scenario.canonical() == "SS"
     with pytest.raises(TypeError, match="runs: a TrainJob carries RunConfig objects, got dict"):
         TrainJob(((rc.to_dict(), str(tmp_path)),))
 
@@ -110,3 +110,23 @@ def test_backend_constraints_are_checked_once_at_the_run():
     assert RunConfig(algo="ddpg", backend="jax", hyperparameters=cfg).hyperparameters is cfg  # not parsed again
     with pytest.raises(ValueError, match="a ddpg config given for algo 'sac'"):
         RunConfig(algo="sac", hyperparameters=cfg)
+
+
+def test_the_scenario_and_task_fields_are_typed_and_text_only_in_run_yaml(tmp_path):
+    """The fields hold a Scenario and a TaskConfig; run.yaml holds the canonical text and
+    the task settings that differ from the defaults, and reads back to an equal config."""
+    from flexdisassembly.scenarios import Scenario
+    from flexdisassembly.task import TaskConfig
+
+    rc = RunConfig(algo="ppo", scenario="k=200,phi=0", steps=10,
+                   task={"horizon": 50, "reward": "fixed", "force_lag": [0, 0.5]})
+    assert isinstance(rc.scenario, Scenario) and isinstance(rc.task, TaskConfig)
+    assert rc.task.reward == "fixed" and rc.task.force_lag == (0.0, 0.5)
+    data = rc.to_dict()
+    assert data["scenario"] == "SS" and data["task"] == {"reward": "fixed", "force_lag": [0.0, 0.5]}
+    rc.save(tmp_path)
+    again = RunConfig.load(tmp_path)
+    assert again == rc and again.task is not rc.task and again.same_run(rc)
+    assert RunConfig(algo="ppo", task=rc.task).task is rc.task  # a typed task is kept as it is
+    with pytest.raises(ValueError, match="task: must be a TaskConfig or a mapping"):
+        RunConfig(algo="ppo", task=[1])

@@ -75,7 +75,7 @@ def test_policy_with_features_matches_sb3_predict(tmp_path):
     train(rc, tmp_path, progress=False)
     policy = load_run_policy(tmp_path)
     model, vn = _sb3_reference(tmp_path, rc)
-    feats = make_features(spec, rc.task_config.horizon)
+    feats = make_features(spec, rc.task.horizon)
     obs = [_observations(16) for _ in range(3)]
     policy.reset(16)
     for t, o in enumerate(obs):

@@ -51,11 +51,12 @@ def test_a_scenario_file_resolves_by_its_values_not_its_name(tmp_path, stem):
     args = build_parser().parse_args(["train", "--algo", "ppo", "--scenario", str(f), "--out", str(tmp_path / "run")])
     assert isinstance(args.scenario, Scenario) and args.scenario.name == stem
     rc = cmd_train.resolve(args)
-    assert rc.scenario == "OO"  # the values are preset O's: the canonical text, whatever the file's name
-    assert rc.scenario_obj is args.scenario  # the parsed object travels on, not parsed again
+    assert rc.scenario.canonical() == "OO"  # the values are preset O's: the canonical text, whatever the file's name
+    assert rc.scenario is args.scenario  # the parsed object travels on, not parsed again
+    assert rc.to_dict()["scenario"] == "OO"
     f.write_text("k: [250, 700]\nphi: [-30, 30]\n")  # not a preset: the values text
     rc = cmd_train.resolve(build_parser().parse_args(["train", "--algo", "ppo", "--scenario", str(f), "--out", "x"]))
-    assert rc.scenario == "k=250:700,phi=-30:30"
+    assert rc.to_dict()["scenario"] == "k=250:700,phi=-30:30"
     assert RunConfig(**rc.to_dict()) == rc
 
 
@@ -65,7 +66,7 @@ def test_run_yaml_stores_the_canonical_text_and_reads_back(tmp_path):
         rc.save(tmp_path)
         assert yaml.safe_load((tmp_path / "run.yaml").read_text())["scenario"] == "SS"
         again = RunConfig.load(tmp_path)
-        assert again == rc and again.same_run(rc) and again.scenario_obj == scenarios.parse("S")
+        assert again == rc and again.same_run(rc) and again.scenario == scenarios.parse("S")
     # an old run.yaml that spelled a preset out is still the same run
     (tmp_path / "run.yaml").write_text(yaml.safe_dump({**rc.to_dict(), "scenario": "k=200,phi=0"}))
     assert RunConfig.load(tmp_path).same_run(rc)
@@ -77,7 +78,7 @@ def test_a_replaced_scenario_is_parsed_afresh():
     rc = RunConfig(algo="ppo", scenario="SS", steps=10)
     with pytest.raises(dataclasses.FrozenInstanceError):
         rc.scenario = "UO"  # a run config is parsed once: it does not change after
-    assert dataclasses.replace(rc, scenario="UO").scenario_obj == scenarios.parse("UO")
+    assert dataclasses.replace(rc, scenario="UO").scenario == scenarios.parse("UO")
 
 
 def test_train_a_file_named_wide_yaml_end_to_end(tmp_path, capsys):

@@ -149,6 +149,6 @@ def test_sweep_scores_every_variant_with_one_yardstick(tmp_path):
     assert [(c["variant"], c["seeds"]) for c in result["cells"]] == [("a", 1), ("b", 1)]
     for v in ("a", "b"):
         run = tmp_path / "runs" / "ppo-sb3" / f"{v}-SS" / "seed_000"
-        assert RunConfig.load(run).task["r_min"] == ("zero" if v == "a" else "workspace")
+        assert RunConfig.load(run).task.r_min == ("zero" if v == "a" else "workspace")
         cached = [json.loads(p.read_text()) for p in (run / "eval").glob("*.json")]
         assert cached and all(c["task"]["r_min"] == "symmetric" for c in cached)  # the common yardstick

@@ -179,8 +179,18 @@ class TaskConfig:
                 out[name] = list(out[name])
         return out
 
+    def overrides(self) -> dict[str, Any]:
+        """The settings that differ from the defaults (ranges as lists), in field order: what
+        a run folder's ``run.yaml`` stores, and ``from_kwargs(**c.overrides()) == c``."""
+        return {name: value for name, value in self.to_dict().items() if _plain(value) != _plain(_DEFAULTS[name])}
+
 
 _DEFAULTS = {f.name: f.default for f in fields(TaskConfig)}
+
+
+def _plain(value: Any) -> Any:
+    """A setting as compared for :meth:`TaskConfig.overrides` (a range as a list)."""
+    return list(value) if isinstance(value, tuple) else value
 
 
 def _check_level(name: str, value: Any, bounds: tuple[float, bool, float, bool]) -> Any:

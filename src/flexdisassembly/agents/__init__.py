@@ -18,7 +18,8 @@ from typing import Any
 from flexdisassembly.agents import jax_backend, sb3_backend
 from flexdisassembly.agents.policy_file import NumpyPolicy, load_npz_policy
 from flexdisassembly.agents.pretrained import resolve_run_dir
-from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, default_hyperparameters
+from flexdisassembly.agents.hyperparams import ALGOS, BACKENDS
+from flexdisassembly.agents.run_config import RunConfig, default_hyperparameters
 from flexdisassembly.agents.run_folder import POLICY_FILE, RUN_FILE, is_finished, read_result
 from flexdisassembly.agents.sb3_export import load_sb3_policy
 
@@ -55,7 +56,7 @@ def load_run_policy(run_dir: str | Path) -> NumpyPolicy:
     if rc.backend == "sb3":
         return load_sb3_policy(run_dir)
     # unnamed: whoever shows it names it by its run folder (flexdisassembly.deployment.policy)
-    return load_npz_policy(run_dir / POLICY_FILE, rc.task_config.horizon, name="")
+    return load_npz_policy(run_dir / POLICY_FILE, rc.task.horizon, name="")
 
 
 __all__ = [

@@ -20,15 +20,13 @@ from flexdisassembly import scenarios
 from flexdisassembly.agents import agent_config, hyperparams
 from flexdisassembly.agents.agent_config import AgentConfig
 from flexdisassembly.agents.hyperparams import ALGOS, BACKENDS
-from flexdisassembly.agents.run_folder import RUN_FILE, is_finished
+from flexdisassembly.agents.run_folder import RUN_FILE
 from flexdisassembly.io import atomic_write_text
 from flexdisassembly.task import TaskConfig
 from flexdisassembly.validation import SEED_MAX, STEPS_MAX, check_count, load_yaml
 
-#: ALGOS, BACKENDS (agents.hyperparams) and is_finished (agents.run_folder) are re-exported for
-#: the callers that still import them from here.
-__all__ = ["ALGOS", "BACKENDS", "RunConfig", "agent_config_dir", "agent_config_path", "default_hyperparameters",
-           "is_finished", "read_config", "shipped_agent_configs", "shipped_config_algo"]
+__all__ = ["RunConfig", "agent_config_dir", "agent_config_path", "default_hyperparameters",
+           "read_config", "shipped_agent_configs", "shipped_config_algo"]
 
 
 def agent_config_dir() -> Path:
@@ -99,15 +97,16 @@ def read_config(path: str | Path, what: str) -> Any:
 
 @dataclass(frozen=True)
 class RunConfig:
-    """One training run, parsed and checked once (here): the rest of the code reads its
-    typed parts (``scenario_obj``, ``task_config``, ``hyperparameters``).
+    """One training run, parsed and checked once (here): every field is typed, and the
+    rest of the code reads them as they are (``rc.scenario.k``, ``rc.task.horizon``,
+    ``rc.hyperparameters.gamma``). Text and mappings exist only at the YAML edge
+    (:meth:`to_dict` / :meth:`from_dict`).
 
     Args:
         algo: ``sac``, ``ddpg`` or ``ppo``.
-        scenario: training scenario: any form :func:`flexdisassembly.scenarios.parse` takes
-            (a :class:`~flexdisassembly.scenarios.Scenario`, ``SS``, ``k=200:700,phi=-30:30``,
-            a scenario file). Resolved once here: the field then holds the canonical text
-            (what ``run.yaml`` stores), :attr:`scenario_obj` the parsed scenario.
+        scenario: the training :class:`~flexdisassembly.scenarios.Scenario`; any form
+            :func:`flexdisassembly.scenarios.parse` takes (``SS``, ``k=200:700,phi=-30:30``, a
+            scenario file) is parsed once here. ``run.yaml`` stores its canonical text.
         steps: environment steps to train (all parallel envs together).
         seed: training seed.
         backend: the agent backend, ``sb3`` or ``jax`` (not the simulator: training runs on
@@ -116,17 +115,19 @@ class RunConfig:
             (``src/flexdisassembly/data/agents/<algo>.yaml``), or as a typed config; held as
             the typed :class:`~flexdisassembly.agents.agent_config.AgentConfig` of ``algo``,
             checked against the key table for ``backend``.
-        task: :class:`~flexdisassembly.task.TaskConfig` settings that differ from the defaults
-            (the reward mode and ``R_min`` strategy live here); :attr:`task_config` the typed one.
+        task: the :class:`~flexdisassembly.task.TaskConfig` (the reward mode and ``R_min``
+            strategy live here); a mapping of settings that differ from the defaults is
+            built into one here. ``run.yaml`` stores those differences
+            (:meth:`TaskConfig.overrides`).
     """
 
     algo: str
-    scenario: str = "SS"
+    scenario: scenarios.Scenario = field(default_factory=lambda: scenarios.parse("SS"))
     steps: int = 300_000
     seed: int = 0
     backend: str = "sb3"
     hyperparameters: AgentConfig = field(default_factory=dict)
-    task: dict[str, Any] = field(default_factory=dict)
+    task: TaskConfig = field(default_factory=TaskConfig)
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
@@ -135,16 +136,15 @@ class RunConfig:
             raise ValueError(f"backend: unknown agent backend {self.backend!r}; allowed: {', '.join(BACKENDS)}")
         check_count("steps", self.steps, 1, STEPS_MAX)
         check_count("seed", self.seed, 0, SEED_MAX)
-        for name in ("hyperparameters", "task"):
-            if not isinstance(getattr(self, name), Mapping):
-                raise ValueError(f"{name}: must be a mapping, got {type(getattr(self, name)).__name__}")
+        if not isinstance(self.hyperparameters, Mapping):
+            raise ValueError(f"hyperparameters: must be a mapping, got {type(self.hyperparameters).__name__}")
+        if not isinstance(self.task, (TaskConfig, Mapping)):
+            raise ValueError(f"task: must be a TaskConfig or a mapping of its settings, got {type(self.task).__name__}")
         if not isinstance(self.scenario, (str, scenarios.Scenario)):
             raise ValueError(f"scenario: must be scenario text such as 'SS', got {type(self.scenario).__name__}")
-        scenario = scenarios.parse(self.scenario)
-        object.__setattr__(self, "_scenario", scenario)
-        object.__setattr__(self, "scenario", scenario.canonical())
-        object.__setattr__(self, "task", copy.deepcopy(dict(self.task)))
-        object.__setattr__(self, "_task", TaskConfig.from_kwargs(**self.task))  # validates
+        object.__setattr__(self, "scenario", scenarios.parse(self.scenario))
+        if not isinstance(self.task, TaskConfig):
+            object.__setattr__(self, "task", TaskConfig.from_kwargs(**copy.deepcopy(dict(self.task))))  # validates
         object.__setattr__(self, "hyperparameters", self._agent_config(self.hyperparameters))
 
     def _agent_config(self, hp: Mapping[str, Any]) -> AgentConfig:
@@ -159,25 +159,16 @@ class RunConfig:
         merged.update(copy.deepcopy(dict(hp)))
         return agent_config.parse(self.algo, merged, self.backend)
 
-    @property
-    def task_config(self) -> TaskConfig:
-        """The typed task settings (built once, in ``__post_init__``)."""
-        return self._task
-
-    @property
-    def scenario_obj(self) -> scenarios.Scenario:
-        """The parsed scenario (parsed once, in ``__post_init__``)."""
-        return self._scenario
-
     def to_dict(self) -> dict[str, Any]:
         """The run as plain data: what ``run.yaml`` stores (the agent config's keys as written)."""
-        return {"algo": self.algo, "scenario": self.scenario, "steps": self.steps, "seed": self.seed,
+        return {"algo": self.algo, "scenario": self.scenario.canonical(), "steps": self.steps, "seed": self.seed,
                 "backend": self.backend, "hyperparameters": self.hyperparameters.to_mapping(),
-                "task": copy.deepcopy(self.task)}
+                "task": self.task.overrides()}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], source: str = "run config") -> "RunConfig":
-        """From plain data (``run.yaml``'s, a ``--config`` file's): unknown keys refused by name."""
+        """From plain data (``run.yaml``'s, a ``--config`` file's): unknown keys refused by name;
+        the scenario text and the task mapping become their typed objects."""
         if not isinstance(data, Mapping):
             raise ValueError(f"run config: {source} must hold a mapping of run settings")
         known = [f.name for f in fields(cls)]

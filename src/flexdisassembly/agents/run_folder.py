@@ -99,7 +99,7 @@ def make_result(rc: Any, **values: Any) -> dict[str, Any]:
     if missing or unknown:
         raise ValueError(f"result: {'missing ' + ', '.join(missing) if missing else 'unknown ' + ', '.join(unknown)}; "
                          f"the fields are {', '.join(RESULT_FIELDS)}")
-    out = {"algo": rc.algo, "scenario": rc.scenario, "seed": rc.seed, "backend": rc.backend}
+    out = {"algo": rc.algo, "scenario": rc.scenario.canonical(), "seed": rc.seed, "backend": rc.backend}
     out.update({k: _value(values[k]) for k in want})
     if out["resumed_from"] == 0:
         out["resumed_from"] = None

@@ -118,9 +118,9 @@ def make_training_env(rc: RunConfig, run_dir: Path | None = None, resuming: bool
     from stable_baselines3.common.vec_env import VecNormalize
 
     cfg = rc.hyperparameters
-    env_kwargs = {"scenario": rc.scenario_obj, **rc.task}
+    env_kwargs = {"scenario": rc.scenario, **rc.task.overrides()}
     monitor_dir = str(run_dir / MONITOR_DIR) if run_dir is not None else None
-    spec, horizon = cfg.features, rc.task_config.horizon
+    spec, horizon = cfg.features, rc.task.horizon
     make_features(spec, horizon)  # the task's geometry, before starting processes
 
     def wrap(env):
@@ -263,7 +263,7 @@ def _train_locked(rc, run_dir, checkpoint_every, log_every, progress, torch_thre
         callbacks.append(callback)
     if progress is not False:  # a bar on a terminal, status lines in a log (flexdisassembly.progress)
 
-        callbacks.append(sb3_callback(f"train {rc.algo} {rc.scenario}", rc.steps, done_steps, curve))
+        callbacks.append(sb3_callback(f"train {rc.algo} {rc.scenario.canonical()}", rc.steps, done_steps, curve))
     remaining = rc.steps - done_steps
     if remaining > 0:
         model.learn(

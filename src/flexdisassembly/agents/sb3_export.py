@@ -162,5 +162,5 @@ def load_sb3_policy(run_dir: str | Path) -> NumpyPolicy:
             f"policy: {str(run_dir / POLICY_FILE)!r} does not exist; a run trained before policy.npz existed can be "
             f"exported with flexdisassembly.agents.sb3_backend.export_sb3_policy (it unpickles model.zip: only for folders you wrote)"
         )
-    return load_npz_policy(run_dir / POLICY_FILE, rc.task_config.horizon, sb3_rounding=True,
+    return load_npz_policy(run_dir / POLICY_FILE, rc.task.horizon, sb3_rounding=True,
                            name=f"{rc.algo}:{run_dir.name}")

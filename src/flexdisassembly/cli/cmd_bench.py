@@ -7,7 +7,7 @@ measured). ``--json FILE`` keeps every measurement.
 
 from __future__ import annotations
 
-from flexdisassembly.agents.run_config import ALGOS
+from flexdisassembly.agents.hyperparams import ALGOS
 from flexdisassembly.benchmarking.training import bench_training
 from flexdisassembly.cli.options import (
     episodes_int,

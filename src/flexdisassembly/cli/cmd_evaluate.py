@@ -80,8 +80,8 @@ def find_runs(paths: list[str]) -> list[Path]:
 
 
 def group_name(rc: RunConfig) -> str:
-    reward = rc.task.get("reward", "adaptive")
-    return f"{rc.algo}/{rc.backend} train {rc.scenario}" + ("" if reward == "adaptive" else f" ({reward} reward)")
+    reward = rc.task.reward
+    return f"{rc.algo}/{rc.backend} train {rc.scenario.canonical()}" + ("" if reward == "adaptive" else f" ({reward} reward)")
 
 
 def mean_metrics(ms: list[dict]) -> dict:

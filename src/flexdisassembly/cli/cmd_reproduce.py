@@ -6,8 +6,9 @@ import shlex
 import sys
 from pathlib import Path
 
-from flexdisassembly.agents import fastest_backend, hyperparams
-from flexdisassembly.agents.run_config import ALGOS, BACKENDS
+from flexdisassembly.agents import agent_config, fastest_backend
+from flexdisassembly.agents.hyperparams import ALGOS, BACKENDS
+from flexdisassembly.agents.run_config import default_hyperparameters
 from flexdisassembly.cli.options import (
     add_executor_options,
     add_quiet_option,
@@ -50,9 +51,9 @@ def build_protocol(args):
     algos = args.algos
     sizes = {"seeds": args.seeds, "steps": args.steps, "episodes": args.episodes, "algos": algos, "backend": args.backend,
              "hyperparameters": dict(args.config) or None}
-    for algo, hp in args.config:  # each --config against the chosen agent backend's keys
+    for algo, hp in args.config:  # the one check, RunConfig's: the key table of the chosen agent backend
         try:
-            hyperparams.check(algo, hp, args.backend)
+            agent_config.parse(algo, {**default_hyperparameters(algo), **hp}, args.backend)
         except ValueError as exc:
             raise ValueError(f"--config {algo}=...: {exc}") from None
     if args.quick:

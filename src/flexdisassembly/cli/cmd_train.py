@@ -5,7 +5,8 @@ from __future__ import annotations
 from typing import Any
 
 from flexdisassembly.agents import fastest_backend, train
-from flexdisassembly.agents.run_config import ALGOS, BACKENDS, RunConfig, agent_config_path, shipped_config_algo
+from flexdisassembly.agents.hyperparams import ALGOS, BACKENDS
+from flexdisassembly.agents.run_config import RunConfig, agent_config_path, shipped_config_algo
 from flexdisassembly.cli.options import (
     add_quiet_option,
     add_task_options,
@@ -89,7 +90,7 @@ def run(args) -> int:
     kwargs = {} if args.checkpoint_every is None else {"checkpoint_every": args.checkpoint_every}
     if rc.backend == "sb3" and args.trust_checkpoint:
         kwargs["trust_checkpoint"] = True
-    print(f"training {rc.algo} ({rc.backend}) on {rc.scenario} for {rc.steps:,} steps, seed {rc.seed} -> {args.out}")
+    print(f"training {rc.algo} ({rc.backend}) on {rc.scenario.canonical()} for {rc.steps:,} steps, seed {rc.seed} -> {args.out}")
     result = train(rc, args.out, **kwargs)
     print(f"done: {result['steps']:,} steps in {result['wall_s']:.1f} s ({result['steps_per_s']:.0f} steps/s)"
           + (f", resumed from {result['resumed_from']:,}" if result.get("resumed_from") else ""))

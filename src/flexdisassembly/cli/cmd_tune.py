@@ -14,7 +14,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from flexdisassembly.agents.run_config import ALGOS
+from flexdisassembly.agents.hyperparams import ALGOS
 from flexdisassembly.cli.options import (
     add_executor_options,
     add_task_options,

@@ -7,8 +7,8 @@ import math
 from typing import Any, Iterable
 
 from flexdisassembly import scenarios
-from flexdisassembly.agents import hyperparams
-from flexdisassembly.agents.run_config import ALGOS, agent_config_path
+from flexdisassembly.agents.hyperparams import ALGOS
+from flexdisassembly.agents.run_config import agent_config_path
 from flexdisassembly.experiments.executors import EXECUTORS, make_executor
 from flexdisassembly.task import TaskConfig
 from flexdisassembly.validation import EPISODES_MAX, HORIZON_MAX, SEED_MAX, SEEDS_MAX, STEPS_MAX, load_yaml
@@ -147,12 +147,7 @@ def agent_config_arg(text: str) -> tuple[str, dict[str, Any]]:
         raise argparse.ArgumentTypeError(str(exc)) from None
     if not isinstance(data, dict) or "algo" in data:
         raise argparse.ArgumentTypeError(f"--config: {path!r} must be an agent config (a mapping of hyperparameters)")
-
-    try:  # keys either agent backend reads: --backend may come later (checked then, cmd_reproduce)
-        hyperparams.check(algo, data)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"--config {path}: {exc}") from None
-    return algo, data
+    return algo, data  # its keys are checked once, against the chosen backend's table (cmd_reproduce)
 
 
 #: The perturbation options: (flag, task setting, help); each takes a level or LO:HI.

@@ -33,7 +33,8 @@ import numpy as np
 from flexdisassembly.observation.features import make_features
 from flexdisassembly.agents.policy_file import CLIP_OBS, NORM_EPS, check_policy, features_spec, read_policy
 from flexdisassembly.agents.pretrained import resolve_run_dir
-from flexdisassembly.agents.run_config import RunConfig, is_finished
+from flexdisassembly.agents.run_config import RunConfig
+from flexdisassembly.agents.run_folder import is_finished
 from flexdisassembly.agents.run_folder import POLICY_FILE
 from flexdisassembly.deployment.onnx_trace import Graph, OnnxNumpy
 from flexdisassembly.extras import require
@@ -71,7 +72,7 @@ def policy_source(source: str | Path) -> tuple[dict[str, np.ndarray], dict[str, 
         spec = rc.hyperparameters.get("features")
         if "features" not in arrays and spec and spec.get("type", "paper") != "paper":
             arrays["features"] = np.asarray(json.dumps(spec))
-        return arrays, dict(rc.task), path.name
+        return arrays, rc.task.overrides(), path.name
     if path.suffix == ".npz":
         return read_policy(path), {}, path.name
     raise FileNotFoundError(f"export: {text!r} is neither a run folder, pretrained:NAME nor a policy.npz file")

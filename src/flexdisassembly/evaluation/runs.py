@@ -42,7 +42,7 @@ from flexdisassembly.task import TaskConfig
 def evaluation_config(rc: RunConfig, reward: str = "adaptive", r_min: str | None = None,
                       task: dict[str, Any] | None = None) -> TaskConfig:
     """The run's task settings with the evaluation's reward (:func:`evaluation_task`)."""
-    return evaluation_task(rc.task, reward, r_min, task)
+    return evaluation_task(rc.task.overrides(), reward, r_min, task)
 
 
 def evaluation_task(run_task: dict[str, Any], reward: str = "adaptive", r_min: str | None = None,

@@ -34,7 +34,7 @@ class TrainJob:
     def name(self) -> str:
         rc, run_dir = self.runs[0]
         seeds = f"seed {rc.seed}" if len(self.runs) == 1 else f"{len(self.runs)} seeds"
-        return f"train {rc.algo}/{rc.backend} {rc.scenario} {seeds}"
+        return f"train {rc.algo}/{rc.backend} {rc.scenario.canonical()} {seeds}"
 
     def finished(self) -> bool:
         return all(is_finished(d) for _, d in self.runs)

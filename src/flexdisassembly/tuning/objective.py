@@ -72,7 +72,7 @@ class LivePolicy:
     def __init__(self, model: Any, rc: Any):
         self.model = model
         self.venv = model.get_vec_normalize_env()
-        self._features = make_features(rc.hyperparameters.get("features"), rc.task_config.horizon)
+        self._features = make_features(rc.hyperparameters.get("features"), rc.task.horizon)
         self._fresh = True
 
     def reset(self, n: int) -> None:
@@ -104,7 +104,7 @@ def pruning_callback(trial: Any, rc: Any, every: int, episodes: int, seed: int =
             while self.model.num_timesteps >= self.next_k * every and self.next_k * every < rc.steps:
                 step = self.next_k * every
                 self.next_k += 1
-                metrics, _ = evaluate_policy(LivePolicy(self.model, rc), rc.scenario_obj, episodes, seed=seed, config=cfg)
+                metrics, _ = evaluate_policy(LivePolicy(self.model, rc), rc.scenario, episodes, seed=seed, config=cfg)
                 value = objective_value(metrics)
                 trial.report(value, step)
                 if trial.should_prune():
@@ -138,7 +138,7 @@ def run_trial(trial: Any, job: Any, space: Any) -> float:
 def score_run(trial: Any, run_dir: Path, rc: RunConfig, job: Any) -> float:
     """A trained trial's score on ``job.episodes`` validation episodes (both backends), kept
     with its two parts as the trial's user attributes."""
-    metrics = evaluate_run(run_dir, rc.scenario_obj, job.episodes, seed=VALIDATION_SEED)
+    metrics = evaluate_run(run_dir, rc.scenario, job.episodes, seed=VALIDATION_SEED)
     trial.set_user_attr("mean_reward", float(metrics["mean_reward"]))
     trial.set_user_attr("success_rate", float(metrics["success_rate"]))
     return objective_value(metrics)

@@ -103,7 +103,7 @@ def train_group(study: Any, job: Any, members: list[tuple[Any, RunConfig]]) -> N
         for i, ((trial, rc), arrays) in enumerate(zip(members, policies)):
             if not live[i]:
                 continue
-            metrics, _ = evaluate_policy(NumpyPolicy(arrays, rc.task_config.horizon), rc.scenario_obj, job.eval_episodes,
+            metrics, _ = evaluate_policy(NumpyPolicy(arrays, rc.task.horizon), rc.scenario, job.eval_episodes,
                                          seed=VALIDATION_SEED, config=cfg)
             value = objective_value(metrics)
             trial.report(value, step)

@@ -26,7 +26,8 @@ from typing import Any
 
 from flexdisassembly.agents.hyperparams import accepted_keys
 from flexdisassembly.agents.hyperparams import check as check_hyperparameters
-from flexdisassembly.agents.run_config import ALGOS, default_hyperparameters
+from flexdisassembly.agents.hyperparams import ALGOS
+from flexdisassembly.agents.run_config import default_hyperparameters
 from flexdisassembly.validation import load_yaml
 
 #: The agent backend of the one-trial-per-process path (:mod:`flexdisassembly.tuning.objective`);

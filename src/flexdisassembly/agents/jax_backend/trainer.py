@@ -153,7 +153,7 @@ def program_key(rc: RunConfig, n_seeds: int, iters_per_chunk: int) -> str:
     """What the compiled programs of ``rc`` depend on: everything but the seeds, the
     training scenario and the reward variant / ``k_ref`` (which are their arguments), and
     the numeric hyperparameters of :func:`data_keys` (data of the state)."""
-    task = dataclasses.replace(rc.task_config, reward="adaptive", k_ref=DEFAULT_K_REF)
+    task = dataclasses.replace(rc.task, reward="adaptive", k_ref=DEFAULT_K_REF)
     static = {"algo": rc.algo, "steps": rc.steps, "hyperparameters": structure(rc),
               "task": dataclasses.asdict(task), "seeds": n_seeds, "iters_per_chunk": iters_per_chunk,
               "compiler_options": {p: compiler_options(p) for p in CPU_COMPILER_OPTIONS}}
@@ -217,7 +217,7 @@ def default_log_every(steps: int) -> int:
 
 def make_agent(rc: RunConfig) -> JaxAgent:
     """The agent of ``rc``: its typed config (:mod:`.configs`), on the env seen through its features."""
-    env = wrap_env(JaxExtractionEnv(rc.scenario_obj, rc.task_config), rc.hyperparameters)
+    env = wrap_env(JaxExtractionEnv(rc.scenario, rc.task), rc.hyperparameters)
     cls = AGENTS[rc.algo]
     return cls(cls.Config.from_hyperparameters(rc.hyperparameters), env, rc.steps)
 
@@ -445,7 +445,7 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
         bar.update(step, training_success=sum(srs) / len(srs) if srs else None)
         tb.add(step, st, steps_this_session / max(elapsed, 1e-9), losses)
         if callable(progress):
-            progress(f"{rc0.algo} {rc0.scenario} step {step}/{agent.total_steps} per seed, "
+            progress(f"{rc0.algo} {rc0.scenario.canonical()} step {step}/{agent.total_steps} per seed, "
                      f"{n * steps_this_session / max(elapsed, 1e-9):,.0f} env steps/s (aggregate)")
         if on_chunk is not None and c + 1 < n_chunks and not on_chunk(step, _policies(agent, rc0, _merge(states, n))):
             bar.close()
@@ -489,7 +489,7 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
 def _progress_bar(rc0: RunConfig, n: int, total_steps: int, progress: Any) -> Progress:
     """The run's reporter: with several seeds it counts steps per seed and shows the
     aggregate rate (env steps of all seeds per second), labelled so."""
-    label = f"train {rc0.algo} {rc0.scenario}" + (f" ({n} seeds)" if n > 1 else "")
+    label = f"train {rc0.algo} {rc0.scenario.canonical()}" + (f" ({n} seeds)" if n > 1 else "")
     enabled = progress is None or progress is True
     if n == 1:
         return Progress(label, total_steps, enabled=enabled)
