@@ -31,8 +31,10 @@ def test_equal_scenarios_have_one_text_and_the_name_is_only_a_label():
     assert {scenarios.canonical(t) for t in ("S", "ss", "k=200,phi=0", "k=S,phi=S")} == {"SS"}
     assert scenarios.canonical("k=U,phi=O") == "UO"
     assert scenarios.parse("k=450,phi=-20") != scenarios.parse("k=450,phi=-21")
-    # text() spells the values out (cache keys and file names): unchanged for a preset
-    assert scenarios.parse("SS").text() == "k=200,phi=0"
+    # one text for files and keys, one for people; no other text form
+    assert scenarios.parse("k=200,phi=0").canonical() == "SS"
+    assert scenarios.parse("k=200,phi=0").describe() == "k=200,phi=0: k 200 N/m, phi 0 deg"
+    assert not hasattr(scenarios.Scenario, "text")
 
 
 def test_canonical_keeps_every_digit():

@@ -39,7 +39,7 @@ def test_sets_are_the_contract():
     assert SCENARIO_SETS["table2"] == ("SS", "OO", "UO", "OU", "UU")
     assert SCENARIO_SETS["heldout"] == HELDOUT
     held = scenarios.expand("heldout")
-    assert [s.text() for s in held] == list(HELDOUT)
+    assert [s.canonical() for s in held] == list(HELDOUT)
     assert all(s.k.fixed and s.phi_deg.fixed for s in held)
     # outside the OO training range, each one
     oo = scenarios.preset("OO")
@@ -55,7 +55,7 @@ def test_sets_are_the_contract():
 def test_cli_expands_set_names():
     p = build_parser()
     a = p.parse_args(["evaluate", "some_run", "--test", "heldout", "--test", "SS"])
-    assert [s.text() for s in a.test[:-1]] == list(HELDOUT) and a.test[-1].name == "SS"
+    assert [s.canonical() for s in a.test[:-1]] == list(HELDOUT) and a.test[-1].name == "SS"
     b = p.parse_args(["baseline", "force_feedback", "--scenario", "table2"])
     assert [s.name for s in b.scenario] == ["SS", "OO", "UO", "OU", "UU"]
     assert p.parse_args(["evaluate", "some_run"]).test is None

@@ -30,7 +30,7 @@ def test_parse_text_forms(text, k, phi):
 
 def test_canonical_text_round_trips():
     for s in scenarios.presets() + [scenarios.parse("k=12.5:99,phi=-3:4.25")]:
-        again = scenarios.parse(s.text())
+        again = scenarios.parse(s.canonical())
         assert (again.k, again.phi_deg) == (s.k, s.phi_deg)
 
 

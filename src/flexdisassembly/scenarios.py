@@ -12,10 +12,12 @@ U[-30, 30]), ``U`` unexplored (k 1000, phi 60). Two letters mix them, k-letter f
     path/to/scenario.yaml | .toml           a file {k: 450 | [lo, hi] | "U", phi: ..., name: ...}
 
 Every form is resolved once, by :func:`parse`, into a :class:`Scenario` (a frozen
-value: two scenarios are equal when they draw the same elements; ``name`` is a label).
-Its one canonical text, :meth:`Scenario.canonical` (the preset letters when the values
-are a preset's, else ``k=...,phi=...``), is what a run folder's ``run.yaml`` stores and
-what a command hands to another; ``parse(s.canonical()) == s`` for every scenario.
+value: two scenarios are equal when they draw the same elements). It has one text for
+machines, :meth:`Scenario.canonical` (the preset letters when the values are a preset's,
+else ``k=...,phi=...``): what a run folder's ``run.yaml`` stores, what evaluation cache
+keys and file names are made of, and what a command hands to another;
+``parse(s.canonical()) == s`` for every scenario. People read :meth:`Scenario.describe`;
+``name`` is the label a table shows (the text or file it was given as).
 
 The task admits ``phi`` in [-90, 90] deg: the half-space in front of the door (beyond,
 ``p`` would point into the door; docs/task.md). Invalid input raises
@@ -105,7 +107,7 @@ class Scenario:
             allowed=f"phi in [-{PHI_LIMIT_DEG:g}, {PHI_LIMIT_DEG:g}] (deg, the half-space in front of the door)",
         )
         if not self.name:
-            object.__setattr__(self, "name", f"k={self.k.text()},phi={self.phi_deg.text()}")
+            object.__setattr__(self, "name", self.canonical())
 
     @property
     def k_max(self) -> float:
@@ -115,22 +117,19 @@ class Scenario:
         """Elements ``(k, phi_deg)`` from uniforms in [0, 1)."""
         return self.k.sample(u_k), self.phi_deg.sample(u_phi)
 
-    def text(self) -> str:
-        """The values spelled out, ``k=...,phi=...`` (preset letters expanded): the form
-        evaluation cache keys and file names are made of."""
-        return f"k={self.k.text()},phi={self.phi_deg.text()}"
-
     def canonical(self) -> str:
-        """The scenario's one text: a preset's letters (``SS``, ``UO``) when its values are
-        a preset's, else :meth:`text`. Equal scenarios give the same text, and
-        ``parse(s.canonical()) == s``; ``run.yaml`` stores it."""
+        """The scenario's one text for files and keys: a preset's letters (``SS``, ``UO``)
+        when its values are a preset's, else ``k=...,phi=...``. Equal scenarios give the
+        same text, and ``parse(s.canonical()) == s``; ``run.yaml`` stores it, evaluation
+        cache keys and file names are made of it."""
         for a, k in PRESET_K.items():
             for b, phi in PRESET_PHI.items():
                 if (self.k, self.phi_deg) == (k, phi):
                     return a + b
-        return self.text()
+        return f"k={self.k.text()},phi={self.phi_deg.text()}"
 
     def describe(self) -> str:
+        """For people: the label and the values with their units."""
         return f"{self.name}: k {self.k.text()} N/m, phi {self.phi_deg.text()} deg"
 
     def to_dict(self) -> dict[str, Any]:

@@ -68,7 +68,7 @@ def cache_path(run_dir: str | Path, test: Any, episodes: int, *, seed: int = TES
     """Where :func:`evaluate_run` caches these metrics (``.json``; traces: ``.npz``)."""
     run_dir = resolve_run_dir(run_dir)
     cfg = evaluation_config(RunConfig.load(run_dir), reward, r_min)
-    return run_dir / EVAL_DIR / f"{eval_cache.key(_settings(run_dir, scenarios.parse(test).text(), episodes, seed, sim, cfg))}.json"
+    return run_dir / EVAL_DIR / f"{eval_cache.key(_settings(run_dir, scenarios.parse(test).canonical(), episodes, seed, sim, cfg))}.json"
 
 
 def cached_metrics(run_dir: str | Path, test: Any, episodes: int, *, seed: int = TEST_SEED, sim: str = "analytic",
@@ -77,7 +77,7 @@ def cached_metrics(run_dir: str | Path, test: Any, episodes: int, *, seed: int =
     (the tables of ``reproduce`` read the results its evaluation jobs wrote)."""
     run_dir = resolve_run_dir(run_dir)
     cfg = evaluation_config(RunConfig.load(run_dir), reward, r_min)
-    s = _settings(run_dir, scenarios.parse(test).text(), episodes, seed, sim, cfg)
+    s = _settings(run_dir, scenarios.parse(test).canonical(), episodes, seed, sim, cfg)
     return eval_cache.read_entry(run_dir / EVAL_DIR / f"{eval_cache.key(s)}.json", s)
 
 
@@ -130,14 +130,14 @@ def evaluate_run(
     make_env = simulator_factory(sim)
     if not own:  # a policy object from the caller: its identity is unknown, nothing is cached
         return evaluate_policy(policy, scen, episodes, seed=seed, config=cfg, make_env=make_env)[0]
-    s = _settings(run_dir, scen.text(), episodes, seed, sim, cfg)
+    s = _settings(run_dir, scen.canonical(), episodes, seed, sim, cfg)
     cache = run_dir / EVAL_DIR / f"{eval_cache.key(s)}.json"
     rollout_file = cache.with_suffix(".npz")
     cached = eval_cache.read_entry(cache, s)
     if cached is not None and (not keep_rollout or rollout_file.is_file()):
         return cached
     metrics, ro = evaluate_policy(policy, scen, episodes, seed=seed, config=cfg, make_env=make_env)
-    about = {"run": str(run_dir), "test": scen.name, "test_text": scen.text(), "episodes": episodes, "seed": seed,
+    about = {"run": str(run_dir), "test": scen.name, "test_text": scen.canonical(), "episodes": episodes, "seed": seed,
              "sim": sim, "task": cfg.to_dict()}
     try:  # the traces first: an entry that exists vouches for them
         if keep_rollout:

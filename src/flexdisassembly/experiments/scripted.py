@@ -22,14 +22,14 @@ from flexdisassembly.task import TaskConfig
 
 
 def baseline_path(proto: Any, name: str, test: str) -> Path:
-    text = scenarios.parse(test).text().replace("=", "").replace(",", "_").replace(":", "to")
+    text = scenarios.parse(test).canonical().replace("=", "").replace(",", "_").replace(":", "to")
     return proto.out / "baselines" / f"{name}__{text}.json"
 
 
 def baseline_metrics(proto: Any, name: str, test: str) -> dict[str, Any]:
     """Controller ``name`` on the protocol's test elements of ``test`` (cached)."""
     path = baseline_path(proto, name, test)
-    key = {"episodes": proto.episodes, "seed": proto.test_seed, "test": scenarios.parse(test).text()}
+    key = {"episodes": proto.episodes, "seed": proto.test_seed, "test": scenarios.parse(test).canonical()}
     key["controller"] = name
     cached = eval_cache.read_entry(path, key)  # signed as the runs' entries: an edited one is recomputed
     if cached is not None:

@@ -60,7 +60,7 @@ def check(policy: str, scen: scenarios.Scenario, phi_deg: float | None, force_li
     if str(policy) in PRIVILEGED and phi_deg is None:
         if not scen.phi_deg.fixed:
             raise ValueError(f"--phi-deg: {policy} is privileged; on a scenario with a range of directions "
-                             f"({scen.text()}) it cannot be told the element's direction over ROS")
+                             f"({scen.canonical()}) it cannot be told the element's direction over ROS")
         phi_deg = scen.phi_deg.lo  # the door model's direction, as a real cell would be told
     values = {s.name: s.default for s in P.CONTROLLER}
     values.update(policy=str(policy), force_limit=float(force_limit), control_rate=float(rate),
@@ -99,7 +99,7 @@ def run_demo(policy: str, scenario: str, episodes: int, *, robot: bool = False, 
     metrics = summarize(ro)
     metrics["max_force"] = float(ro.force.max())
     period = _percentiles(timing["period_ms"])
-    return {"policy": str(policy), "scenario": scen.name, "scenario_text": scen.text(), "episodes": episodes,
+    return {"policy": str(policy), "scenario": scen.name, "scenario_text": scen.canonical(), "episodes": episodes,
             "cells": [ns or "/" for ns in namespaces],
             "per_cell_success": [float(np.mean([bool(r["success"]) and bool(r["done"]) for r, _ in c])) for c in per_cell],
             "env": "mujoco" if robot else "analytic", "shield": force_limit or None, "control_rate_hz": rate,
