@@ -287,7 +287,7 @@ def test_robust_training_on_the_jax_backend(tmp_path):
     from flexdisassembly.evaluation.runs import evaluation_config
 
     rc = dataclasses.replace(RunConfig.load(agent_config_path("ppo_robust")), steps=2_048)
-    assert rc.task_config.level_range("force_lag") == (0.0, 0.5)
+    assert rc.task.level_range("force_lag") == (0.0, 0.5)
     env = make_agent(rc).env.env  # the JAX env under the agent's features
     assert env.config.perturbed and env.config.noise_max == 2.0
     train_seeds([rc], [tmp_path / "robust"])
