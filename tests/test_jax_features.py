@@ -78,9 +78,9 @@ def test_jax_run_with_features_evaluates_through_numpy_policy(tmp_path):
 
 
 def test_bad_features_are_refused_by_name(tmp_path):
-    rc = RunConfig(algo="ppo", scenario="S", steps=2_048, backend="jax", hyperparameters={"features": {"type": "gru"}})
+    """Refused where the run spec is built (parsed once), before anything trains or compiles."""
     with pytest.raises(ValueError, match="features: unknown type 'gru'"):
-        train_seeds([rc], [tmp_path / "r"])
+        RunConfig(algo="ppo", scenario="S", steps=2_048, backend="jax", hyperparameters={"features": {"type": "gru"}})
 
 
 def test_a_shipped_config_name_works_where_a_config_path_does():
