@@ -11,6 +11,7 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 
 from flexdisassembly.agents.jax_backend.common import flatten_params, mlp_apply, mlp_init
@@ -40,11 +41,17 @@ class DDPG(OffPolicyAgent):
 
     Config = DDPGConfig
     METRICS = ("actor_loss", "critic_loss")
+    DATA_KEYS = OffPolicyAgent.DATA_KEYS + ("action_noise_std",)
 
     def __init__(self, config: DDPGConfig, env, steps: int):
         super().__init__(config, env, steps)
         self.noise_std = config.action_noise_std
-        self.opt = optax.adam(self.lr)
+        self.opt = self.optimizer(self.hp_or_own(None))  # its init; updates use the data rate
+
+    @staticmethod
+    def hp_data(config: DDPGConfig) -> dict[str, np.ndarray]:
+        """The off-policy loop's data and the exploration noise's sigma."""
+        return {**OffPolicyAgent.hp_data(config), "noise_std": np.float32(config.action_noise_std)}
 
     def learner_init(self, key: jax.Array) -> DDPGLearner:
         ka, kc = jax.random.split(key)
@@ -53,25 +60,28 @@ class DDPG(OffPolicyAgent):
         critic = mlp_init(kc, [od + ad] + h + [1])
         return DDPGLearner(actor, critic, actor, critic, self.opt.init(actor), self.opt.init(critic))
 
-    def explore(self, L: DDPGLearner, obs: jax.Array, key: jax.Array) -> jax.Array:
+    def explore(self, L: DDPGLearner, obs: jax.Array, key: jax.Array, hp=None) -> jax.Array:
         a = actor_action(L.actor, obs)
-        noise = self.noise_std * jax.random.normal(key, a.shape, jnp.float32)
+        noise = self.hp_or_own(hp)["noise_std"] * jax.random.normal(key, a.shape, jnp.float32)
         return jnp.clip(a + noise, -1.0, 1.0)
 
-    def update(self, L: DDPGLearner, b, key: jax.Array) -> tuple[DDPGLearner, dict[str, jax.Array]]:
+    def update(self, L: DDPGLearner, b, key: jax.Array, hp=None) -> tuple[DDPGLearner, dict[str, jax.Array]]:
+        hp = self.hp_or_own(hp)
+        opt = self.optimizer(hp)
         a_next = actor_action(L.actor_target, b.next_obs)
-        y = jax.lax.stop_gradient(b.reward + (1.0 - b.terminated) * self.gamma * q_value(L.critic_target, b.next_obs, a_next))
+        y = jax.lax.stop_gradient(b.reward + (1.0 - b.terminated) * hp["gamma"] * q_value(L.critic_target, b.next_obs, a_next))
 
         c_loss, g = jax.value_and_grad(lambda c: jnp.mean((q_value(c, b.obs, b.action) - y) ** 2))(L.critic)
-        upd, critic_opt = self.opt.update(g, L.critic_opt, L.critic)
+        upd, critic_opt = opt.update(g, L.critic_opt, L.critic)
         critic = optax.apply_updates(L.critic, upd)
 
         a_loss, g = jax.value_and_grad(lambda a: -jnp.mean(q_value(critic, b.obs, actor_action(a, b.obs))))(L.actor)
-        upd, actor_opt = self.opt.update(g, L.actor_opt, L.actor)
+        upd, actor_opt = opt.update(g, L.actor_opt, L.actor)
         actor = optax.apply_updates(L.actor, upd)
 
         learner = DDPGLearner(
-            actor, critic, soft_update(L.actor_target, actor, self.tau), soft_update(L.critic_target, critic, self.tau),
+            actor, critic, soft_update(L.actor_target, actor, hp["tau"], hp["one_minus_tau"]),
+            soft_update(L.critic_target, critic, hp["tau"], hp["one_minus_tau"]),
             actor_opt, critic_opt,
         )  # fmt: skip
         return learner, {"actor_loss": a_loss, "critic_loss": c_loss}

@@ -17,6 +17,8 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+import optax
 
 from flexdisassembly.agents.jax_backend.common import (
     EpisodeStats,
@@ -43,6 +45,7 @@ class OffPolicyState(NamedTuple):
     stats: EpisodeStats
     learner: Any  # the algorithm's parameters, targets and optimiser states
     metrics: Any  # sums of the learner's ``METRICS`` over the logging interval (TensorBoard)
+    hp: Any  # the numeric hyperparameters as data (:meth:`OffPolicyAgent.hp_data`): one program trains any of them
 
 
 class OffPolicyAgent(ABC):
@@ -53,6 +56,9 @@ class OffPolicyAgent(ABC):
 
     #: The losses :meth:`update` returns, SB3's ``train/*`` names without the prefix.
     METRICS: tuple[str, ...] = ()
+    #: Hyperparameters that are data of the compiled program (:meth:`hp_data`): trials that
+    #: differ only in them train in one program (``flexdis tune --backend jax``).
+    DATA_KEYS: tuple[str, ...] = ("learning_rate", "gamma", "tau")
 
     def __init__(self, config: OffPolicyConfig, env: JaxExtractionEnv, steps: int):
         self.config = config
@@ -75,26 +81,45 @@ class OffPolicyAgent(ABC):
         self.train_from = ls // self.n_envs
         self.capacity = capacity(config.buffer_size, self.n_envs, self.total_iters)
 
+    @staticmethod
+    def hp_data(config: OffPolicyConfig) -> dict[str, np.ndarray]:
+        """The numeric hyperparameters as float32 data; ``1 - tau`` computed once in float64,
+        as Python computed it from the constant (so a run alone trains the same bits)."""
+        c = config
+        return {k: np.float32(v) for k, v in {"lr": c.learning_rate, "gamma": c.gamma, "tau": c.tau,
+                                              "one_minus_tau": 1.0 - c.tau}.items()}
+
+    def hp_or_own(self, hp: Any) -> Any:
+        """``hp``, or this agent's own :meth:`hp_data` as arrays when None."""
+        return jax.tree_util.tree_map(jnp.asarray, self.hp_data(self.config) if hp is None else hp)
+
+    def optimizer(self, hp: Any) -> optax.GradientTransformation:
+        """Adam at the data learning rate (its state does not depend on the rate)."""
+        return optax.adam(hp["lr"])
+
     # -- for subclasses ----------------------------------------------------------------
     @abstractmethod
     def learner_init(self, key: jax.Array) -> Any:
         """The learner of one seed: networks, targets, optimiser states."""
 
     @abstractmethod
-    def explore(self, learner: Any, obs: jax.Array, key: jax.Array) -> jax.Array:
-        """Exploration actions in [-1, 1] for normalised observations ``(n_envs, obs_dim)``."""
+    def explore(self, learner: Any, obs: jax.Array, key: jax.Array, hp: Any = None) -> jax.Array:
+        """Exploration actions in [-1, 1] for normalised observations ``(n_envs, obs_dim)``
+        (``hp`` as in :meth:`update`)."""
 
     @abstractmethod
-    def update(self, learner: Any, batch: Any, key: jax.Array) -> tuple[Any, dict[str, jax.Array]]:
-        """One gradient update on a normalised replay sample: the new learner and the
-        update's :data:`METRICS` (losses, as SB3 logs them)."""
+    def update(self, learner: Any, batch: Any, key: jax.Array, hp: Any = None) -> tuple[Any, dict[str, jax.Array]]:
+        """One gradient update on a normalised replay sample with the data hyperparameters
+        ``hp`` (:meth:`hp_data`; None: the config's): the new learner and the update's
+        :data:`METRICS` (losses, as SB3 logs them)."""
 
     @abstractmethod
     def policy_arrays(self, learner: Any) -> dict[str, Any]:
         """The deterministic actor's arrays (``actor/<i>/w``, ...) for ``policy.npz``."""
 
     # -- the loop -------------------------------------------------------------------------
-    def init(self, key: jax.Array, env_params: Any = None) -> OffPolicyState:
+    def init(self, key: jax.Array, env_params: Any = None, hp: Any = None) -> OffPolicyState:
+        """``hp``: :meth:`hp_data` of a config of the same structure (None: this agent's)."""
         k_learn, k_env, key = jax.random.split(key, 3)
         obs, env_state = jax.vmap(self.env.reset, in_axes=(0, None))(jax.random.split(k_env, self.n_envs), env_params)
         rms = rms_init(self.env.obs_dim)
@@ -109,12 +134,13 @@ class OffPolicyAgent(ABC):
             stats_init(self.n_envs),
             self.learner_init(k_learn),
             metrics_init(self.METRICS),
+            self.hp_or_own(hp),
         )
 
     def iteration(self, s: OffPolicyState, t: jax.Array, env_params: Any = None) -> OffPolicyState:
         key, k_act, k_rand, k_env, k_train = jax.random.split(s.key, 5)
         obs_n = normalize(s.rms, s.obs, self.normalize_obs)
-        action = self.explore(s.learner, obs_n, k_act)
+        action = self.explore(s.learner, obs_n, k_act, s.hp)
         random_action = jax.random.uniform(k_rand, action.shape, jnp.float32, -1.0, 1.0)
         action = jnp.where(t < self.random_until, random_action, action)
         next_obs, env_state, reward, terminated, truncated, info, last_obs = jax.vmap(self.env.step_autoreset, in_axes=(0, 0, 0, None))(
@@ -128,16 +154,16 @@ class OffPolicyAgent(ABC):
             learner, metrics = carry
 
             def one(learner, k):
-                return self.replay_update(learner, replay, rms, t, k)
+                return self.replay_update(learner, replay, rms, t, k, s.hp)
 
             learner, m = jax.lax.scan(one, learner, jax.random.split(k_train, self.gradient_steps))
             return learner, metrics_add(metrics, {k: jnp.sum(v) for k, v in m.items()}, float(self.gradient_steps))
 
         learner, metrics = jax.lax.cond(t >= self.train_from, train, lambda carry: carry, (s.learner, s.metrics))
-        return OffPolicyState(key, env_state, next_obs, rms, replay, stats, learner, metrics)
+        return OffPolicyState(key, env_state, next_obs, rms, replay, stats, learner, metrics, s.hp)
 
     def replay_update(self, learner: Any, replay: Replay, rms: RunningMeanStd, t: jax.Array,
-                      key: jax.Array) -> tuple[Any, dict[str, jax.Array]]:
+                      key: jax.Array, hp: Any = None) -> tuple[Any, dict[str, jax.Array]]:
         """One gradient update on a sample of the vector steps ``0..t`` in ``replay``,
         normalised with ``rms`` (what each of an iteration's ``gradient_steps`` does);
         returns :meth:`update`'s ``(learner, metrics)``."""
@@ -147,7 +173,7 @@ class OffPolicyAgent(ABC):
             obs=normalize(rms, b.obs, self.normalize_obs),
             next_obs=normalize(rms, b.next_obs, self.normalize_obs),
         )
-        return self.update(learner, b, ku)
+        return self.update(learner, b, ku, hp)
 
     def policy(self, s: OffPolicyState) -> dict[str, Any]:
         """Arrays of ``policy.npz`` (without the kind): actor layers and obs statistics."""
@@ -158,6 +184,8 @@ class OffPolicyAgent(ABC):
         return out
 
 
-def soft_update(target: Any, online: Any, tau: float) -> Any:
-    """Polyak averaging ``target <- (1 - tau) target + tau online``."""
-    return jax.tree_util.tree_map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)
+def soft_update(target: Any, online: Any, tau: Any, one_minus_tau: Any = None) -> Any:
+    """Polyak averaging ``target <- (1 - tau) target + tau online``; ``one_minus_tau``: the
+    factor as data (:meth:`OffPolicyAgent.hp_data`), else computed from ``tau``."""
+    keep = 1.0 - tau if one_minus_tau is None else one_minus_tau
+    return jax.tree_util.tree_map(lambda t, o: keep * t + tau * o, target, online)

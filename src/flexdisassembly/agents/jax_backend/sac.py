@@ -72,7 +72,7 @@ class SAC(OffPolicyAgent):
         self.auto_ent, self.ent_init = config.entropy_coefficient()
         te = config.target_entropy
         self.target_entropy = -float(env.action_dim) if te == "auto" else float(te)
-        self.opt = optax.adam(self.lr)
+        self.opt = self.optimizer(self.hp_or_own(None))  # its init; updates use the data rate
 
     def learner_init(self, key: jax.Array) -> SACLearner:
         ka, km, ks, k1, k2 = jax.random.split(key, 5)
@@ -89,11 +89,13 @@ class SAC(OffPolicyAgent):
             actor, critics, critics, log_ent, self.opt.init(actor), self.opt.init(critics), self.opt.init(log_ent)
         )
 
-    def explore(self, learner: SACLearner, obs: jax.Array, key: jax.Array) -> jax.Array:
+    def explore(self, learner: SACLearner, obs: jax.Array, key: jax.Array, hp=None) -> jax.Array:
         eps = jax.random.normal(key, (obs.shape[0], self.env.action_dim), jnp.float32)
         return sample_action(learner.actor, obs, eps)[0]
 
-    def update(self, L: SACLearner, b, key: jax.Array) -> tuple[SACLearner, dict[str, jax.Array]]:
+    def update(self, L: SACLearner, b, key: jax.Array, hp=None) -> tuple[SACLearner, dict[str, jax.Array]]:
+        hp = self.hp_or_own(hp)
+        opt = self.optimizer(hp)
         k_pi, k_next = jax.random.split(key)
         shape = (b.obs.shape[0], self.env.action_dim)
         eps_pi = jax.random.normal(k_pi, shape, jnp.float32)
@@ -107,20 +109,20 @@ class SAC(OffPolicyAgent):
         if self.auto_ent:
             target = jax.lax.stop_gradient(logp_pi + self.target_entropy)
             ent_loss, g = jax.value_and_grad(lambda le: -(le * target).mean())(log_ent)
-            upd, ent_opt = self.opt.update(g, ent_opt, log_ent)
+            upd, ent_opt = opt.update(g, ent_opt, log_ent)
             log_ent = optax.apply_updates(log_ent, upd)
 
         # critics
         a_next, logp_next = sample_action(L.actor, b.next_obs, eps_next)
         q_next = q_values(L.critics_target, b.next_obs, a_next).min(axis=0) - ent_coef * logp_next
-        y = jax.lax.stop_gradient(b.reward + (1.0 - b.terminated) * self.gamma * q_next)
+        y = jax.lax.stop_gradient(b.reward + (1.0 - b.terminated) * hp["gamma"] * q_next)
 
         def critic_loss(critics):
             q = q_values(critics, b.obs, b.action)
             return 0.5 * jnp.sum(jnp.mean((q - y[None]) ** 2, axis=1))
 
         c_loss, g = jax.value_and_grad(critic_loss)(L.critics)
-        upd, critic_opt = self.opt.update(g, L.critic_opt, L.critics)
+        upd, critic_opt = opt.update(g, L.critic_opt, L.critics)
         critics = optax.apply_updates(L.critics, upd)
 
         # actor, against the updated critics
@@ -130,10 +132,10 @@ class SAC(OffPolicyAgent):
             return jnp.mean(ent_coef * logp - q)
 
         a_loss, g = jax.value_and_grad(actor_loss)(L.actor)
-        upd, actor_opt = self.opt.update(g, L.actor_opt, L.actor)
+        upd, actor_opt = opt.update(g, L.actor_opt, L.actor)
         actor = optax.apply_updates(L.actor, upd)
 
-        critics_target = soft_update(L.critics_target, critics, self.tau)
+        critics_target = soft_update(L.critics_target, critics, hp["tau"], hp["one_minus_tau"])
         metrics = {"actor_loss": a_loss, "critic_loss": c_loss, "ent_coef": ent_coef, "ent_coef_loss": ent_loss}
         return SACLearner(actor, critics, critics_target, log_ent, actor_opt, critic_opt, ent_opt), metrics
 

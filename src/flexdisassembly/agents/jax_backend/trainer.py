@@ -385,8 +385,48 @@ def _train_seeds_locked(run_configs, run_dirs, log_every, checkpoint_every_s, pr
     return results
 
 
+@dataclasses.dataclass
+class _Group:
+    """A group being trained: its agent, compiled chunk, per-call states and progress so far."""
+
+    run_configs: list[RunConfig]
+    run_dirs: list[Path]
+    agent: Any
+    iters_per_chunk: int
+    n_chunks: int
+    groups: list[list[int]]
+    size: int
+    states: list[Any]
+    compiled: Any
+    env_params: Any
+    bar: Progress
+    t_start: float
+    compile_s: float
+    chunk_done: int = 0
+    curves: list[list[tuple]] = dataclasses.field(default_factory=list)
+
+    @property
+    def n(self) -> int:
+        return len(self.run_configs)
+
+    def steps_at(self, chunks: int) -> int:
+        """Env steps per run after ``chunks`` chunks."""
+        return min(chunks * self.iters_per_chunk, self.agent.total_iters) * self.agent.steps_per_iter
+
+
 def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress, checkpoint_every=None,
                  on_chunk=None) -> list[dict[str, Any] | None]:
+    """Compile (or reuse) and start the group, train its chunks, write its run folders."""
+    g = _start_group(run_configs, run_dirs, log_every, progress)
+    t_train = time.perf_counter()
+    steps_this_session = _run_chunks(g, t_train, checkpoint_every_s, checkpoint_every, progress, on_chunk)
+    if steps_this_session is None:  # stopped by on_chunk: nothing saved
+        return [None] * g.n
+    return _finish_group(g, t_train, steps_this_session)
+
+
+def _start_group(run_configs, run_dirs, log_every, progress) -> _Group:
+    """The group's agent and compiled programs, its initial (or resumed) states, and its bar."""
     cache = enable_compilation_cache()
     rc0 = run_configs[0]
     agent = make_agent(rc0)
@@ -394,7 +434,6 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
     log_every = log_every or default_log_every(rc0.steps)
     iters_per_chunk = max(1, round(log_every / agent.steps_per_iter))
     n_chunks = math.ceil(agent.total_iters / iters_per_chunk)
-    total_iters = agent.total_iters
 
     t_start = time.perf_counter()
     size, groups = seed_groups(n, SEEDS_PER_CALL.get(rc0.algo, n))
@@ -414,82 +453,97 @@ def _train_group(run_configs, run_dirs, log_every, checkpoint_every_s, progress,
     if not reused:
         record_compile_s(compile_key, compile_s)
 
-    curves: list[list[tuple]] = [[] for _ in range(n)]
-    chunk_done = 0
+    g = _Group(run_configs, run_dirs, agent, iters_per_chunk, n_chunks, groups, size, states, compiled, env_params, bar,
+               t_start, compile_s, curves=[[] for _ in range(n)])
     resumed = _load_checkpoint(run_dirs, _merge(states, n), run_configs)
     if resumed is not None:
-        merged, chunk_done, curves = resumed
-        states = _split(merged, groups)
-        bar.note(f"resumed from checkpoint after {chunk_done * iters_per_chunk * agent.steps_per_iter} steps per seed")
+        merged, g.chunk_done, g.curves = resumed
+        g.states = _split(merged, groups)
+        bar.note(f"resumed from checkpoint after {g.steps_at(g.chunk_done)} steps per seed")
     for rc, d in zip(run_configs, run_dirs):
         d.mkdir(parents=True, exist_ok=True)
         rc.save(d)
 
     bar.note(("program reused from this process" if reused else "compiled") + f" in {compile_s:.1f} s")
-    bar.done = chunk_done * iters_per_chunk * agent.steps_per_iter
+    bar.done = g.chunk_done * iters_per_chunk * agent.steps_per_iter
     bar.restart_clock()
     bar.note(None)
+    return g
 
-    t_train = time.perf_counter()
+
+def _run_chunks(g: _Group, t_train, checkpoint_every_s, checkpoint_every, progress, on_chunk) -> int | None:
+    """Train the remaining chunks, logging and checkpointing between them; the env steps per
+    run trained in this session, or None when ``on_chunk`` stopped the group."""
+    agent, rc0, n = g.agent, g.run_configs[0], g.n
     steps_this_session = 0
-    tb = ScalarLogs(run_dirs)
+    tb = ScalarLogs(g.run_dirs)
     last_ckpt = time.perf_counter()
-    next_ckpt_step = (chunk_done * iters_per_chunk * agent.steps_per_iter + checkpoint_every) if checkpoint_every else None
-    for c in range(chunk_done, n_chunks):
-        t0 = c * iters_per_chunk
-        states = [compiled(g, jnp.asarray(t0, jnp.int32), env_params) for g in states]
-        st, losses = jax.device_get(_merge([(g.stats, g.metrics) for g in states], n))
-        step = min((c + 1) * iters_per_chunk, total_iters) * agent.steps_per_iter
-        steps_this_session += (min((c + 1) * iters_per_chunk, total_iters) - t0) * agent.steps_per_iter
-        for i in range(n):
-            eps = float(st.episodes[i])
-            mr = float(st.mean_reward_sum[i]) / eps if eps else float("nan")
-            sr = float(st.success_sum[i]) / eps if eps else float("nan")
-            curves[i].append((step, eps, mr, sr))
+    next_ckpt_step = (g.chunk_done * g.iters_per_chunk * agent.steps_per_iter + checkpoint_every) if checkpoint_every else None
+    for c in range(g.chunk_done, g.n_chunks):
+        t0 = c * g.iters_per_chunk
+        g.states = [g.compiled(s, jnp.asarray(t0, jnp.int32), g.env_params) for s in g.states]
+        st, losses = jax.device_get(_merge([(s.stats, s.metrics) for s in g.states], n))
+        step = g.steps_at(c + 1)
+        steps_this_session += step - t0 * agent.steps_per_iter
+        _add_curve_rows(g.curves, step, st)
         elapsed = time.perf_counter() - t_train
         if next_ckpt_step is not None:
             due = step >= next_ckpt_step
         else:
             due = checkpoint_every_s is not None and time.perf_counter() - last_ckpt >= checkpoint_every_s
-        if due and c + 1 < n_chunks:
-            _save_checkpoint(run_dirs, _merge(states, n), c + 1, curves, run_configs)
+        if due and c + 1 < g.n_chunks:
+            _save_checkpoint(g.run_dirs, _merge(g.states, n), c + 1, g.curves, g.run_configs)
             last_ckpt = time.perf_counter()
             if next_ckpt_step is not None:
                 next_ckpt_step = step + checkpoint_every
-        srs = [row[-1][3] for row in curves if math.isfinite(row[-1][3])]
-        bar.update(step, training_success=sum(srs) / len(srs) if srs else None)
+        srs = [row[-1][3] for row in g.curves if math.isfinite(row[-1][3])]
+        g.bar.update(step, training_success=sum(srs) / len(srs) if srs else None)
         tb.add(step, st, steps_this_session / max(elapsed, 1e-9), losses)
         if callable(progress):
             progress(f"{rc0.algo} {rc0.scenario} step {step}/{agent.total_steps} per seed, "
                      f"{n * steps_this_session / max(elapsed, 1e-9):,.0f} env steps/s (aggregate)")
-        if on_chunk is not None and c + 1 < n_chunks and not on_chunk(step, _policies(agent, rc0, _merge(states, n))):
-            bar.close()
+        if on_chunk is not None and c + 1 < g.n_chunks and not on_chunk(step, _policies(agent, rc0, _merge(g.states, n))):
+            g.bar.close()
             tb.close()
-            return [None] * n
-    jax.block_until_ready(states)
-    state = _merge(states, n)
-    bar.close()
+            return None
+    jax.block_until_ready(g.states)
+    g.bar.close()
     tb.close()
-    train_s = time.perf_counter() - t_train
-    wall_s = time.perf_counter() - t_start
+    return steps_this_session
 
+
+def _add_curve_rows(curves: list[list[tuple]], step: int, st: Any) -> None:
+    """Each run's learning-curve row of a chunk: ``(step, episodes, mean reward, success rate)``."""
+    for i, rows in enumerate(curves):
+        eps = float(st.episodes[i])
+        mr = float(st.mean_reward_sum[i]) / eps if eps else float("nan")
+        sr = float(st.success_sum[i]) / eps if eps else float("nan")
+        rows.append((step, eps, mr, sr))
+
+
+def _finish_group(g: _Group, t_train: float, steps_this_session: int) -> list[dict[str, Any]]:
+    """Write every run's ``policy.npz``, ``curve.csv`` and, last, ``result.json``; drop the checkpoints."""
+    agent = g.agent
+    state = _merge(g.states, g.n)
+    train_s = time.perf_counter() - t_train
+    wall_s = time.perf_counter() - g.t_start
     arrays = jax.device_get(jax.vmap(agent.policy)(state))
     results = []
-    for i, (rc, d) in enumerate(zip(run_configs, run_dirs)):
+    for i, (rc, d) in enumerate(zip(g.run_configs, g.run_dirs)):
         save_policy(d / POLICY_FILE, rc.algo, {k: v[i] for k, v in arrays.items()}, agent.normalize_obs,
                     rc.hyperparameters.get("features"))
-        _write_curve(d / CURVE_FILE, curves[i])
-        last = curves[i][-1] if curves[i] else (0, 0, float("nan"), float("nan"))
+        _write_curve(d / CURVE_FILE, g.curves[i])
+        last = g.curves[i][-1] if g.curves[i] else (0, 0, float("nan"), float("nan"))
         result = make_result(
             rc,
             steps=agent.total_steps,
             wall_s=wall_s,
             steps_per_s=steps_this_session / wall_s,  # = total_steps / wall_s unless resumed
             train_s=train_s,
-            compile_s=compile_s,
-            seeds_in_program=size,
-            aggregate_steps_per_s=n * steps_this_session / max(train_s, 1e-9),
-            resumed_from=chunk_done * iters_per_chunk * agent.steps_per_iter,  # 0: started afresh (null)
+            compile_s=g.compile_s,
+            seeds_in_program=g.size,
+            aggregate_steps_per_s=g.n * steps_this_session / max(train_s, 1e-9),
+            resumed_from=g.chunk_done * g.iters_per_chunk * agent.steps_per_iter,  # 0: started afresh (null)
             final_training_success_rate=last[3],
             final_training_mean_reward=last[2],
         )
