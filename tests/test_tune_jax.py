@@ -50,26 +50,65 @@ def test_jax_runs_log_their_losses_under_sb3_names(tmp_path, algo, steps, hp):
 
 
 # -- populations of trials -----------------------------------------------------------------
-def _ppo(seed, tmp, name, **hp):
-    base = {"n_steps": 64, "learning_rate_schedule": "constant"}
-    return RunConfig(algo="ppo", scenario="S", steps=1_024, seed=seed, backend="jax", hyperparameters={**base, **hp}), tmp / name
+#: Per algorithm: a tiny run's structure, and three members' data hyperparameters (x, y, z).
+_OFF = {"learning_starts": 100, "net_arch": [16, 16], "n_envs": 4, "batch_size": 32}
+POP = {
+    "ppo": (1_024, {"n_steps": 64, "learning_rate_schedule": "constant"},
+            [{"learning_rate": 1e-3, "gamma": 0.95}, {"learning_rate": 5e-3, "clip_range": 0.3},
+             {"learning_rate": 2e-4, "ent_coef": 0.01, "vf_coef": 0.2, "max_grad_norm": 0.3}]),
+    "sac": (400, _OFF, [{"learning_rate": 1e-3, "gamma": 0.95}, {"learning_rate": 5e-3, "tau": 0.02},
+                        {"learning_rate": 2e-4, "gamma": 0.9, "tau": 0.05}]),
+    "ddpg": (400, _OFF, [{"learning_rate": 1e-3, "gamma": 0.95}, {"learning_rate": 5e-3, "action_noise_std": 0.3},
+                         {"learning_rate": 2e-4, "tau": 0.05, "action_noise_std": 0.05}]),
+}
 
 
-def test_members_are_independent_of_one_another(tmp_path):
+def _member(algo, seed, tmp, name, which):
+    steps, base, members = POP[algo]
+    rc = RunConfig(algo=algo, scenario="S", steps=steps, seed=seed, backend="jax",
+                   hyperparameters={**base, **members[which]})
+    return rc, tmp / name
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac", "ddpg"])
+def test_members_are_independent_of_one_another(tmp_path, algo):
     """Member x trains the same bits whatever its neighbour's hyperparameters; the neighbours differ."""
     import numpy as np
 
-    x, dx = _ppo(3, tmp_path, "x1", learning_rate=1e-3, gamma=0.95)
-    y, dy = _ppo(4, tmp_path, "y", learning_rate=5e-3, clip_range=0.3)
-    x2, dx2 = _ppo(3, tmp_path, "x2", learning_rate=1e-3, gamma=0.95)
-    z, dz = _ppo(4, tmp_path, "z", learning_rate=2e-4, ent_coef=0.01, vf_coef=0.2, max_grad_norm=0.3)
-    train_seeds([x, y], [dx, dy])
-    train_seeds([x2, z], [dx2, dz])
+    from flexdisassembly.agents.jax_backend.trainer import data_keys
+
+    steps, base, members = POP[algo]
+    assert all(set(m) <= set(data_keys(algo)) for m in members)  # one program: only data hyperparameters vary
+    x, dx = _member(algo, 3, tmp_path, "x1", 0)
+    y, dy = _member(algo, 4, tmp_path, "y", 1)
+    x2, dx2 = _member(algo, 3, tmp_path, "x2", 0)
+    z, dz = _member(algo, 4, tmp_path, "z", 2)
+    train_seeds([x, y], [dx, dy], progress=False)
+    train_seeds([x2, z], [dx2, dz], progress=False)
     px, px2 = np.load(dx / "policy.npz"), np.load(dx2 / "policy.npz")
     for k in px.files:
         assert np.array_equal(px[k], px2[k]), k
     py, pz = np.load(dy / "policy.npz"), np.load(dz / "policy.npz")
     assert not np.allclose(py["actor/0/w"], pz["actor/0/w"])  # same seed, other hyperparameters: other training
+
+
+@pytest.mark.parametrize("algo", ["sac", "ddpg"])
+def test_an_off_policy_member_equals_its_config_trained_alone(tmp_path, algo):
+    """A member of a population of 3 (3 data configs, one program) against the same run config
+    trained alone: equal to float32 rounding, not bit for bit, since XLA:CPU picks its kernels
+    (and so the summation order of the matrix products) by the batch size, 3 against 1. The
+    tolerance is that of seeds alone or in a group (tests/test_jax_training.py); measured when
+    written: at most 9e-8 (SAC) and 2.4e-7 (DDPG) apart after 400 steps, never equal."""
+    import numpy as np
+
+    pop = [_member(algo, 10 + i, tmp_path, f"m{i}", i) for i in range(3)]
+    train_seeds([rc for rc, _ in pop], [d for _, d in pop], progress=False)
+    rc, _ = pop[1]
+    train_seeds([rc], [tmp_path / "alone"], progress=False)
+    a, b = np.load(pop[1][1] / "policy.npz"), np.load(tmp_path / "alone" / "policy.npz")
+    for k in a.files:
+        if a[k].dtype.kind == "f":
+            np.testing.assert_allclose(a[k], b[k], rtol=1e-4, atol=1e-6, err_msg=k)
 
 
 def _tune_argv(tmp_path, out, trials, population, pruner="{n_startup_trials: 0, n_warmup_evaluations: 0}"):
