@@ -35,8 +35,13 @@ flexdis train --algo ppo --backend jax --scenario OO --steps 4096 --seed 0 --out
 test -f runs/ppo/result.json && test -f runs/ppo/policy.npz
 flexdis evaluate runs/ppo --test SS --test UO --episodes 5 --json eval.json
 test -s eval.json
-step "tune without torch: one line naming the extra"
-set +e; msg="$(flexdis tune --algo ppo --scenario OO --trials 2 --steps 2048 --out tuning 2>&1)"; rc=$?; set -e
+step "tune --backend jax without torch: a population of 2 trials, exported"
+flexdis tune --algo ppo --scenario OO --trials 2 --steps 2048 --eval-every 1024 --eval-episodes 2 --episodes 3 \
+    --population 2 --backend jax --out tuning --export tuned.yaml
+test -f tuning/trials/trial_0000/result.json && test -f tuning/trials/trial_0001/result.json && test -s tuned.yaml
+python -c "import importlib.util as u; assert u.find_spec('torch') is None, 'tune installed torch'"
+step "tune --backend sb3 without torch: one line naming the extra"
+set +e; msg="$(flexdis tune --algo ppo --scenario OO --trials 2 --steps 2048 --backend sb3 --out tuning-sb3 2>&1)"; rc=$?; set -e
 echo "$msg"
 [ "$rc" = 2 ] && [ "$(printf '%s\n' "$msg" | wc -l)" = 1 ] && printf '%s' "$msg" | grep -q "flexdisassembly\[rl\]"
 step "reproduce all (quick, smaller; PPO with the shipped ppo_tuned config, by name)"

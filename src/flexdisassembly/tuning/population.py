@@ -18,6 +18,10 @@ iteration counter (warm-up, learning-rate schedule) and one compiled batch, so a
 newcomer would start mid-schedule. The program goes on for the others and stops as soon
 as every member is pruned (the steps saved are those). Pruned members' folders keep
 ``pruned.json``.
+
+Checkpoints: every chunk (``eval_every`` steps) each member's state is saved in its folder, so a
+batch of retries (a killed worker's trials: same slots, seeds and folders) resumes from the
+last chunk; a batch that mixes them with new trials starts afresh (one checkpoint per program).
 """
 
 from __future__ import annotations
@@ -117,7 +121,8 @@ def train_group(study: Any, job: Any, members: list[tuple[Any, RunConfig]]) -> N
         for trial, _ in members:  # heartbeats, so a killed worker's trials are failed and retried
             beats.enter_context(get_heartbeat_thread(trial._trial_id, study._storage))
         try:
-            train_seeds([rc for _, rc in members], dirs, log_every=job.eval_every, progress=_quiet, on_chunk=on_chunk)
+            train_seeds([rc for _, rc in members], dirs, log_every=job.eval_every, progress=_quiet, on_chunk=on_chunk,
+                        checkpoint_every=job.eval_every)  # a killed worker's retried batch resumes
         except Exception as exc:  # the group's trials fail with the reason (kept, not retried); the batch goes on
             for i, (trial, _) in enumerate(members):
                 if live[i]:
