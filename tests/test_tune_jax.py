@@ -111,13 +111,15 @@ def test_an_off_policy_member_equals_its_config_trained_alone(tmp_path, algo):
             np.testing.assert_allclose(a[k], b[k], rtol=1e-4, atol=1e-6, err_msg=k)
 
 
-def _tune_argv(tmp_path, out, trials, population, pruner="{n_startup_trials: 0, n_warmup_evaluations: 0}"):
+def _tune_argv(tmp_path, out, trials, population, pruner="{n_startup_trials: 0, n_warmup_evaluations: 0}",
+               steps=1024, eval_every=512):
     space = tmp_path / "space.yaml"
     space.write_text("params:\n  learning_rate: {type: float, low: 1.0e-4, high: 1.0e-2, log: true}\n"
                      "  gamma: {type: float, low: 0.9, high: 0.999}\n  clip_range: {type: float, low: 0.1, high: 0.4}\n"
                      "fixed: {n_steps: 64, learning_rate_schedule: constant}\n"
                      f"sampler: {{n_startup_trials: 5}}\npruner: {pruner}\n")
-    return ["tune", "--algo", "ppo", "--scenario", "S", "--trials", str(trials), "--steps", "1024", "--eval-every", "512",
+    return ["tune", "--algo", "ppo", "--scenario", "S", "--trials", str(trials), "--steps", str(steps),
+            "--eval-every", str(eval_every),
             "--eval-episodes", "4", "--episodes", "6", "--space", str(space), "--population", str(population),
             "--backend", "jax", "--out", str(out)]
 
@@ -194,11 +196,11 @@ def test_a_pruned_member_is_told_at_once_and_the_program_stops_when_all_are(tmp_
                if t.state.name == "PRUNED")
 
 
-def _job(tmp_path, out):
+def _job(tmp_path, out, argv=None):
     from flexdisassembly.cli.cmd_tune import build_job
     from flexdisassembly.cli.main import build_parser
 
-    return build_job(build_parser().parse_args(_tune_argv(tmp_path, out, 2, 2)))
+    return build_job(build_parser().parse_args(argv or _tune_argv(tmp_path, out, 2, 2)))
 
 
 def test_a_space_key_the_jax_backend_cannot_vary_is_refused_by_name():
@@ -212,3 +214,48 @@ def test_a_space_key_the_jax_backend_cannot_vary_is_refused_by_name():
         SearchSpace.from_dict("sac", data, "s.yaml", "sb3")
     except ValueError as exc:
         assert "not a sac setting" not in str(exc)
+
+
+@pytest.mark.slow  # two processes compile and train a population; a few minutes on a loaded 2-core machine
+def test_kill_9_of_tune_jax_loses_and_duplicates_no_trial(tmp_path, monkeypatch):
+    """kill -9 of a worker mid-population, then the same command: its two trials are failed
+    (stale heartbeat) and retried, as one population again, from their checkpoints; every slot
+    has exactly one result."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import yaml
+
+    pytest.importorskip("optuna")
+    from flexdisassembly.cli.main import main
+    from flexdisassembly.tuning import storage as st
+    from flexdisassembly.tuning import study as study_mod
+    from flexdisassembly.tuning.objective import RETRY_OF
+
+    out = tmp_path / "s"
+    argv = _tune_argv(tmp_path, out, 2, 2, pruner="{n_startup_trials: 1000, n_warmup_evaluations: 0}", steps=4_096,
+                      eval_every=1_024)
+    proc = subprocess.Popen([sys.executable, "-m", "flexdisassembly.cli.main", *argv], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    ckpt = out / "trials" / "trial_0001" / "jax_checkpoint.npz"
+    deadline = time.time() + 300
+    while not ckpt.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert ckpt.exists(), "the population never checkpointed"
+    monkeypatch.setattr(st, "GRACE_S", 1)
+    time.sleep(2.5)  # SQLite's clock has whole seconds
+    assert main(argv) == 0
+    trials = study_mod.open_study(_job(tmp_path, out, argv)).get_trials(deepcopy=False)
+    complete = [t for t in trials if t.state.name == "COMPLETE"]
+    slots = sorted(t.user_attrs.get(RETRY_OF, t.number) for t in complete)
+    assert slots == [0, 1], [(t.number, t.state.name, t.user_attrs.get(RETRY_OF)) for t in trials]
+    assert sorted(t.number for t in trials if t.state.name == "FAIL") == [0, 1]  # the killed population
+    for n in (0, 1):  # the retries resumed the killed members' checkpoints
+        result = yaml.safe_load((out / "trials" / f"trial_{n:04d}" / "result.json").read_text())
+        assert result["resumed_from"] >= 1_024, result["resumed_from"]
+    assert sorted(p.name for p in (out / "trials").iterdir()) == ["trial_0000", "trial_0001"]
