@@ -192,6 +192,7 @@ def test_a_pruned_member_is_told_at_once_and_the_program_stops_when_all_are(tmp_
         assert (d / "pruned.json").is_file() == (n in pruned)
         # the slot is not refilled; one pruned member's program goes on, all pruned: it stops (no result)
         assert (d / "result.json").is_file() == (pruned != {0, 1})
+        assert not (d / "jax_checkpoint.npz").exists()  # written every chunk; of no use once pruned or finished
     assert all(t.intermediate_values == {512: t.intermediate_values[512]} for t in st.get_trials(deepcopy=False)
                if t.state.name == "PRUNED")
 

@@ -34,6 +34,7 @@ from typing import Any
 
 from flexdisassembly.agents.jax_backend.policy import JaxPolicy
 from flexdisassembly.agents.run_config import RunConfig
+from flexdisassembly.agents.run_folder import JAX_CHECKPOINT_FILE
 from flexdisassembly.evaluation.evaluate import evaluate_policy
 from flexdisassembly.evaluation.runs import evaluation_config
 from flexdisassembly.io import atomic_write_json
@@ -129,6 +130,9 @@ def train_group(study: Any, job: Any, members: list[tuple[Any, RunConfig]]) -> N
                     trial.set_user_attr("error", f"{type(exc).__name__}: {exc}"[:2000])
                     study.tell(trial, state=optuna.trial.TrialState.FAIL)
             return
+        for i, d in enumerate(dirs):  # a pruned member is never retried: its checkpoint is of no use
+            if not live[i]:
+                (d / JAX_CHECKPOINT_FILE).unlink(missing_ok=True)
         for i, (trial, rc) in enumerate(members):
             if live[i]:
                 value = score_run(trial, dirs[i], rc, job)
