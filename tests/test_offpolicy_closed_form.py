@@ -40,6 +40,7 @@ def _agent(algo: str, **hp):
                    hyperparameters={"n_envs": 2, "net_arch": [8, 8], **hp})
     agent = make_agent(rc)
     agent.opt = optax.sgd(LR)  # a step is -LR * gradient: the gradient can be read back
+    agent.optimizer = lambda hp: agent.opt  # what update() steps with (the rate is data there)
     return agent
 
 
