@@ -69,7 +69,8 @@ class DDPG(OffPolicyAgent):
         hp = self.hp_or_own(hp)
         opt = self.optimizer(hp)
         a_next = actor_action(L.actor_target, b.next_obs)
-        y = jax.lax.stop_gradient(b.reward + (1.0 - b.terminated) * hp["gamma"] * q_value(L.critic_target, b.next_obs, a_next))
+        q_next = q_value(L.critic_target, b.next_obs, a_next)
+        y = jax.lax.stop_gradient(b.reward + (1.0 - b.terminated) * hp["gamma"] * q_next)
 
         c_loss, g = jax.value_and_grad(lambda c: jnp.mean((q_value(c, b.obs, b.action) - y) ** 2))(L.critic)
         upd, critic_opt = opt.update(g, L.critic_opt, L.critic)

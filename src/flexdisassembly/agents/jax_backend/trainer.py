@@ -20,8 +20,9 @@ seed's full training state into its run folder so an interrupted run resumes fro
 last checkpoint (``jax_checkpoint.npz``, removed when the run finishes).
 
 Populations: an agent's ``DATA_KEYS`` hyperparameters (PPO's learning rate, gamma,
-gae_lambda, clip_range, ent_coef, vf_coef, max_grad_norm) are data of its training state
-too, so runs that differ only in them and the seed train in one program (``flexdis tune
+gae_lambda, clip_range, ent_coef, vf_coef, max_grad_norm; SAC's learning rate, gamma, tau;
+DDPG's and its action noise) are data of its training state too, so runs that differ
+only in them and the seed train in one program (``flexdis tune
 --backend jax``); ``on_chunk`` lets the caller look at every run's policy between chunks
 and stop the group (pruning).
 
@@ -478,7 +479,8 @@ def _run_chunks(g: _Group, t_train, checkpoint_every_s, checkpoint_every, progre
     steps_this_session = 0
     tb = ScalarLogs(g.run_dirs)
     last_ckpt = time.perf_counter()
-    next_ckpt_step = (g.chunk_done * g.iters_per_chunk * agent.steps_per_iter + checkpoint_every) if checkpoint_every else None
+    start_step = g.chunk_done * g.iters_per_chunk * agent.steps_per_iter
+    next_ckpt_step = (start_step + checkpoint_every) if checkpoint_every else None
     for c in range(g.chunk_done, g.n_chunks):
         t0 = c * g.iters_per_chunk
         g.states = [g.compiled(s, jnp.asarray(t0, jnp.int32), g.env_params) for s in g.states]
@@ -502,7 +504,8 @@ def _run_chunks(g: _Group, t_train, checkpoint_every_s, checkpoint_every, progre
         if callable(progress):
             progress(f"{rc0.algo} {rc0.scenario} step {step}/{agent.total_steps} per seed, "
                      f"{n * steps_this_session / max(elapsed, 1e-9):,.0f} env steps/s (aggregate)")
-        if on_chunk is not None and c + 1 < g.n_chunks and not on_chunk(step, _policies(agent, rc0, _merge(g.states, n))):
+        last = c + 1 == g.n_chunks
+        if on_chunk is not None and not last and not on_chunk(step, _policies(agent, rc0, _merge(g.states, n))):
             g.bar.close()
             tb.close()
             return None
