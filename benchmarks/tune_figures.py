@@ -33,10 +33,11 @@ def main() -> None:
         ax.figure.tight_layout()
         ax.figure.savefig(out / f"{a.prefix}-{name}.png", dpi=100)
         plt.close(ax.figure)
-    done = sorted((t for t in study.trials if t.value is not None), key=lambda t: -t.value)
+    done = sorted((t for t in study.trials if t.state.name == "COMPLETE"), key=lambda t: -t.value)
     rank = next((i + 1 for i, t in enumerate(done) if t.number == 0), None)
     best = done[0]
-    print(f"{len(done)} completed of {len(study.trials)}; best trial {best.number} {best.value:.3f}; "
+    states = [t.state.name for t in study.trials]
+    print(f"{len(done)} completed, {states.count('PRUNED')} pruned, of {len(study.trials)}; best trial {best.number} {best.value:.3f}; "
           f"trial 0 (Table 1) rank {rank}" + (f", {study.trials[0].value:.3f}" if rank else " (not completed)"))
 
 
