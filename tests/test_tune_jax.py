@@ -50,21 +50,41 @@ def test_jax_runs_log_their_losses_under_sb3_names(tmp_path, algo, steps, hp):
 
 
 # -- populations of trials -----------------------------------------------------------------
-def _ppo(seed, tmp, name, **hp):
-    base = {"n_steps": 64, "learning_rate_schedule": "constant"}
-    return RunConfig(algo="ppo", scenario="S", steps=1_024, seed=seed, backend="jax", hyperparameters={**base, **hp}), tmp / name
+#: Per algorithm: a tiny run's structure, and three members' data hyperparameters (x, y, z).
+_OFF = {"learning_starts": 100, "net_arch": [16, 16], "n_envs": 4, "batch_size": 32}
+POP = {
+    "ppo": (1_024, {"n_steps": 64, "learning_rate_schedule": "constant"},
+            [{"learning_rate": 1e-3, "gamma": 0.95}, {"learning_rate": 5e-3, "clip_range": 0.3},
+             {"learning_rate": 2e-4, "ent_coef": 0.01, "vf_coef": 0.2, "max_grad_norm": 0.3}]),
+    "sac": (400, _OFF, [{"learning_rate": 1e-3, "gamma": 0.95}, {"learning_rate": 5e-3, "tau": 0.02},
+                        {"learning_rate": 2e-4, "gamma": 0.9, "tau": 0.05}]),
+    "ddpg": (400, _OFF, [{"learning_rate": 1e-3, "gamma": 0.95}, {"learning_rate": 5e-3, "action_noise_std": 0.3},
+                         {"learning_rate": 2e-4, "tau": 0.05, "action_noise_std": 0.05}]),
+}
 
 
-def test_members_are_independent_of_one_another(tmp_path):
+def _member(algo, seed, tmp, name, which):
+    steps, base, members = POP[algo]
+    rc = RunConfig(algo=algo, scenario="S", steps=steps, seed=seed, backend="jax",
+                   hyperparameters={**base, **members[which]})
+    return rc, tmp / name
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac", "ddpg"])
+def test_members_are_independent_of_one_another(tmp_path, algo):
     """Member x trains the same bits whatever its neighbour's hyperparameters; the neighbours differ."""
     import numpy as np
 
-    x, dx = _ppo(3, tmp_path, "x1", learning_rate=1e-3, gamma=0.95)
-    y, dy = _ppo(4, tmp_path, "y", learning_rate=5e-3, clip_range=0.3)
-    x2, dx2 = _ppo(3, tmp_path, "x2", learning_rate=1e-3, gamma=0.95)
-    z, dz = _ppo(4, tmp_path, "z", learning_rate=2e-4, ent_coef=0.01, vf_coef=0.2, max_grad_norm=0.3)
-    train_seeds([x, y], [dx, dy])
-    train_seeds([x2, z], [dx2, dz])
+    from flexdisassembly.agents.jax_backend.trainer import data_keys
+
+    steps, base, members = POP[algo]
+    assert all(set(m) <= set(data_keys(algo)) for m in members)  # one program: only data hyperparameters vary
+    x, dx = _member(algo, 3, tmp_path, "x1", 0)
+    y, dy = _member(algo, 4, tmp_path, "y", 1)
+    x2, dx2 = _member(algo, 3, tmp_path, "x2", 0)
+    z, dz = _member(algo, 4, tmp_path, "z", 2)
+    train_seeds([x, y], [dx, dy], progress=False)
+    train_seeds([x2, z], [dx2, dz], progress=False)
     px, px2 = np.load(dx / "policy.npz"), np.load(dx2 / "policy.npz")
     for k in px.files:
         assert np.array_equal(px[k], px2[k]), k
@@ -72,13 +92,34 @@ def test_members_are_independent_of_one_another(tmp_path):
     assert not np.allclose(py["actor/0/w"], pz["actor/0/w"])  # same seed, other hyperparameters: other training
 
 
-def _tune_argv(tmp_path, out, trials, population, pruner="{n_startup_trials: 0, n_warmup_evaluations: 0}"):
+@pytest.mark.parametrize("algo", ["sac", "ddpg"])
+def test_an_off_policy_member_equals_its_config_trained_alone(tmp_path, algo):
+    """A member of a population of 3 (3 data configs, one program) against the same run config
+    trained alone: equal to float32 rounding, not bit for bit, since XLA:CPU picks its kernels
+    (and so the summation order of the matrix products) by the batch size, 3 against 1. The
+    tolerance is that of seeds alone or in a group (tests/test_jax_training.py); measured when
+    written: at most 9e-8 (SAC) and 2.4e-7 (DDPG) apart after 400 steps, never equal."""
+    import numpy as np
+
+    pop = [_member(algo, 10 + i, tmp_path, f"m{i}", i) for i in range(3)]
+    train_seeds([rc for rc, _ in pop], [d for _, d in pop], progress=False)
+    rc, _ = pop[1]
+    train_seeds([rc], [tmp_path / "alone"], progress=False)
+    a, b = np.load(pop[1][1] / "policy.npz"), np.load(tmp_path / "alone" / "policy.npz")
+    for k in a.files:
+        if a[k].dtype.kind == "f":
+            np.testing.assert_allclose(a[k], b[k], rtol=1e-4, atol=1e-6, err_msg=k)
+
+
+def _tune_argv(tmp_path, out, trials, population, pruner="{n_startup_trials: 0, n_warmup_evaluations: 0}",
+               steps=1024, eval_every=512):
     space = tmp_path / "space.yaml"
     space.write_text("params:\n  learning_rate: {type: float, low: 1.0e-4, high: 1.0e-2, log: true}\n"
                      "  gamma: {type: float, low: 0.9, high: 0.999}\n  clip_range: {type: float, low: 0.1, high: 0.4}\n"
                      "fixed: {n_steps: 64, learning_rate_schedule: constant}\n"
                      f"sampler: {{n_startup_trials: 5}}\npruner: {pruner}\n")
-    return ["tune", "--algo", "ppo", "--scenario", "S", "--trials", str(trials), "--steps", "1024", "--eval-every", "512",
+    return ["tune", "--algo", "ppo", "--scenario", "S", "--trials", str(trials), "--steps", str(steps),
+            "--eval-every", str(eval_every),
             "--eval-episodes", "4", "--episodes", "6", "--space", str(space), "--population", str(population),
             "--backend", "jax", "--out", str(out)]
 
@@ -151,15 +192,16 @@ def test_a_pruned_member_is_told_at_once_and_the_program_stops_when_all_are(tmp_
         assert (d / "pruned.json").is_file() == (n in pruned)
         # the slot is not refilled; one pruned member's program goes on, all pruned: it stops (no result)
         assert (d / "result.json").is_file() == (pruned != {0, 1})
+        assert not (d / "jax_checkpoint.npz").exists()  # written every chunk; of no use once pruned or finished
     assert all(t.intermediate_values == {512: t.intermediate_values[512]} for t in st.get_trials(deepcopy=False)
                if t.state.name == "PRUNED")
 
 
-def _job(tmp_path, out):
+def _job(tmp_path, out, argv=None):
     from flexdisassembly.cli.cmd_tune import build_job
     from flexdisassembly.cli.main import build_parser
 
-    return build_job(build_parser().parse_args(_tune_argv(tmp_path, out, 2, 2)))
+    return build_job(build_parser().parse_args(argv or _tune_argv(tmp_path, out, 2, 2)))
 
 
 def test_a_space_key_the_jax_backend_cannot_vary_is_refused_by_name():
@@ -173,3 +215,48 @@ def test_a_space_key_the_jax_backend_cannot_vary_is_refused_by_name():
         SearchSpace.from_dict("sac", data, "s.yaml", "sb3")
     except ValueError as exc:
         assert "not a sac setting" not in str(exc)
+
+
+@pytest.mark.slow  # two processes compile and train a population; a few minutes on a loaded 2-core machine
+def test_kill_9_of_tune_jax_loses_and_duplicates_no_trial(tmp_path, monkeypatch):
+    """kill -9 of a worker mid-population, then the same command: its two trials are failed
+    (stale heartbeat) and retried, as one population again, from their checkpoints; every slot
+    has exactly one result."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import yaml
+
+    pytest.importorskip("optuna")
+    from flexdisassembly.cli.main import main
+    from flexdisassembly.tuning import storage as st
+    from flexdisassembly.tuning import study as study_mod
+    from flexdisassembly.tuning.objective import RETRY_OF
+
+    out = tmp_path / "s"
+    argv = _tune_argv(tmp_path, out, 2, 2, pruner="{n_startup_trials: 1000, n_warmup_evaluations: 0}", steps=4_096,
+                      eval_every=1_024)
+    proc = subprocess.Popen([sys.executable, "-m", "flexdisassembly.cli.main", *argv], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    ckpt = out / "trials" / "trial_0001" / "jax_checkpoint.npz"
+    deadline = time.time() + 300
+    while not ckpt.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert ckpt.exists(), "the population never checkpointed"
+    monkeypatch.setattr(st, "GRACE_S", 1)
+    time.sleep(2.5)  # SQLite's clock has whole seconds
+    assert main(argv) == 0
+    trials = study_mod.open_study(_job(tmp_path, out, argv)).get_trials(deepcopy=False)
+    complete = [t for t in trials if t.state.name == "COMPLETE"]
+    slots = sorted(t.user_attrs.get(RETRY_OF, t.number) for t in complete)
+    assert slots == [0, 1], [(t.number, t.state.name, t.user_attrs.get(RETRY_OF)) for t in trials]
+    assert sorted(t.number for t in trials if t.state.name == "FAIL") == [0, 1]  # the killed population
+    for n in (0, 1):  # the retries resumed the killed members' checkpoints
+        result = yaml.safe_load((out / "trials" / f"trial_{n:04d}" / "result.json").read_text())
+        assert result["resumed_from"] >= 1_024, result["resumed_from"]
+    assert sorted(p.name for p in (out / "trials").iterdir()) == ["trial_0000", "trial_0001"]
