@@ -523,7 +523,6 @@ def test_self_check_finds_re_exports(tmp_path):
 MAX_FUNCTION_LINES = 80
 #: Functions over the limit whose split is another branch's work; the owner empties this at merge.
 LONG_ALLOWED = (
-    "agents.jax_backend.trainer._train_group",  # split by the 'tune' branch (issue 25 item 8)
 )
 
 

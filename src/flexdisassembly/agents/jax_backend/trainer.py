@@ -70,7 +70,7 @@ from flexdisassembly.agents.run_folder import (
     write_result,
 )
 from flexdisassembly.envs.jax_env import JaxExtractionEnv
-from flexdisassembly.io import atomic_write_bytes, atomic_write_text
+from flexdisassembly.io import atomic_write_bytes
 from flexdisassembly.progress import Progress
 from flexdisassembly.rewards import DEFAULT_K_REF
 from flexdisassembly.runlock import folder_lock
