@@ -93,10 +93,10 @@ _STATS: dict[str, Counter] = {"compiled": Counter(), "reused": Counter()}
 
 
 #: XLA:CPU compiler options of the two programs (measured in docs/benchmarks.md, "Compile
-#: once"). The initialisation runs once, so it is compiled without LLVM's optimisation passes
-#: (level 0: 2.6-3.6 s -> 0.9-1.3 s of XLA time); the training chunk at level 1 compiles in
-#: about half the time of XLA's default level 2 and trains as fast (the matrix products are
-#: library calls either way). Other backends get XLA's defaults.
+#: once", XLA options). The initialisation runs once, so it is compiled without LLVM's
+#: optimisation passes (level 0); the training chunk at level 1 compiles faster than XLA's
+#: default level 2 and trains as fast (the matrix products are library calls either way).
+#: Other backends get XLA's defaults.
 CPU_COMPILER_OPTIONS = {
     "init": {"xla_backend_optimization_level": 0},
     "chunk": {"xla_backend_optimization_level": 1},
@@ -104,7 +104,7 @@ CPU_COMPILER_OPTIONS = {
 
 
 #: Seeds per call of the compiled programs, per algorithm (measured in docs/benchmarks.md,
-#: "Compile once", seed calls): SAC and DDPG train 50 seeds 1.22-1.25x faster as 5 calls of 10, whose
+#: "Compile once", seed calls): SAC and DDPG train 50 seeds faster as 5 calls of 10, whose
 #: ``(seeds, 256, 64)`` activations of the batch-256 updates stay in the core's cache; PPO,
 #: whose minibatches are 64, is fastest with all seeds in one call.
 SEEDS_PER_CALL = {"sac": 10, "ddpg": 10, "ppo": 64}
