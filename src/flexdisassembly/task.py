@@ -1,6 +1,6 @@
 """The extraction MDP without an environment around it: settings and pure transitions.
 
-:class:`TaskConfig` holds every setting of SPEC.md with its default; the functions
+:class:`TaskConfig` holds every setting of docs/task.md with its default; the functions
 below are the MDP's dynamics (move, clip to the workspace, judge success), written on
 Cartesian components so Python floats, numpy arrays and JAX arrays all run them.
 """
@@ -30,7 +30,7 @@ OBSERVATION_NAMES = ("ex", "ey", "ez", "force", "distance")
 
 @dataclass(frozen=True)
 class TaskConfig:
-    """Settings of the extraction task (SPEC.md), every one with the paper's default.
+    """Settings of the extraction task (docs/task.md), every one with the paper's default.
 
     Args:
         horizon: steps per episode; the episode is truncated there (at most ``HORIZON_MAX``, 10,000).
@@ -302,7 +302,7 @@ def direction_ok(distance: Any, along: Any, cos_tol: float) -> Any:
 
 
 def success(distance: Any, along: Any, config: TaskConfig) -> Any:
-    """SPEC.md success: position within range and direction within the threshold."""
+    """docs/task.md success: position within range and direction within the threshold."""
     return position_ok(distance, config.extraction_distance, config.success_distance_tol) & direction_ok(
         distance, along, config.cos_success_angle
     )

@@ -183,7 +183,7 @@ def level_arg(flag: str, setting: str):
 
 
 def add_task_options(parser: argparse.ArgumentParser) -> None:
-    """Task settings that commands expose (the rest keep SPEC.md defaults)."""
+    """Task settings that commands expose (the rest keep docs/task.md's defaults)."""
     g = parser.add_argument_group("task settings")
     g.add_argument("--horizon", type=positive_int("--horizon", HORIZON_MAX), default=None, help="steps per episode (50)")
     for flag, setting, text in PERTURBATION_OPTIONS:

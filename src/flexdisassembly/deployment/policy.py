@@ -100,7 +100,7 @@ def load_policy(spec: Any, *, config: TaskConfig | None = None, phi_deg: float |
     Args:
         spec: run folder, ``pretrained:NAME``, controller name, ``.npz`` or ``.onnx`` file,
             or a :class:`Policy` (returned as is).
-        config: task settings of scripted controllers (step size, horizon; SPEC.md's).
+        config: task settings of scripted controllers (step size, horizon; docs/task.md's).
         phi_deg: the element's extraction angle for ``ideal``/``deg45`` (else they read
             ``info["phi_deg"]`` at every call).
         field: the option or parameter ``spec`` came from, named in the error of a name

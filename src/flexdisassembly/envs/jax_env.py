@@ -20,7 +20,7 @@ Differences from the numpy env, all in how, never in what:
   the true last observation separately.
 
 Observation ``[ex, ey, ez, F_ee, d]``, action in ``[-1, 1]^3`` scaled to ``max_step``,
-reward the normalised reward of SPEC.md, truncation at ``horizon``; optional
+reward the normalised reward of docs/task.md, truncation at ``horizon``; optional
 terminations ``terminate_on_success`` and ``force_limit`` as in the numpy env.
 """
 
@@ -97,7 +97,7 @@ class JaxExtractionEnv:
 
     Args:
         scenario: any scenario form (``"SS"``, ``"OO"``, ``"k=200:700,phi=-30:30"``, ...).
-        config: :class:`~flexdisassembly.task.TaskConfig` (default: SPEC.md's); keyword
+        config: :class:`~flexdisassembly.task.TaskConfig` (default: docs/task.md's); keyword
             task settings may be given instead, as for the numpy env.
     """
 

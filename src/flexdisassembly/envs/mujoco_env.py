@@ -112,7 +112,7 @@ class FlexibleExtractionMujocoEnv(HorizonSpec, gym.Env):
 
     Same task, same spaces, same element draws; what changes is that a robot has to
     make the motion and a sensor has to measure the force. The element pulls on the
-    gripper with the SPEC.md force model, applied in MuJoCo as an external force at the
+    gripper with the docs/task.md force model, applied in MuJoCo as an external force at the
     tool centre point (TCP) toward the grasp point G; the observed force is read from a
     simulated force/torque sensor between flange and gripper (tared at reset), so arm
     dynamics, tracking error and sensing show up as they would on a robot.

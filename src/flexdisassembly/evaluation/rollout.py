@@ -104,7 +104,7 @@ def rollout(
         episodes: number of episodes, in [1, ``EPISODES_MAX``] with ``episodes * (horizon + 1)``
             at most ``ROLLOUT_STEPS_MAX`` (the traces are kept).
         seed: episode ``i`` uses seed ``seed + i``.
-        config: task settings (default: SPEC.md's).
+        config: task settings (default: docs/task.md's).
         make_env: ``None`` for the analytic task (all episodes at once in the vector
             env), or a factory ``make_env(scenario, **settings) -> gymnasium.Env`` of a
             single env with the same observation and info keys (the MuJoCo robot);

@@ -1,4 +1,4 @@
-"""The seed paper's published numbers (Table 2), to compare against (SPEC.md)."""
+"""The seed paper's published numbers (Table 2), to compare against (docs/task.md)."""
 
 from __future__ import annotations
 

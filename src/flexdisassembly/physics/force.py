@@ -4,7 +4,7 @@ Every function takes arrays whose last axis is Cartesian (``(..., 3)``) and work
 same on numpy and ``jax.numpy`` inputs (the namespace is picked from the inputs), so
 the numpy environments, the JAX environment and the MuJoCo robot all call this code.
 
-Model (SPEC.md, "Force model"):
+Model (docs/task.md, "Force model"):
 
 * ``e`` is the end-effector position relative to the grasp point G, ``d = |e|``.
 * ``p`` is the unit preferred extraction direction, ``theta`` the unsigned angle
@@ -26,7 +26,7 @@ import numpy as np
 
 from flexdisassembly._array import namespace
 
-#: Default constraint constant ``a`` (N). The paper gives no value; SPEC.md fixes 5 N.
+#: Default constraint constant ``a`` (N). The paper gives no value; this project fixes 5 N (docs/task.md).
 DEFAULT_CONSTRAINT_FORCE = 5.0
 
 

@@ -4,7 +4,7 @@ The effective element a grasp point presents is not exactly its attachment sprin
 seal ahead is still attached and the rod is inextensible, so lifting a point also drags
 its neighbour. :func:`pull_test` measures it (quasi-static straight pulls from the grasp
 point with a kinematic probe, in several directions) and :func:`fit_element` fits the
-SPEC force model to the measurements; :func:`calibrate` sets ``SealConfig.k_scale`` /
+task force model to the measurements; :func:`calibrate` sets ``SealConfig.k_scale`` /
 ``phi_offset_deg`` so that the fitted element matches the configured one
 (``python studies/door_calibration.py``).
 """
@@ -117,7 +117,7 @@ class ElementFit:
         phi_deg: effective preferred direction (deg, local frame): the direction of least
             force, the minimum of a parabola through the summed force of each pull
             direction.
-        spec_k, spec_phi_deg, spec_rel_rms: the SPEC force model
+        spec_k, spec_phi_deg, spec_rel_rms: the task's force model
             ``F = k d (1 + sin theta)`` fitted to all the pulls at once (least squares over
             ``k`` and ``phi``) and its relative RMS error: how well the paper's model
             describes the simulated seal.

@@ -12,7 +12,7 @@ are checked.
 
 Force sources (``seal``):
 
-* ``"analytic"``: while the gripper holds point i, the SPEC force model with the point's
+* ``"analytic"``: while the gripper holds point i, the task's force model with the point's
   ``k`` and preferred direction pulls the TCP back toward the grasp position, applied as
   an external wrench on the tool (exactly as ``FlexibleExtractionMujoco-v0`` does).
 * ``"deformable"``: the gripper holds the seal's vertex by a constraint; the force is

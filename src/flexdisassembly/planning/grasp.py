@@ -14,7 +14,7 @@ Each grasp point has its own local frame, the frame the local planner works in:
 ``x`` = the door normal (up, away from the door surface), ``y`` = the seal tangent in the
 direction the peel advances, ``z = x cross y`` (in the door plane, toward the door's
 interior). The element's preferred direction is ``p = (cos phi, sin phi, 0)`` in that
-frame, as in SPEC.md: ``phi > 0`` leans the pull forward over the seal still attached,
+frame, as in docs/task.md: ``phi > 0`` leans the pull forward over the seal still attached,
 ``phi < 0`` back over the part already peeled. Corners get their own ``k`` and ``phi``
 (the seal's mitred corner is stiffer and leans differently); the tangent of a corner is
 the bisector of its two edges.

@@ -37,7 +37,7 @@ The effective element a grasp point presents is not exactly its attachment sprin
 seal ahead is still attached and the rod is inextensible, so lifting a point also drags
 its neighbour. :func:`pull_test` measures it (quasi-static straight pulls from the grasp
 point with a kinematic probe, in several directions) and :func:`fit_element` fits the
-SPEC force model to the measurements; ``SealConfig.k_scale`` / ``phi_offset_deg`` map
+task force model to the measurements; ``SealConfig.k_scale`` / ``phi_offset_deg`` map
 the configured element onto the attachment so the fitted one matches the configuration.
 """
 

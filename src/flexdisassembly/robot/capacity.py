@@ -1,6 +1,6 @@
 """How hard the iiwa 14 can pull along a straight line from G: its static holding capacity.
 
-The element pulls the TCP back toward G with ``F = k d`` on the ideal line (SPEC.md force
+The element pulls the TCP back toward G with ``F = k d`` on the ideal line (docs/task.md force
 model at ``theta = 0``). Gravity is compensated (``gravcomp``), so what the joints must
 hold at rest is ``tau = J^T F``; joint ``i`` saturates once ``|tau_i|`` reaches its limit.
 The largest pull the arm can hold at a point is therefore

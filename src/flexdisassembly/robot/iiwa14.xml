@@ -3,7 +3,7 @@
   Written for flexdisassembly from public data; no mesh or model file is downloaded.
 
   Sources
-  * Kinematics: KUKA LBR iiwa 14 R820 data sheet, as restated in SPEC.md: base to joint 2
+  * Kinematics: KUKA LBR iiwa 14 R820 data sheet, as restated in docs/task.md: base to joint 2
     0.36 m, joint 2 to joint 4 0.42 m, joint 4 to joint 6 0.40 m, joint 6 to flange
     0.126 m; joint limits +-170, +-120, +-170, +-120, +-170, +-120, +-175 deg.
     The link frames (where each joint sits inside the previous link, and how its axis is

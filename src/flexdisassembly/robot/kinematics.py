@@ -4,7 +4,7 @@ This is deliberately independent of the MJCF model (which places each link with 
 frame offsets of Drake's description): the test of the model compares the two at
 random joint configurations, so a wrong offset, axis or sign in the MJCF shows up.
 
-Standard DH parameters (a_i = 0 for every joint), lengths from SPEC.md:
+Standard DH parameters (a_i = 0 for every joint), lengths from docs/task.md:
 
 ====  ========  =========
  i     d_i (m)   alpha_i
@@ -29,7 +29,7 @@ import numpy as np
 DH_D = (0.36, 0.0, 0.42, 0.0, 0.40, 0.0, 0.126)
 DH_ALPHA = tuple(np.radians((-90.0, 90.0, 90.0, -90.0, -90.0, 90.0, 0.0)))
 
-#: Joint position limits (rad), SPEC.md: +-170, +-120, +-170, +-120, +-170, +-120, +-175 deg.
+#: Joint position limits (rad), docs/task.md: +-170, +-120, +-170, +-120, +-170, +-120, +-175 deg.
 JOINT_LIMITS = np.radians(np.array([170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 175.0]))
 #: Joint speed limits (rad/s), KUKA LBR iiwa brochure: 85, 85, 100, 75, 130, 135, 135 deg/s.
 VELOCITY_LIMITS = np.radians(np.array([85.0, 85.0, 100.0, 75.0, 130.0, 135.0, 135.0]))

@@ -7,7 +7,7 @@ with its own prefix: ``scene.attach(robot_spec(), frame=..., prefix="iiwa/")``.
 grasp point G, and the robot at the origin of the world.
 
 World frame = robot base frame: z up, x the door normal (the direction ``phi = 0`` of
-SPEC.md), so the task's coordinates ``e = TCP - G`` share the analytic env's axes.
+docs/task.md), so the task's coordinates ``e = TCP - G`` share the analytic env's axes.
 """
 
 from __future__ import annotations
@@ -145,11 +145,11 @@ def look_at(pos, target) -> list[float]:
 
 
 def check_model_limits(model) -> None:
-    """The compiled model's joint limits must be SPEC.md's (guards edits of the XML)."""
+    """The compiled model's joint limits must be docs/task.md's (guards edits of the XML)."""
     for i, name in enumerate(JOINT_NAMES):
         lo, hi = model.joint(ROBOT_PREFIX + name).range
         if not (abs(lo + JOINT_LIMITS[i]) < 1e-4 and abs(hi - JOINT_LIMITS[i]) < 1e-4):
-            raise RuntimeError(f"{name}: range [{lo:.5f}, {hi:.5f}] rad differs from SPEC.md's +-{JOINT_LIMITS[i]:.5f}")
+            raise RuntimeError(f"{name}: range [{lo:.5f}, {hi:.5f}] rad differs from docs/task.md's +-{JOINT_LIMITS[i]:.5f}")
         frc = model.jnt_actfrcrange[model.joint(ROBOT_PREFIX + name).id]
         if not (abs(frc[0] + TORQUE_LIMITS[i]) < 1e-9 and abs(frc[1] - TORQUE_LIMITS[i]) < 1e-9):
             raise RuntimeError(f"{name}: torque limit {frc.tolist()} differs from the data sheet's +-{TORQUE_LIMITS[i]}")

@@ -1,4 +1,4 @@
-"""The element's wrench on the tool body: the SPEC.md pull applied at the TCP.
+"""The element's wrench on the tool body: the task's pull applied at the TCP.
 
 MuJoCo takes an external force on a body as a wrench at the body's centre of mass
 (``xfrc_applied``), so the pull at the TCP (:func:`~flexdisassembly.physics.force.pull_components`,

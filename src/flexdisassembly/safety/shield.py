@@ -43,7 +43,7 @@ class ForceShield:
     Args:
         policy: any batched policy (scripted, learned, a :class:`~flexdisassembly.deployment.Policy`).
         limit: the force limit (N), > 0.
-        config: task settings: ``max_step`` and the constraint constant ``a`` (SPEC.md's).
+        config: task settings: ``max_step`` and the constraint constant ``a`` (docs/task.md's).
         margin: what the shield cannot see (:class:`~flexdisassembly.safety.margin.ShieldMargin`);
             default: the analytic simulator's (0.5 % of the limit for float32
             observations) with the task's ``force_noise_std``. For the robot:
