@@ -1,4 +1,4 @@
-"""Pins every formula of SPEC.md's force model."""
+"""Pins every formula of docs/task.md's force model."""
 
 import math
 

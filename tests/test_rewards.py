@@ -1,4 +1,4 @@
-"""Pins the reward formulas of SPEC.md (base, adaptive, fixed, R_min strategies)."""
+"""Pins the reward formulas of docs/task.md (base, adaptive, fixed, R_min strategies)."""
 
 import numpy as np
 import pytest
@@ -81,7 +81,7 @@ def test_workspace_strategy_is_the_worst_reachable_reward():
     d = np.linspace(1e-6, r, 10_001)
     worst = base_reward(d, a + 2 * k * d, alpha(k)).min()  # constrained zone is the worst angle
     assert rmin == pytest.approx(worst, rel=1e-6)
-    # it squeezes the grasp point close to +1: the learnability problem SPEC.md warns about
+    # it squeezes the grasp point close to +1: the learnability problem docs/task.md warns about
     spec = RewardSpec(r_min="workspace")
     assert spec(0.0, 0.0, spec.coefficients(k)) > 0.7
 

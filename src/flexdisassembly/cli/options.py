@@ -162,6 +162,7 @@ PERTURBATION_OPTIONS = (
     ("--hardening", "stiffness_hardening", "stiffness k (1 + h d / d_s), h (0; < 0 softens)"),
     ("--hysteresis", "hysteresis", "elastic loss when unloading, in [0, 1) (0)"),
     ("--tracking-gain", "tracking_gain", "executed / commanded move (1)"),
+    ("--force-motion-gain", "force_motion_gain", "sensed offset per m of the step's move, N/m (0; the robot's -40)"),
 )
 
 
