@@ -148,7 +148,7 @@ def test_card_sim_gap_section_and_its_table_stays_out_of_the_header(tmp_path):
     header is read from the evaluation table only."""
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("pretrained_card", ROOT / "experiments" / "pretrained_card.py")
+    spec = importlib.util.spec_from_file_location("pretrained_card", ROOT / "studies" / "pretrained_card.py")
     card = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(card)
     md = tmp_path / "simgap.md"
