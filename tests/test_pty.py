@@ -30,7 +30,10 @@ def run_on_a_terminal(args: list[str], cwd, timeout: float = 240.0) -> tuple[int
     exit status and everything written, escape sequences removed."""
     master, slave = pty.openpty()
     fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, COLUMNS, 0, 0))
-    env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES", "FLEXDIS_QUIET",
+    # A user's shell, not this process's environment: JAX, once imported by any earlier test in this
+    # process, sets TF_CPP_MIN_LOG_LEVEL=1 here, and a command inheriting it writes XLA's C++ warnings
+    # (one per cached program it loads) across its bar.
+    env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES", "FLEXDIS_QUIET", "TF_CPP_MIN_LOG_LEVEL",
                                                             "FLEXDIS_PROGRESS_SLOTS", "FLEXDIS_PROGRESS_NESTED")}
     env.update(TERM="xterm-256color", MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
     proc = subprocess.Popen([sys.executable, "-m", "flexdisassembly.cli.main", *args], stdin=slave, stdout=slave,
