@@ -19,15 +19,9 @@ import sys
 import time
 from pathlib import Path
 
-SPACE = """params:
-  learning_rate: {type: float, low: 1.0e-4, high: 1.0e-2, log: true}
-  gamma: {type: float, low: 0.9, high: 0.999}
-  gae_lambda: {type: float, low: 0.8, high: 0.99}
-  clip_range: {type: float, low: 0.1, high: 0.4}
-  ent_coef: {type: float, low: 0.0, high: 0.01}
-fixed: {n_steps: 256}
-sampler: {n_startup_trials: 5}
-"""
+from tune_trials_per_hour import SPACES  # the same PPO space as the trials-per-hour benchmark (sibling script)
+
+SPACE = SPACES["ppo"] + "sampler: {n_startup_trials: 5}\n"
 PRUNERS = {"median": "pruner: {n_startup_trials: 3, n_warmup_evaluations: 1}\n",
            "off": "pruner: {n_startup_trials: 100000, n_warmup_evaluations: 0}\n"}
 
