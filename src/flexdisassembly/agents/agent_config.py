@@ -62,7 +62,8 @@ class AgentConfig(Mapping):
 
     def __post_init__(self) -> None:
         values = {f.name: getattr(self, f.name) for f in fields(self)}
-        hyperparams.check_values(self.algo, values)
+        if "_written" not in self.__dict__:  # built directly; parse() has checked the mapping as written
+            hyperparams.check_values(self.algo, values)
         if make_features(self.features) is None:  # a bad features spec is refused by name here
             for key, value in (("force_noise_rel", noise_range(self.force_noise_rel)[1]),
                                ("force_shaping", self.force_shaping)):
