@@ -40,6 +40,19 @@ def test_switched_off_by_env(monkeypatch):
     assert not compile_cache.enabled_by_env()
 
 
+@pytest.mark.parametrize("inherited, seen", [(None, "3"), ("1", "3"), ("0", "0"), ("2", "2")])
+def test_xla_log_level_of_a_child_of_a_jax_process(inherited, seen):
+    """A child of a process that imported JAX inherits JAX's ``TF_CPP_MIN_LOG_LEVEL=1`` and would
+    write XLA's harmless cache-loader lines across its progress bars: 1 is raised to 3 like an
+    unset value, while a level a user chose (0, 2) is kept."""
+    env = {k: v for k, v in os.environ.items() if k not in ("TF_CPP_MIN_LOG_LEVEL", "FLEXDIS_JAX_CACHE")}
+    if inherited is not None:
+        env["TF_CPP_MIN_LOG_LEVEL"] = inherited
+    code = "import os, flexdisassembly.agents.jax_backend.compile_cache; print(os.environ['TF_CPP_MIN_LOG_LEVEL'])"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.strip() == seen
+
+
 _TRAIN = textwrap.dedent(
     """
     import json, sys

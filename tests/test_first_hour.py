@@ -13,6 +13,7 @@ import shlex
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -82,21 +83,57 @@ def test_from_python_as_written():
     assert env.observation_space == vec.single_observation_space  # one space per env id
 
 
+def chains(commands: list[list[str]]) -> list[list[list[str]]]:
+    """The commands in dependency chains, each in README order: a command joins the chain of the
+    earlier command whose ``--out`` it reads (``evaluate runs/x`` after ``train --out runs/x``);
+    the others start chains of their own. Chains share no folder, so they may run side by side."""
+    out_of: dict[str, int] = {}
+    result: list[list[list[str]]] = []
+    for argv in commands:
+        reads = [out_of[a] for a in argv[2:] if a in out_of]
+        if reads:
+            result[reads[0]].append(argv)
+            index = reads[0]
+        else:
+            result.append([argv])
+            index = len(result) - 1
+        if "--out" in argv:
+            out_of[argv[argv.index("--out") + 1]] = index
+    return result
+
+
+def test_dependent_commands_share_a_chain():
+    cmds = [["flexdis", "train", "--out", "runs/a"], ["flexdis", "scenarios"],
+            ["flexdis", "evaluate", "runs/a", "--json", "e.json"], ["flexdis", "export", "runs/a", "--out", "p.onnx"]]
+    assert chains(cmds) == [[cmds[0], cmds[2], cmds[3]], [cmds[1]]]
+
+
 @pytest.mark.slow
 def test_every_use_command_runs_as_written(tmp_path):
     missing = sorted({m for mods in NEEDS.values() for m in mods if importlib.util.find_spec(m) is None})
     if missing:
         pytest.skip(f"the first hour needs every extra the README's Use section names; missing: {missing}")
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"), FLEXDIS_QUIET="1")
-    timings = []
-    for line in use_section_commands():
-        argv = shortened(line)
-        t0 = time.perf_counter()
-        out = subprocess.run([sys.executable, "-m", "flexdisassembly.cli.main", *argv[1:]], cwd=tmp_path, env=env,
-                             capture_output=True, text=True, timeout=400)
-        timings.append(f"{time.perf_counter() - t0:5.1f} s  {' '.join(argv)}")
+
+    def run_chain(chain: list[list[str]]) -> list[tuple[list[str], float, subprocess.CompletedProcess]]:
+        done = []
+        for argv in chain:
+            t0 = time.perf_counter()
+            out = subprocess.run([sys.executable, "-m", "flexdisassembly.cli.main", *argv[1:]], cwd=tmp_path, env=env,
+                                 capture_output=True, text=True, timeout=400)
+            done.append((argv, time.perf_counter() - t0, out))
+            if out.returncode != 0:
+                break
+        return done
+
+    # Two chains at a time: the suite runs on 2 cores, and most of a command is one core compiling.
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        ran = [r for chain in pool.map(run_chain, chains([shortened(line) for line in use_section_commands()]))
+               for r in chain]
+    print("\n".join(f"{s:5.1f} s  {' '.join(argv)}" for argv, s, _ in ran))
+    for argv, _, out in ran:
         assert out.returncode == 0, f"{' '.join(argv)} exited {out.returncode}:\n{out.stdout[-1500:]}\n{out.stderr[-1500:]}"
-    print("\n".join(timings))
+    assert len(ran) == len(use_section_commands())
     assert (tmp_path / "eval.json").is_file() and (tmp_path / "policy.onnx").is_file()
     assert any((tmp_path / "figures").glob("*.png"))
     assert (tmp_path / "runs" / "paper" / "report.md").is_file() or any((tmp_path / "runs" / "paper").iterdir())

@@ -30,9 +30,8 @@ def run_on_a_terminal(args: list[str], cwd, timeout: float = 240.0) -> tuple[int
     exit status and everything written, escape sequences removed."""
     master, slave = pty.openpty()
     fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, COLUMNS, 0, 0))
-    # A user's shell, not this process's environment: JAX, once imported by any earlier test in this
-    # process, sets TF_CPP_MIN_LOG_LEVEL=1 here, and a command inheriting it writes XLA's C++ warnings
-    # (one per cached program it loads) across its bar.
+    # A user's shell, not this process's environment (JAX, once imported by an earlier test, sets
+    # TF_CPP_MIN_LOG_LEVEL=1 here; compile_cache raises an inherited 1 to 3, tested in test_compile_cache).
     env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES", "FLEXDIS_QUIET", "TF_CPP_MIN_LOG_LEVEL",
                                                             "FLEXDIS_PROGRESS_SLOTS", "FLEXDIS_PROGRESS_NESTED")}
     env.update(TERM="xterm-256color", MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
@@ -81,10 +80,8 @@ def assert_a_bar_that_fits(text: str, count: str) -> None:
 
 
 def _needs(*modules: str) -> None:
-    """Skip without ``modules``, found without importing them: importing JAX here would set
-    ``TF_CPP_MIN_LOG_LEVEL=1`` in this process's environment, which every command below
-    inherits, and XLA's C++ warnings (one per cached program it loads) would then be
-    written across the bar: a terminal a user's shell does not give."""
+    """Skip without ``modules``, found without importing them (an import of JAX here would change
+    this process's environment, ``TF_CPP_MIN_LOG_LEVEL``, which the commands would see)."""
     for m in modules:
         if importlib.util.find_spec(m) is None:
             pytest.skip(f"{m} is not installed")

@@ -38,15 +38,21 @@ _enabled_dir: Path | None = None
 # LLVM tuning features "+prefer-no-gather/scatter", which the loader's CPUID check does not
 # know (harmless: same machine, see cpu_signature). They go through XLA's C++ logger, read
 # once when jaxlib loads, so this module is imported before jax wherever training starts.
-# Set TF_CPP_MIN_LOG_LEVEL yourself (0 to 2) to see XLA's C++ log again.
+# Set TF_CPP_MIN_LOG_LEVEL yourself to 0 or 2 to see XLA's C++ log again. A value of 1 is
+# what ``import jax`` itself sets when the variable is unset, so a child of any process that
+# imported JAX first inherits 1 (and would print those lines across progress bars): 1 is
+# therefore raised to 3 like an unset value.
 
 
 def enabled_by_env() -> bool:
     return os.environ.get("FLEXDIS_JAX_CACHE", "1").strip().lower() not in ("0", "false", "no", "off")
 
 
-if enabled_by_env():
-    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+#: ``TF_CPP_MIN_LOG_LEVEL`` values replaced by 3: unset, or JAX's own default (see above).
+JAX_DEFAULT_LOG_LEVELS = (None, "", "1")
+
+if enabled_by_env() and os.environ.get("TF_CPP_MIN_LOG_LEVEL") in JAX_DEFAULT_LOG_LEVELS:
+    os.environ["TF_CPP_MIN_LOG_LEVEL"] = "3"
 
 
 def cpu_signature() -> str:
