@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from flexdisassembly import load_policy
+from flexdisassembly.agents.pretrained import is_pretrained_spec
 from flexdisassembly.evaluation import evaluate_policy
 from flexdisassembly.io import atomic_write_json, write_markdown_section
 from flexdisassembly.safety import ForceShield
@@ -71,7 +72,7 @@ def main() -> int:
 
     lines = [HEADING, "",
              "Rebuild: `python studies/shield.py " + " ".join(f"--limit {x:g}" for x in limits)
-             + f" --episodes {args.episodes}" + "".join(f" --agent {names[a]}=RUN" for a in agents)
+             + f" --episodes {args.episodes}" + "".join(f" --agent {a}" if is_pretrained_spec(a) else f" --agent {names[a]}=RUN" for a in agents)
              + " --out docs/deployment.md` (agent runs: section 'Agents in these measurements').", "",
              f"Scenarios: Table 2 ({', '.join(TABLE2)}), the held-out elements ({', '.join(HELDOUT)}) and "
              f"k=1500,phi=60: {len(scen)} scenarios x {args.episodes} episodes = {len(scen) * args.episodes} episodes "
