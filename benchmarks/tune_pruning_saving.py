@@ -1,13 +1,13 @@
 """What pruning saves in ``flexdis tune --backend jax``: the same study (trials, seeds, space)
-with the space file's median pruner and with pruning off, one after the other.
+with each pruner of ``--pruners`` and with pruning off, one after the other.
 
-    python benchmarks/tune_pruning_saving.py --trials 12 --steps 16384 --population 4 --out BENCH_DIR
+    python benchmarks/tune_pruning_saving.py --trials 16 --steps 16384 --population 8 --out BENCH_DIR
 
-Reports, per study, the best score and two step counts: the *trial steps* (a completed trial
-counts ``--steps``, a pruned one the step it was pruned at: Optuna's view) and the *computed
-steps* (what the programs trained: a population's pruned members keep their slot, so a batch
-trains every member to the end unless all of them are pruned, then to the last pruning).
-With one worker the batches are consecutive trial numbers, ``--population`` at a time.
+Reports, per study, the best score, the wall time and the *computed steps*: the env steps the
+programs trained. Since a pruning compacts the population (the survivors go on as a smaller
+group from the chunk's checkpoints, the pruned members are not trained further), a completed
+trial computes ``--steps`` and a pruned one the step it was pruned at (``pruned.json``); the
+wall time (compilations of the smaller groups included) is the check that the saving is real.
 """
 
 from __future__ import annotations
@@ -19,44 +19,45 @@ import sys
 import time
 from pathlib import Path
 
-from tune_trials_per_hour import SPACES  # the same PPO space as the trials-per-hour benchmark (sibling script)
+from tune_trials_per_hour import SPACES, load1  # the same PPO space as the trials-per-hour benchmark (sibling script)
 
 SPACE = SPACES["ppo"] + "sampler: {n_startup_trials: 5}\n"
-PRUNERS = {"median": "pruner: {n_startup_trials: 3, n_warmup_evaluations: 1}\n",
-           "off": "pruner: {n_startup_trials: 100000, n_warmup_evaluations: 0}\n"}
+PRUNERS = {"off": "pruner: {type: median, n_startup_trials: 100000, n_warmup_evaluations: 0}\n",
+           "median": "pruner: {type: median, n_startup_trials: 3, n_warmup_evaluations: 1}\n",
+           "halving2": "pruner: {type: successive_halving, reduction_factor: 2, n_warmup_evaluations: 1}\n",
+           "halving3": "pruner: {type: successive_halving, reduction_factor: 3, n_warmup_evaluations: 1}\n",
+           "hyperband": "pruner: {type: hyperband, reduction_factor: 3, n_warmup_evaluations: 1}\n"}
 
 
-def study_steps(out: Path, trials: int, steps: int, population: int) -> dict:
-    """Trial steps, computed steps and the best score of the study in ``out`` (from its folders and its database)."""
+def study_steps(out: Path, trials: int, steps: int) -> dict:
+    """Computed steps and the best score of the study in ``out`` (from its folders and its database)."""
     import optuna
 
     study = optuna.load_study(study_name=None, storage=f"sqlite:///{out / 'study.db'}")
-    values = [t.value for t in study.get_trials(deepcopy=False) if t.value is not None]
-    own, computed = {}, 0
+    done = [t for t in study.get_trials(deepcopy=False) if t.value is not None]
+    best = max(done, key=lambda t: t.value)
+    computed = 0
     for n in range(trials):
-        d = out / "trials" / f"trial_{n:04d}"
-        pruned = d / "pruned.json"
-        own[n] = json.loads(pruned.read_text())["step"] if pruned.is_file() else steps
-    for b in range(0, trials, population):
-        batch = [n for n in range(b, min(b + population, trials))]
-        full = any((out / "trials" / f"trial_{n:04d}" / "result.json").is_file() for n in batch)
-        computed += len(batch) * (steps if full else max(own[n] for n in batch))
+        pruned = out / "trials" / f"trial_{n:04d}" / "pruned.json"
+        computed += json.loads(pruned.read_text())["step"] if pruned.is_file() else steps
     states = [t.state.name for t in study.get_trials(deepcopy=False)]
-    return {"best": max(values), "trial_steps": sum(own.values()), "computed_steps": computed,
+    return {"best": best.value, "best_trial": best.number, "computed_steps": computed,
             "pruned": states.count("PRUNED"), "complete": states.count("COMPLETE")}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="OO")
-    ap.add_argument("--trials", type=int, default=12)
+    ap.add_argument("--trials", type=int, default=16)
     ap.add_argument("--steps", type=int, default=16384)
-    ap.add_argument("--population", type=int, default=4)
+    ap.add_argument("--population", type=int, default=8)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--pruners", default="median,halving2", help=f"after 'off', which of {', '.join(PRUNERS)}")
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
     rows = {}
-    for name, pruner in PRUNERS.items():
+    for name in ["off", *a.pruners.split(",")]:
+        pruner = PRUNERS[name]
         out = Path(a.out) / f"{name}-seed{a.seed}"
         out.mkdir(parents=True, exist_ok=True)
         (out / "space.yaml").write_text(SPACE + pruner)
@@ -68,12 +69,12 @@ def main() -> None:
         done = subprocess.run(cmd, capture_output=True, text=True)
         if done.returncode != 0:
             raise SystemExit(f"{name}: flexdis tune failed:\n{done.stderr[-2000:]}")
-        rows[name] = {**study_steps(out, a.trials, a.steps, a.population), "wall_s": time.perf_counter() - t0}
+        rows[name] = {**study_steps(out, a.trials, a.steps), "wall_s": time.perf_counter() - t0, "load_after": load1()}
         r = rows[name]
-        print(f"pruner {name}: best {r['best']:.3f}; {r['complete']} complete, {r['pruned']} pruned; trial steps "
-              f"{r['trial_steps']:,}, computed steps {r['computed_steps']:,}; {r['wall_s']:.0f} s", flush=True)
-    for k in ("trial_steps", "computed_steps"):
-        print(f"saving in {k.replace('_', ' ')}: {1 - rows['median'][k] / rows['off'][k]:.1%}")
+        print(f"pruner {name}: best {r['best']:.3f} (trial {r['best_trial']}); {r['complete']} complete, "
+              f"{r['pruned']} pruned; computed steps {r['computed_steps']:,} "
+              f"({1 - r['computed_steps'] / rows['off']['computed_steps']:.1%} saved); {r['wall_s']:.0f} s "
+              f"({1 - r['wall_s'] / rows['off']['wall_s']:.1%} saved; load {r['load_after']:.1f})", flush=True)
     (Path(a.out) / f"pruning-seed{a.seed}.json").write_text(json.dumps({"args": vars(a), "rows": rows}, indent=2))
 
 

@@ -173,7 +173,7 @@ class _PruneNumbers:
 
 
 @pytest.mark.parametrize("pruned", [{1}, {0, 1}], ids=["one-member", "all-members"])
-def test_a_pruned_member_is_told_at_once_and_the_program_stops_when_all_are(tmp_path, monkeypatch, pruned):
+def test_a_pruned_member_is_told_at_once_and_stops_training(tmp_path, monkeypatch, pruned):
     pytest.importorskip("optuna")
     from optuna.pruners import BasePruner
 
@@ -190,8 +190,8 @@ def test_a_pruned_member_is_told_at_once_and_the_program_stops_when_all_are(tmp_
     for n in (0, 1):
         d = out / "trials" / f"trial_{n:04d}"
         assert (d / "pruned.json").is_file() == (n in pruned)
-        # the slot is not refilled; one pruned member's program goes on, all pruned: it stops (no result)
-        assert (d / "result.json").is_file() == (pruned != {0, 1})
+        # the slot is not refilled; the survivors go on as a smaller group (compaction), a pruned member stops
+        assert (d / "result.json").is_file() == (n not in pruned)
         assert not (d / "jax_checkpoint.npz").exists()  # written every chunk; of no use once pruned or finished
     assert all(t.intermediate_values == {512: t.intermediate_values[512]} for t in st.get_trials(deepcopy=False)
                if t.state.name == "PRUNED")

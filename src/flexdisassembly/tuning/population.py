@@ -81,20 +81,54 @@ def member_config(job: Any, trial: Any, hp: dict[str, Any]) -> RunConfig:
                      backend="jax", hyperparameters=hp, task=dict(job.task))
 
 
+def checkpoint_chunk(run_dir: Any) -> int | None:
+    """The chunk of ``run_dir``'s checkpoint (None: none, or unreadable): retries that stopped at
+    one chunk resume together, apart from new trials and from retries of another chunk."""
+    import numpy as np
+
+    try:
+        with np.load(run_dir / JAX_CHECKPOINT_FILE) as f:
+            return int(f["chunk_done"])
+    except (OSError, KeyError, ValueError):
+        return None
+
+
 def run_batch(study: Any, job: Any, batch: list[tuple[Any, dict[str, Any]]]) -> None:
     """Train ``batch`` (grouped by structure), score and tell each trial."""
-    groups: dict[str, list[tuple[Any, RunConfig]]] = {}
+    groups: dict[tuple[str, int | None], list[tuple[Any, RunConfig]]] = {}
     for trial, hp in batch:
         rc = member_config(job, trial, hp)
-        trial.set_user_attr("run_dir", str(trial_dir(job.out, root_number(trial))))
+        d = trial_dir(job.out, root_number(trial))
+        trial.set_user_attr("run_dir", str(d))
         trial.set_user_attr("seed", rc.seed)
-        groups.setdefault(_structure_key(rc), []).append((trial, rc))
+        groups.setdefault((_structure_key(rc), checkpoint_chunk(d)), []).append((trial, rc))
     for members in groups.values():
         train_group(study, job, members)
 
 
+def _decide(study: Any, members: list[tuple[Any, RunConfig]], dirs: list[Any], scores: dict[int, float],
+            step: int) -> list[int]:
+    """Ask the pruner about every member scored at ``step`` (all have reported: the population
+    pruner compares a batch as a whole, :mod:`~flexdisassembly.tuning.pruners`). The pruned ones
+    are told PRUNED at once and lose their checkpoint; returns them."""
+    import optuna
+
+    pruned = []
+    for i in sorted(scores):
+        trial = members[i][0]
+        if trial.should_prune():
+            pruned.append(i)
+            atomic_write_json(dirs[i] / PRUNED_FILE, {"step": step, "score": scores[i], "trial": trial.number})
+            study.tell(trial, state=optuna.trial.TrialState.PRUNED)
+            (dirs[i] / JAX_CHECKPOINT_FILE).unlink(missing_ok=True)  # a pruned trial is never retried
+    return pruned
+
+
 def train_group(study: Any, job: Any, members: list[tuple[Any, RunConfig]]) -> None:
-    """One program: the members train together; pruned ones are told at once, the rest at the end."""
+    """One structure's members: trained together; after a chunk that prunes some of them the
+    program stops and the survivors go on as a smaller group from that chunk's checkpoints
+    (compaction: the pruned members' steps are not computed). Pruned ones are told at once, the
+    rest when they finish."""
     import optuna
     from optuna.storages._heartbeat import get_heartbeat_thread  # lazy: optuna; what study.optimize uses per trial
 
@@ -103,36 +137,37 @@ def train_group(study: Any, job: Any, members: list[tuple[Any, RunConfig]]) -> N
     dirs = [trial_dir(job.out, root_number(t)) for t, _ in members]
     live = [True] * len(members)
     cfg = evaluation_config(members[0][1])
+    group = list(range(len(members)))  # the members of the program now running
 
     def on_chunk(step: int, policies: list[dict[str, Any]]) -> bool:
-        for i, ((trial, rc), arrays) in enumerate(zip(members, policies)):
-            if not live[i]:
-                continue
+        scores = {}
+        for i, arrays in zip(group, policies):
+            trial, rc = members[i]
             metrics, _ = evaluate_policy(NumpyPolicy(arrays, rc.task.horizon), rc.scenario, job.eval_episodes,
                                          seed=VALIDATION_SEED, config=cfg)
-            value = objective_value(metrics)
-            trial.report(value, step)
-            if trial.should_prune():
-                live[i] = False
-                atomic_write_json(dirs[i] / PRUNED_FILE, {"step": step, "score": value, "trial": trial.number})
-                study.tell(trial, state=optuna.trial.TrialState.PRUNED)
-        return any(live)
+            scores[i] = objective_value(metrics)
+            trial.report(scores[i], step)
+        pruned = _decide(study, members, dirs, scores, step)
+        for i in pruned:
+            live[i] = False
+        return not pruned  # some pruned: stop here, the survivors resume this chunk's checkpoint as a smaller group
 
     with ExitStack() as beats:
         for trial, _ in members:  # heartbeats, so a killed worker's trials are failed and retried
             beats.enter_context(get_heartbeat_thread(trial._trial_id, study._storage))
         try:
-            train_seeds([rc for _, rc in members], dirs, log_every=job.eval_every, progress=_quiet, on_chunk=on_chunk,
-                        checkpoint_every=job.eval_every)  # a killed worker's retried batch resumes
+            while group:
+                results = train_seeds([members[i][1] for i in group], [dirs[i] for i in group], log_every=job.eval_every,
+                                      progress=_quiet, on_chunk=on_chunk, checkpoint_every=1)  # a checkpoint every chunk
+                if all(r is not None for r in results):
+                    break
+                group = [i for i in group if live[i]]
         except Exception as exc:  # the group's trials fail with the reason (kept, not retried); the batch goes on
             for i, (trial, _) in enumerate(members):
                 if live[i]:
                     trial.set_user_attr("error", f"{type(exc).__name__}: {exc}"[:2000])
                     study.tell(trial, state=optuna.trial.TrialState.FAIL)
             return
-        for i, d in enumerate(dirs):  # a pruned member is never retried: its checkpoint is of no use
-            if not live[i]:
-                (d / JAX_CHECKPOINT_FILE).unlink(missing_ok=True)
         for i, (trial, rc) in enumerate(members):
             if live[i]:
                 value = score_run(trial, dirs[i], rc, job)

@@ -9,7 +9,16 @@ A search space is a YAML file (shipped: ``src/flexdisassembly/data/tuning/<algo>
       batch_size:    {type: categorical, choices: [32, 64, 128, 256]}
     fixed: {n_steps: 256}        # optional: set, not sampled (the rest: flexdisassembly/data/agents/<algo>.yaml)
     sampler: {n_startup_trials: 5}                       # TPE: random trials before modelling
-    pruner:  {n_startup_trials: 3, n_warmup_evaluations: 1}  # median pruner
+    pruner:  {type: successive_halving, reduction_factor: 2, n_warmup_evaluations: 1}
+
+Pruners (``pruner.type``, :data:`PRUNER_TYPES`): ``median`` (Optuna's median pruner: a trial
+below the median of the *completed* trials at the same step; ``n_startup_trials`` completed
+trials first, never at the first ``n_warmup_evaluations`` evaluations), ``successive_halving``
+(asynchronous successive halving: rungs at ``n_warmup_evaluations`` (at least 1) evaluations
+times ``reduction_factor`` to the k; a trial goes on only if in the top ``1 / reduction_factor``
+of all trials that reached the rung, running ones included) and ``hyperband`` (Optuna's
+Hyperband over such brackets). A file without ``type`` gets ``median`` (what spaces meant
+before the key existed).
 
 The algorithm's shipped config (the paper's Table 1) must lie inside the space: a
 study's first trial is that config, so every study measures the baseline on its own
@@ -38,6 +47,9 @@ PARAM_TYPES = ("float", "int", "categorical")
 SECTIONS = ("params", "fixed", "sampler", "pruner")
 SAMPLER_KEYS = {"n_startup_trials": 5}
 PRUNER_KEYS = {"n_startup_trials": 3, "n_warmup_evaluations": 1}
+PRUNER_TYPES = ("median", "successive_halving", "hyperband")
+#: The keys beside the legacy ones, with the values a file without them means.
+PRUNER_EXTRA = {"type": "median", "reduction_factor": 3}
 
 
 def tuning_config_dir() -> Path:
@@ -108,7 +120,9 @@ class SearchSpace:
             else:
                 d.update(low=p.low, high=p.high, log=p.log)
             params[p.name] = d
-        return {"params": params, "fixed": dict(self.fixed), "sampler": dict(self.sampler), "pruner": dict(self.pruner)}
+        # a pruner of the legacy defaults is written without the newer keys (studies made before them resume)
+        pruner = {k: v for k, v in self.pruner.items() if k in PRUNER_KEYS or v != PRUNER_EXTRA[k]}
+        return {"params": params, "fixed": dict(self.fixed), "sampler": dict(self.sampler), "pruner": pruner}
 
     @classmethod
     def from_dict(cls, algo: str, data: Any, source: str = "<dict>", backend: str = TUNING_BACKEND) -> "SearchSpace":
@@ -199,19 +213,7 @@ def _parse(algo: str, data: Any, source: str, backend: str = TUNING_BACKEND) -> 
         check_hyperparameters(algo, fixed, backend)
     except ValueError as exc:
         raise ValueError(f"search space {source}: fixed: {exc}") from None
-    sections = {}
-    for section, defaults in (("sampler", SAMPLER_KEYS), ("pruner", PRUNER_KEYS)):
-        given = data.get(section) or {}
-        if not isinstance(given, dict):
-            raise ValueError(f"search space {source}: {section!r} must be a mapping")
-        values = dict(defaults)
-        for key, value in given.items():
-            if key not in defaults:
-                raise ValueError(f"search space {source}: {section}.{key}: unknown; allowed: {', '.join(defaults)}")
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise ValueError(f"search space {source}: {section}.{key}: must be an integer >= 0, got {value!r}")
-            values[key] = value
-        sections[section] = values
+    sections = {section: _section(data, section, source) for section in ("sampler", "pruner")}
     space = SearchSpace(algo, tuple(params), dict(fixed), sections["sampler"], sections["pruner"], source)
     defaults = default_hyperparameters(algo)
     for p in space.params:
@@ -222,3 +224,24 @@ def _parse(algo: str, data: Any, source: str, backend: str = TUNING_BACKEND) -> 
             raise ValueError(f"search space {source}: params.{p.name}: the shipped value {defaults[p.name]!r} "
                              f"(Table 1 / flexdisassembly/data/agents/{algo}.yaml) is outside {p.describe()}")
     return space
+
+
+def _section(data: dict[str, Any], section: str, source: str) -> dict[str, Any]:
+    """The ``sampler`` or ``pruner`` settings of a space file, defaults filled in, each checked."""
+    defaults = dict(SAMPLER_KEYS) if section == "sampler" else {**PRUNER_KEYS, **PRUNER_EXTRA}
+    given = data.get(section) or {}
+    if not isinstance(given, dict):
+        raise ValueError(f"search space {source}: {section!r} must be a mapping")
+    values = dict(defaults)
+    for key, value in given.items():
+        where = f"search space {source}: {section}.{key}"
+        if key not in defaults:
+            raise ValueError(f"{where}: unknown; allowed: {', '.join(defaults)}")
+        if key == "type":
+            if value not in PRUNER_TYPES:
+                raise ValueError(f"{where}: {value!r}; allowed: {', '.join(PRUNER_TYPES)}")
+        elif isinstance(value, bool) or not isinstance(value, int) or value < (2 if key == "reduction_factor" else 0):
+            low = 2 if key == "reduction_factor" else 0
+            raise ValueError(f"{where}: must be an integer >= {low}, got {value!r}")
+        values[key] = value
+    return values

@@ -113,11 +113,21 @@ def _sampler(job: TuneJob, space: SearchSpace):
 
 
 def _pruner(job: TuneJob, space: SearchSpace):
+    """The space file's pruner (``pruner.type``, see :mod:`~flexdisassembly.tuning.space`); steps are env steps
+    per trial, reported every ``eval_every``."""
     import optuna
 
-    warmup = space.pruner["n_warmup_evaluations"]
-    return optuna.pruners.MedianPruner(n_startup_trials=space.pruner["n_startup_trials"],
-                                       n_warmup_steps=warmup * job.eval_every + 1)
+    p = space.pruner
+    warmup = p["n_warmup_evaluations"]
+    if p["type"] == "median":
+        return optuna.pruners.MedianPruner(n_startup_trials=p["n_startup_trials"], n_warmup_steps=warmup * job.eval_every + 1)
+    first_rung = max(1, warmup) * job.eval_every
+    if p["type"] == "successive_halving":
+        from flexdisassembly.tuning.pruners import PopulationHalving  # lazy: optuna (extra `tune`)
+
+        return PopulationHalving(min_resource=first_rung, reduction_factor=p["reduction_factor"])
+    return optuna.pruners.HyperbandPruner(min_resource=first_rung, max_resource=job.steps,
+                                          reduction_factor=p["reduction_factor"])
 
 
 def fail_stale(study: Any) -> None:

@@ -346,8 +346,10 @@ def train_seeds(
     One writer per run folder (:mod:`flexdisassembly.runlock`).
     ``on_chunk(step, policies)``: called after each chunk but the last with the step per run
     and each run's current ``policy.npz`` arrays (kind keys included), in order;
-    returning False stops the group there: nothing is saved and every result is None
-    (a tuning population whose members were all pruned).
+    returning False stops the group there: every result is None and nothing more is saved than
+    that chunk's checkpoint (when one was due, so every chunk with ``checkpoint_every=1``), from
+    which the caller may go on with any subset of the runs as a smaller group (tuning compaction:
+    the survivors of a pruning, :mod:`flexdisassembly.tuning.population`).
     """
     run_dirs = [Path(d) for d in run_dirs]
     _check_group(run_configs, run_dirs)
