@@ -178,10 +178,12 @@ def test_a_pruned_member_is_told_at_once_and_stops_training(tmp_path, monkeypatc
     from optuna.pruners import BasePruner
 
     from flexdisassembly.cli.main import main
+    from flexdisassembly.tuning import population
     from flexdisassembly.tuning import study as study_mod
 
     pruner = type("P", (_PruneNumbers, BasePruner), {})(pruned)
     monkeypatch.setattr(study_mod, "_pruner", lambda job, space: pruner)
+    monkeypatch.setattr(population, "COMPACT_MIN_STEPS", 0)  # compact even this tiny run
     out = tmp_path / "s"
     assert main(_tune_argv(tmp_path, out, 2, 2)) == 0
     st = study_mod.open_study(_job(tmp_path, out))

@@ -10,13 +10,16 @@ pytest.importorskip("tensorboardX")
 from test_tune_jax import _PruneNumbers, _job, _scalars, _tune_argv  # noqa: E402
 
 
-def _study(tmp_path, monkeypatch, name, pruned, trials=3, **kw):
+def _study(tmp_path, monkeypatch, name, pruned, trials=3, compact_min=0, **kw):
     from optuna.pruners import BasePruner
 
     from flexdisassembly.cli.main import main
+    from flexdisassembly.tuning import population
     from flexdisassembly.tuning import study as study_mod
 
     monkeypatch.setattr(study_mod, "_pruner", lambda job, space: type("P", (_PruneNumbers, BasePruner), {})(pruned))
+    monkeypatch.setattr(population, "COMPACT_MIN_STEPS", compact_min)
+    monkeypatch.setattr(population, "_SIZES", set())  # no program size this process ran before (a free compaction)
     out = tmp_path / name
     argv = _tune_argv(tmp_path, out, trials, trials, **kw)
     assert main(argv) == 0
@@ -50,6 +53,21 @@ def test_the_compacted_survivors_equal_the_uncompacted_run(tmp_path, monkeypatch
         assert sorted(s for s, _ in _scalars(d)["train/policy_loss"]) == sorted(ref), steps  # each chunk once
         assert json.loads((d / "result.json").read_text())["resumed_from"] == 512
         assert json.loads((full / "trials" / f"trial_{n:04d}" / "result.json").read_text())["resumed_from"] is None
+    programs = [json.loads(line) for line in (cut / "programs.jsonl").read_text().splitlines()]
+    assert programs == [{"trials": [0, 1, 2], "from": 0, "to": 512}, {"trials": [0, 2], "from": 512, "to": 1536}]
+
+
+def test_a_pruning_that_saves_less_than_a_compile_does_not_compact(tmp_path, monkeypatch):
+    """Below COMPACT_MIN_STEPS (members pruned x steps left) the pruned member trains on in the
+    program (told PRUNED at once all the same) and no smaller program is built."""
+    import json
+
+    out, trials = _study(tmp_path, monkeypatch, "keep", {1}, compact_min=10**9, steps=1536, eval_every=512)
+    assert {t.number: t.state.name for t in trials} == {0: "COMPLETE", 1: "PRUNED", 2: "COMPLETE"}
+    programs = [json.loads(line) for line in (out / "programs.jsonl").read_text().splitlines()]
+    assert programs == [{"trials": [0, 1, 2], "from": 0, "to": 1536}]
+    assert [t.intermediate_values for t in trials if t.number == 1][0].keys() == {512}  # not scored once pruned
+    assert not any((out / "trials" / f"trial_{n:04d}" / "jax_checkpoint.npz").exists() for n in range(3))
 
 
 def test_a_batch_competes_as_a_whole_under_successive_halving(tmp_path):
@@ -103,6 +121,7 @@ def test_kill_9_during_a_compacted_group_resumes_it(tmp_path, monkeypatch):
     code = ("import sys\nsys.path.insert(0, %r)\nfrom optuna.pruners import BasePruner\n"
             "from test_tune_jax import _PruneNumbers\nfrom flexdisassembly.tuning import study\n"
             "study._pruner = lambda job, space: type('P', (_PruneNumbers, BasePruner), {})({2})\n"
+            "from flexdisassembly.tuning import population\npopulation.COMPACT_MIN_STEPS = 0\n"
             "from flexdisassembly.cli.main import main\nsys.exit(main(%r))" % (os.path.dirname(__file__), argv))
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)

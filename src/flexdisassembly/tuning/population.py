@@ -51,6 +51,15 @@ from flexdisassembly.tuning.objective import (
 from flexdisassembly.tuning.storage import study_lock
 
 DEFAULT_POPULATION = 8
+#: Compaction stops the program and starts the survivors' smaller one, which compiles unless this
+#: process built that size before (measured: 3-20 s for PPO's 300k-step program on 2 loaded cores,
+#: about 8 s typical, while a population trains about 30,000 env steps/s): a pruning that would save
+#: fewer env steps than this (members pruned x steps left each) lets the pruned train on instead.
+COMPACT_MIN_STEPS = 200_000
+#: ``programs.jsonl`` in the study folder: one line per program run (members, steps from, to), the
+#: env steps a study computed (benchmarks/tune_pruning_saving.py sums them).
+PROGRAMS_FILE = "programs.jsonl"
+_SIZES: set[tuple[str, int]] = set()  # (structure, members) of the programs this process has run
 
 
 def ask_batch(study: Any, job: Any, space: Any, plan_fn: Any) -> list[tuple[Any, dict[str, Any]]]:
@@ -138,28 +147,37 @@ def train_group(study: Any, job: Any, members: list[tuple[Any, RunConfig]]) -> N
     live = [True] * len(members)
     cfg = evaluation_config(members[0][1])
     group = list(range(len(members)))  # the members of the program now running
+    shape, at = _structure_key(members[0][1]), [0]  # the structure; the step the running program reached
 
     def on_chunk(step: int, policies: list[dict[str, Any]]) -> bool:
+        at[0] = step
         scores = {}
         for i, arrays in zip(group, policies):
+            if not live[i]:  # pruned earlier, trained on since compacting did not pay
+                continue
             trial, rc = members[i]
             metrics, _ = evaluate_policy(NumpyPolicy(arrays, rc.task.horizon), rc.scenario, job.eval_episodes,
                                          seed=VALIDATION_SEED, config=cfg)
             scores[i] = objective_value(metrics)
             trial.report(scores[i], step)
-        pruned = _decide(study, members, dirs, scores, step)
-        for i in pruned:
+        for i in _decide(study, members, dirs, scores, step):
             live[i] = False
-        return not pruned  # some pruned: stop here, the survivors resume this chunk's checkpoint as a smaller group
+        left = [i for i in group if live[i]]
+        worth = (len(group) - len(left)) * (job.steps - step) >= COMPACT_MIN_STEPS or (shape, len(left)) in _SIZES
+        return len(left) == len(group) or not (worth or not left)  # False: stop, the survivors resume as a group
 
     with ExitStack() as beats:
         for trial, _ in members:  # heartbeats, so a killed worker's trials are failed and retried
             beats.enter_context(get_heartbeat_thread(trial._trial_id, study._storage))
         try:
             while group:
+                start = at[0]
+                _SIZES.add((shape, len(group)))
                 results = train_seeds([members[i][1] for i in group], [dirs[i] for i in group], log_every=job.eval_every,
                                       progress=_quiet, on_chunk=on_chunk, checkpoint_every=1)  # a checkpoint every chunk
-                if all(r is not None for r in results):
+                stopped = any(r is None for r in results)
+                _log_program(job, [members[i][0].number for i in group], start, at[0] if stopped else job.steps)
+                if not stopped:
                     break
                 group = [i for i in group if live[i]]
         except Exception as exc:  # the group's trials fail with the reason (kept, not retried); the batch goes on
@@ -168,6 +186,9 @@ def train_group(study: Any, job: Any, members: list[tuple[Any, RunConfig]]) -> N
                     trial.set_user_attr("error", f"{type(exc).__name__}: {exc}"[:2000])
                     study.tell(trial, state=optuna.trial.TrialState.FAIL)
             return
+        for i, d in enumerate(dirs):  # a pruned member trained on (compacting did not pay) checkpointed again
+            if not live[i]:
+                (d / JAX_CHECKPOINT_FILE).unlink(missing_ok=True)
         for i, (trial, rc) in enumerate(members):
             if live[i]:
                 value = score_run(trial, dirs[i], rc, job)
@@ -176,6 +197,14 @@ def train_group(study: Any, job: Any, members: list[tuple[Any, RunConfig]]) -> N
                 else:
                     trial.set_user_attr("error", f"ValueError: objective: the score is {value} (not finite)")
                     study.tell(trial, state=optuna.trial.TrialState.FAIL)
+
+
+def _log_program(job: Any, numbers: list[int], start: int, end: int) -> None:
+    """Append a program's line to the study folder's :data:`PROGRAMS_FILE` (from: 0 also for a resumed retry)."""
+    from pathlib import Path
+
+    with open(Path(job.out) / PROGRAMS_FILE, "a", encoding="utf-8") as f:
+        f.write(json.dumps({"trials": numbers, "from": start, "to": end}) + "\n")
 
 
 def _quiet(line: str) -> None:

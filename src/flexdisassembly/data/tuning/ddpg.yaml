@@ -11,4 +11,5 @@ params:
   learning_starts: {type: categorical, choices: [200, 1000, 5000]}
   action_noise_std: {type: float, low: 0.05, high: 0.5, log: true}
 sampler: {n_startup_trials: 5}
-pruner: {n_startup_trials: 3, n_warmup_evaluations: 1}
+# successive halving over the population (tuning/pruners.py), chosen by benchmarks/tune_pruning_saving.py (docs/tuning.md)
+pruner: {type: successive_halving, reduction_factor: 2, n_warmup_evaluations: 1}

@@ -13,4 +13,5 @@ params:
   clip_range: {type: float, low: 0.1, high: 0.4}
   ent_coef: {type: float, low: 0.0, high: 0.01}
 sampler: {n_startup_trials: 5}
-pruner: {n_startup_trials: 3, n_warmup_evaluations: 1}
+# successive halving over the population (tuning/pruners.py), chosen by benchmarks/tune_pruning_saving.py (docs/tuning.md)
+pruner: {type: successive_halving, reduction_factor: 2, n_warmup_evaluations: 1}

@@ -10,4 +10,5 @@ params:
   gamma: {type: float, low: 0.9, high: 0.999}
   learning_starts: {type: categorical, choices: [200, 1000, 5000]}
 sampler: {n_startup_trials: 5}
-pruner: {n_startup_trials: 3, n_warmup_evaluations: 1}
+# successive halving over the population (tuning/pruners.py), chosen by benchmarks/tune_pruning_saving.py (docs/tuning.md)
+pruner: {type: successive_halving, reduction_factor: 2, n_warmup_evaluations: 1}
