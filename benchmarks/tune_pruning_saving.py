@@ -3,11 +3,14 @@ with each pruner of ``--pruners`` and with pruning off, one after the other.
 
     python benchmarks/tune_pruning_saving.py --trials 16 --steps 16384 --population 8 --out BENCH_DIR
 
-Reports, per study, the best score, the wall time and the *computed steps*: the env steps the
-programs trained. Since a pruning compacts the population (the survivors go on as a smaller
-group from the chunk's checkpoints, the pruned members are not trained further), a completed
-trial computes ``--steps`` and a pruned one the step it was pruned at (``pruned.json``); the
-wall time (compilations of the smaller groups included) is the check that the saving is real.
+Reports, per study, the best score, the wall time, the *trial steps* (Optuna's view: a completed
+trial counts ``--steps``, a pruned one the step it was pruned at, ``pruned.json``) and the
+*computed steps*: what the programs trained, summed from the study folder's ``programs.jsonl``
+(members x steps of each program). A pruning compacts the population (the survivors go on as a
+smaller group from the chunk's checkpoints) when that saves more than a compile costs
+(``tuning.population.COMPACT_MIN_STEPS``); otherwise the pruned members train on and the two
+counts differ. The wall time (the smaller groups' compilations included) checks that the
+saving is real.
 """
 
 from __future__ import annotations
@@ -36,12 +39,15 @@ def study_steps(out: Path, trials: int, steps: int) -> dict:
     study = optuna.load_study(study_name=None, storage=f"sqlite:///{out / 'study.db'}")
     done = [t for t in study.get_trials(deepcopy=False) if t.value is not None]
     best = max(done, key=lambda t: t.value)
-    computed = 0
+    own = 0  # Optuna's view: a pruned trial counts the step it was pruned at
     for n in range(trials):
         pruned = out / "trials" / f"trial_{n:04d}" / "pruned.json"
-        computed += json.loads(pruned.read_text())["step"] if pruned.is_file() else steps
+        own += json.loads(pruned.read_text())["step"] if pruned.is_file() else steps
+    programs = [json.loads(line) for line in (out / "programs.jsonl").read_text().splitlines()]
+    computed = sum(len(p["trials"]) * (p["to"] - p["from"]) for p in programs)  # what the programs trained
     states = [t.state.name for t in study.get_trials(deepcopy=False)]
-    return {"best": best.value, "best_trial": best.number, "computed_steps": computed,
+    return {"best": best.value, "best_trial": best.number, "computed_steps": computed, "trial_steps": own,
+            "programs": len(programs),
             "pruned": states.count("PRUNED"), "complete": states.count("COMPLETE")}
 
 
@@ -72,7 +78,7 @@ def main() -> None:
         rows[name] = {**study_steps(out, a.trials, a.steps), "wall_s": time.perf_counter() - t0, "load_after": load1()}
         r = rows[name]
         print(f"pruner {name}: best {r['best']:.3f} (trial {r['best_trial']}); {r['complete']} complete, "
-              f"{r['pruned']} pruned; computed steps {r['computed_steps']:,} "
+              f"{r['pruned']} pruned; {r['programs']} programs; trial steps {r['trial_steps']:,}, computed steps {r['computed_steps']:,} "
               f"({1 - r['computed_steps'] / rows['off']['computed_steps']:.1%} saved); {r['wall_s']:.0f} s "
               f"({1 - r['wall_s'] / rows['off']['wall_s']:.1%} saved; load {r['load_after']:.1f})", flush=True)
     (Path(a.out) / f"pruning-seed{a.seed}.json").write_text(json.dumps({"args": vars(a), "rows": rows}, indent=2))

@@ -162,3 +162,29 @@ def _never():
     from optuna.pruners import NopPruner
 
     return NopPruner()
+
+
+def test_the_space_file_names_the_pruner_and_bad_values_are_refused_by_name():
+    """``pruner.type`` picks median / successive_halving / hyperband; a file without it keeps the
+    median pruner and writes its space as before (studies made before the key resume)."""
+    from flexdisassembly.tuning.pruners import PopulationHalving
+    from flexdisassembly.tuning.space import SearchSpace
+    from flexdisassembly.tuning.study import _pruner
+
+    params = {"learning_rate": {"type": "float", "low": 1e-4, "high": 1e-2, "log": True}}
+    legacy = SearchSpace.from_dict("ppo", {"params": params, "pruner": {"n_startup_trials": 2}}, "s.yaml")
+    assert legacy.pruner["type"] == "median" and legacy.to_dict()["pruner"] == {"n_startup_trials": 2,
+                                                                              "n_warmup_evaluations": 1}
+    job = type("J", (), {"eval_every": 1000, "steps": 8000})()
+    kinds = {}
+    for kind in ("median", "successive_halving", "hyperband"):
+        space = SearchSpace.from_dict("ppo", {"params": params, "pruner": {"type": kind, "reduction_factor": 2}}, "s")
+        assert SearchSpace.from_dict("ppo", space.to_dict(), "s").pruner == space.pruner  # what workers get
+        kinds[kind] = _pruner(job, space)
+    assert type(kinds["median"]).__name__ == "MedianPruner" and type(kinds["hyperband"]).__name__ == "HyperbandPruner"
+    assert isinstance(kinds["successive_halving"], PopulationHalving)
+    assert kinds["successive_halving"].rung_steps(8000) == [1000, 2000, 4000, 8000]
+    with pytest.raises(ValueError, match=r"s\.yaml: pruner\.type: 'asha'; allowed: median, successive_halving, hyperband"):
+        SearchSpace.from_dict("ppo", {"params": params, "pruner": {"type": "asha"}}, "s.yaml")
+    with pytest.raises(ValueError, match=r"pruner\.reduction_factor: must be an integer >= 2, got 1"):
+        SearchSpace.from_dict("ppo", {"params": params, "pruner": {"reduction_factor": 1}}, "s.yaml")
