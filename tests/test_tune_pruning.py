@@ -79,7 +79,7 @@ def test_a_batch_competes_as_a_whole_under_successive_halving(tmp_path):
     from flexdisassembly.tuning.population import _decide
     from flexdisassembly.tuning.pruners import PopulationHalving
 
-    study = optuna.create_study(direction="maximize", pruner=PopulationHalving(min_resource=1, reduction_factor=2))
+    study = optuna.create_study(direction="maximize", pruner=PopulationHalving(first_rung=1, reduction_factor=2))
     trials = [study.ask() for _ in range(4)]
     scores = {0: 0.1, 1: 0.9, 2: 0.5, 3: 0.3}  # member 0, the worst, comes first in the batch
     for i, t in enumerate(trials):
@@ -90,7 +90,7 @@ def test_a_batch_competes_as_a_whole_under_successive_halving(tmp_path):
     pruned = _decide(study, [(t, None) for t in trials], dirs, scores, 1)
     assert sorted(pruned) == [0, 3]
     assert all((dirs[i] / "pruned.json").is_file() == (i in pruned) for i in range(4))
-    live = {1: 0.2, 2: 0.1}  # the next rung (step 2): the two survivors compete, the better one goes on
+    live = {1: 0.2, 2: 0.1}  # the next rung (the 2nd report): the two survivors compete, the better one goes on
     for i, v in live.items():
         trials[i].report(v, 2)
     assert _decide(study, [(t, None) for t in trials], dirs, live, 2) == [2]
@@ -183,7 +183,7 @@ def test_the_space_file_names_the_pruner_and_bad_values_are_refused_by_name():
         kinds[kind] = _pruner(job, space)
     assert type(kinds["median"]).__name__ == "MedianPruner" and type(kinds["hyperband"]).__name__ == "HyperbandPruner"
     assert isinstance(kinds["successive_halving"], PopulationHalving)
-    assert kinds["successive_halving"].rung_steps(8000) == [1000, 2000, 4000, 8000]
+    assert kinds["successive_halving"].rungs(8) == [1, 2, 4, 8]  # reports
     with pytest.raises(ValueError, match=r"s\.yaml: pruner\.type: 'asha'; allowed: median, successive_halving, hyperband"):
         SearchSpace.from_dict("ppo", {"params": params, "pruner": {"type": "asha"}}, "s.yaml")
     with pytest.raises(ValueError, match=r"pruner\.reduction_factor: must be an integer >= 2, got 1"):

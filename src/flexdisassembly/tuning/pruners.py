@@ -23,41 +23,38 @@ from optuna.trial import TrialState
 
 
 class PopulationHalving(BasePruner):
-    """Synchronous-batch successive halving over env steps (see the module doc)."""
+    """Synchronous-batch successive halving over evaluations (see the module doc)."""
 
-    def __init__(self, min_resource: int, reduction_factor: int = 2):
-        if min_resource < 1 or reduction_factor < 2:
-            raise ValueError(f"pruner: min_resource must be >= 1 and reduction_factor >= 2, got {min_resource} "
-                             f"and {reduction_factor}")
-        self.min_resource, self.reduction_factor = min_resource, reduction_factor
+    def __init__(self, first_rung: int = 1, reduction_factor: int = 2):
+        if first_rung < 1 or reduction_factor < 2:
+            raise ValueError(f"pruner: the first rung must be >= 1 evaluation and reduction_factor >= 2, got "
+                             f"{first_rung} and {reduction_factor}")
+        self.first_rung, self.reduction_factor = first_rung, reduction_factor
 
-    def rung_steps(self, up_to: int) -> list[int]:
-        """The rungs' env steps up to ``up_to``."""
-        out, r = [], self.min_resource
+    def rungs(self, up_to: int) -> list[int]:
+        """The rungs (report counts) up to ``up_to`` reports."""
+        out, r = [], self.first_rung
         while r <= up_to:
             out.append(r)
             r *= self.reduction_factor
         return out
 
     def prune(self, study: Any, trial: Any) -> bool:
-        step = trial.last_step
-        if step is None:
-            return False
-        value = trial.intermediate_values[step]
-        earlier = [s for s in trial.intermediate_values if s < step]
-        crossed = [r for r in self.rung_steps(step) if not any(s >= r for s in earlier)]
-        if not crossed:  # no rung reached for the first time at this report
-            return False
+        steps = sorted(trial.intermediate_values)
+        if not steps or len(steps) not in self.rungs(len(steps)):
+            return False  # no rung at this report
+        rung = len(steps)
+        value = trial.intermediate_values[steps[-1]]
         if math.isnan(value):
             return True
-        rung = crossed[-1]
         competing = [value]
         for t in study.get_trials(deepcopy=False):
             if t.number == trial.number or t.state not in (TrialState.RUNNING, TrialState.COMPLETE, TrialState.PRUNED):
                 continue
-            past = sorted(s for s in t.intermediate_values if s >= rung)
-            if past and math.isfinite(t.intermediate_values[past[0]]):
-                competing.append(t.intermediate_values[past[0]])
+            if len(t.intermediate_values) >= rung:
+                v = t.intermediate_values[sorted(t.intermediate_values)[rung - 1]]
+                if math.isfinite(v):
+                    competing.append(v)
         keep = max(1, len(competing) // self.reduction_factor)
         best_first = sorted(competing, reverse=study.direction.name == "MAXIMIZE")
         threshold = best_first[keep - 1]

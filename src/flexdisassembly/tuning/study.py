@@ -121,11 +121,13 @@ def _pruner(job: TuneJob, space: SearchSpace):
     warmup = p["n_warmup_evaluations"]
     if p["type"] == "median":
         return optuna.pruners.MedianPruner(n_startup_trials=p["n_startup_trials"], n_warmup_steps=warmup * job.eval_every + 1)
-    first_rung = max(1, warmup) * job.eval_every
     if p["type"] == "successive_halving":
         from flexdisassembly.tuning.pruners import PopulationHalving  # lazy: optuna (extra `tune`)
 
-        return PopulationHalving(min_resource=first_rung, reduction_factor=p["reduction_factor"])
+        return PopulationHalving(first_rung=max(1, warmup), reduction_factor=p["reduction_factor"])
+    # Optuna's Hyperband counts env steps: its first rung a little before the first report (a population's chunks
+    # are whole iterations, so its reports fall a little off multiples of eval_every)
+    first_rung = max(1, int(max(1, warmup) * job.eval_every * 0.9))
     return optuna.pruners.HyperbandPruner(min_resource=first_rung, max_resource=job.steps,
                                           reduction_factor=p["reduction_factor"])
 
