@@ -39,6 +39,13 @@ def main() -> None:
     states = [t.state.name for t in study.trials]
     print(f"{len(done)} completed, {states.count('PRUNED')} pruned, of {len(study.trials)}; best trial {best.number} {best.value:.3f}; "
           f"trial 0 (Table 1) rank {rank}" + (f", {study.trials[0].value:.3f}" if rank else " (not completed)"))
+    t0 = study.trials[0]
+    if t0.intermediate_values:  # its standing at each report, among the trials that made that report
+        for k, step in enumerate(sorted(t0.intermediate_values)):
+            peers = [t.intermediate_values[sorted(t.intermediate_values)[k]] for t in study.trials
+                     if len(t.intermediate_values) > k]
+            v = t0.intermediate_values[step]
+            print(f"  report {k + 1} (step {step:,}): trial 0 {v:.3f}, rank {1 + sum(p > v for p in peers)} of {len(peers)}")
 
 
 if __name__ == "__main__":

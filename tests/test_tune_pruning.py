@@ -73,7 +73,7 @@ def test_a_pruning_that_saves_less_than_a_compile_does_not_compact(tmp_path, mon
 def test_a_batch_competes_as_a_whole_under_successive_halving(tmp_path):
     """The population's successive halving: a 4-member first batch keeps its top half at the
     first rung though its worst member is asked first (Optuna's pruner would promote it: asked
-    first, it competes with itself alone); at the next report no rung is crossed, none is pruned."""
+    first, it competes with itself alone); at the 2nd report, the next rung, the two survivors compete."""
     import optuna
 
     from flexdisassembly.tuning.population import _decide
