@@ -12,16 +12,20 @@ members with their seeds, so one program compiled once per structure trains them
 
 Pruning: after every chunk of ``eval_every`` steps, each live member's current policy
 plays the validation episodes of the SB3 path (:data:`~.objective.VALIDATION_SEED`, the
-same env settings), the score is reported and the space file's pruner decides. A pruned
-member is told PRUNED at once; its slot is **not refilled**: the members share the
-iteration counter (warm-up, learning-rate schedule) and one compiled batch, so a
-newcomer would start mid-schedule. The program goes on for the others and stops as soon
-as every member is pruned (the steps saved are those). Pruned members' folders keep
-``pruned.json``.
+same env settings); all report, then the space file's pruner decides for each (the
+population pruner of :mod:`~flexdisassembly.tuning.pruners` compares a batch as a whole).
+A pruned member is told PRUNED at once (``pruned.json`` in its folder). Its slot is **not
+refilled**: the members share the iteration counter (warm-up, learning-rate schedule), so a
+newcomer would start mid-schedule. Instead the group is **compacted**: the program stops
+after that chunk and the survivors go on as a smaller group from the chunk's checkpoints,
+so the pruned members' remaining steps are not computed; unless that saves fewer than
+:data:`COMPACT_MIN_STEPS` env steps (a new size compiles) and the smaller size was not
+run before in this process: then the pruned train on in the program, unscored.
 
-Checkpoints: every chunk (``eval_every`` steps) each member's state is saved in its folder, so a
-batch of retries (a killed worker's trials: same slots, seeds and folders) resumes from the
-last chunk; a batch that mixes them with new trials starts afresh (one checkpoint per program).
+Checkpoints: every chunk each member's state is saved in its folder, so a batch of retries
+(a killed worker's trials: same slots, seeds and folders) resumes from the last chunk;
+retries are grouped by structure and checkpoint chunk, so new trials (no checkpoint) and
+retries of another chunk train in their own groups.
 """
 
 from __future__ import annotations
@@ -52,10 +56,11 @@ from flexdisassembly.tuning.storage import study_lock
 
 DEFAULT_POPULATION = 8
 #: Compaction stops the program and starts the survivors' smaller one, which compiles unless this
-#: process built that size before (measured: 3-20 s for PPO's 300k-step program on 2 loaded cores,
-#: about 8 s typical, while a population trains about 30,000 env steps/s): a pruning that would save
-#: fewer env steps than this (members pruned x steps left each) lets the pruned train on instead.
-COMPACT_MIN_STEPS = 200_000
+#: process built that size before (measured in the 64-trial x 300k PPO study: 6.7 s and 14.1 s for
+#: groups of 4 and 7, while 32 members train 26,645 env steps/s: docs/tuning.md): a pruning that would
+#: save fewer env steps than this (members pruned x steps left each, about 11 s of training) lets the
+#: pruned train on instead.
+COMPACT_MIN_STEPS = 300_000
 #: ``programs.jsonl`` in the study folder: one line per program run (members, steps from, to), the
 #: env steps a study computed (benchmarks/tune_pruning_saving.py sums them).
 PROGRAMS_FILE = "programs.jsonl"
