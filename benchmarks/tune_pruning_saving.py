@@ -28,6 +28,7 @@ SPACE = SPACES["ppo"] + "sampler: {n_startup_trials: 5}\n"
 PRUNERS = {"off": "pruner: {type: median, n_startup_trials: 100000, n_warmup_evaluations: 0}\n",
            "median": "pruner: {type: median, n_startup_trials: 3, n_warmup_evaluations: 1}\n",
            "halving2": "pruner: {type: successive_halving, reduction_factor: 2, n_warmup_evaluations: 1}\n",
+           "halving2w2": "pruner: {type: successive_halving, reduction_factor: 2, n_warmup_evaluations: 2}\n",
            "halving3": "pruner: {type: successive_halving, reduction_factor: 3, n_warmup_evaluations: 1}\n",
            "hyperband": "pruner: {type: hyperband, reduction_factor: 3, n_warmup_evaluations: 1}\n"}
 
@@ -65,6 +66,10 @@ def main() -> None:
     for name in ["off", *a.pruners.split(",")]:
         pruner = PRUNERS[name]
         out = Path(a.out) / f"{name}-seed{a.seed}"
+        if (out / "row.json").is_file():  # measured by an earlier run of this command (same --out): kept
+            rows[name] = json.loads((out / "row.json").read_text())
+            print(f"pruner {name}: kept from {out / 'row.json'}", flush=True)
+            continue
         out.mkdir(parents=True, exist_ok=True)
         (out / "space.yaml").write_text(SPACE + pruner)
         cmd = [sys.executable, "-m", "flexdisassembly.cli.main", "tune", "--algo", "ppo", "--scenario", a.scenario,
@@ -77,6 +82,7 @@ def main() -> None:
             raise SystemExit(f"{name}: flexdis tune failed:\n{done.stderr[-2000:]}")
         rows[name] = {**study_steps(out, a.trials, a.steps), "wall_s": time.perf_counter() - t0, "load_after": load1()}
         r = rows[name]
+        (out / "row.json").write_text(json.dumps(r))
         print(f"pruner {name}: best {r['best']:.3f} (trial {r['best_trial']}); {r['complete']} complete, "
               f"{r['pruned']} pruned; {r['programs']} programs; trial steps {r['trial_steps']:,}, computed steps {r['computed_steps']:,} "
               f"({1 - r['computed_steps'] / rows['off']['computed_steps']:.1%} saved); {r['wall_s']:.0f} s "
