@@ -9,7 +9,7 @@ A search space is a YAML file (shipped: ``src/flexdisassembly/data/tuning/<algo>
       batch_size:    {type: categorical, choices: [32, 64, 128, 256]}
     fixed: {n_steps: 256}        # optional: set, not sampled (the rest: flexdisassembly/data/agents/<algo>.yaml)
     sampler: {n_startup_trials: 5}                       # TPE: random trials before modelling
-    pruner:  {type: successive_halving, reduction_factor: 2, n_warmup_evaluations: 1}
+    pruner:  {type: successive_halving, reduction_factor: 2, n_warmup_evaluations: 2}
 
 Pruners (``pruner.type``, :data:`PRUNER_TYPES`): ``median`` (Optuna's median pruner: a trial
 below the median of the *completed* trials at the same step; ``n_startup_trials`` completed

@@ -14,4 +14,4 @@ params:
   ent_coef: {type: float, low: 0.0, high: 0.01}
 sampler: {n_startup_trials: 5}
 # successive halving over the population (tuning/pruners.py), chosen by benchmarks/tune_pruning_saving.py (docs/tuning.md)
-pruner: {type: successive_halving, reduction_factor: 2, n_warmup_evaluations: 1}
+pruner: {type: successive_halving, reduction_factor: 2, n_warmup_evaluations: 2}

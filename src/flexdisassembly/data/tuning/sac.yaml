@@ -11,4 +11,4 @@ params:
   learning_starts: {type: categorical, choices: [200, 1000, 5000]}
 sampler: {n_startup_trials: 5}
 # successive halving over the population (tuning/pruners.py), chosen by benchmarks/tune_pruning_saving.py (docs/tuning.md)
-pruner: {type: successive_halving, reduction_factor: 2, n_warmup_evaluations: 1}
+pruner: {type: successive_halving, reduction_factor: 2, n_warmup_evaluations: 2}
