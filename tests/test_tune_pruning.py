@@ -188,3 +188,25 @@ def test_the_space_file_names_the_pruner_and_bad_values_are_refused_by_name():
         SearchSpace.from_dict("ppo", {"params": params, "pruner": {"type": "asha"}}, "s.yaml")
     with pytest.raises(ValueError, match=r"pruner\.reduction_factor: must be an integer >= 2, got 1"):
         SearchSpace.from_dict("ppo", {"params": params, "pruner": {"reduction_factor": 1}}, "s.yaml")
+
+
+def test_retries_resume_grouped_by_checkpoint_chunk_apart_from_new_trials(tmp_path, monkeypatch):
+    """A batch of one retry with a checkpoint of chunk 2 and one new trial of the same structure
+    trains as two groups, so the new trial does not make the retry start afresh."""
+    import numpy as np
+    import optuna
+
+    from flexdisassembly.tuning import population
+    from flexdisassembly.tuning.objective import trial_dir
+
+    study = optuna.create_study(direction="maximize")
+    a, b = study.ask(), study.ask()
+    job = type("J", (), {"algo": "ppo", "scenario": "S", "steps": 1024, "seed": 0, "task": (), "out": str(tmp_path)})()
+    d = trial_dir(job.out, 0)
+    d.mkdir(parents=True)
+    np.savez(d / "jax_checkpoint.npz", chunk_done=np.asarray(2))
+    assert population.checkpoint_chunk(d) == 2 and population.checkpoint_chunk(trial_dir(job.out, 1)) is None
+    groups = []
+    monkeypatch.setattr(population, "train_group", lambda st, j, members: groups.append([t.number for t, _ in members]))
+    population.run_batch(study, job, [(a, {"n_steps": 64}), (b, {"n_steps": 64})])
+    assert sorted(groups) == [[0], [1]]
