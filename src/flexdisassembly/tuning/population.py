@@ -12,16 +12,20 @@ members with their seeds, so one program compiled once per structure trains them
 
 Pruning: after every chunk of ``eval_every`` steps, each live member's current policy
 plays the validation episodes of the SB3 path (:data:`~.objective.VALIDATION_SEED`, the
-same env settings), the score is reported and the space file's pruner decides. A pruned
-member is told PRUNED at once; its slot is **not refilled**: the members share the
-iteration counter (warm-up, learning-rate schedule) and one compiled batch, so a
-newcomer would start mid-schedule. The program goes on for the others and stops as soon
-as every member is pruned (the steps saved are those). Pruned members' folders keep
-``pruned.json``.
+same env settings); all report, then the space file's pruner decides for each (the
+population pruner of :mod:`~flexdisassembly.tuning.pruners` compares a batch as a whole).
+A pruned member is told PRUNED at once (``pruned.json`` in its folder). Its slot is **not
+refilled**: the members share the iteration counter (warm-up, learning-rate schedule), so a
+newcomer would start mid-schedule. Instead the group is **compacted**: the program stops
+after that chunk and the survivors go on as a smaller group from the chunk's checkpoints,
+so the pruned members' remaining steps are not computed; unless that saves fewer than
+:data:`COMPACT_MIN_STEPS` env steps (a new size compiles) and the smaller size was not
+run before in this process: then the pruned train on in the program, unscored.
 
-Checkpoints: every chunk (``eval_every`` steps) each member's state is saved in its folder, so a
-batch of retries (a killed worker's trials: same slots, seeds and folders) resumes from the
-last chunk; a batch that mixes them with new trials starts afresh (one checkpoint per program).
+Checkpoints: every chunk each member's state is saved in its folder, so a batch of retries
+(a killed worker's trials: same slots, seeds and folders) resumes from the last chunk;
+retries are grouped by structure and checkpoint chunk, so new trials (no checkpoint) and
+retries of another chunk train in their own groups.
 """
 
 from __future__ import annotations
@@ -51,6 +55,16 @@ from flexdisassembly.tuning.objective import (
 from flexdisassembly.tuning.storage import study_lock
 
 DEFAULT_POPULATION = 8
+#: Compaction stops the program and starts the survivors' smaller one, which compiles unless this
+#: process built that size before (measured in the 64-trial x 300k PPO study: 6.7 s and 14.1 s for
+#: groups of 4 and 7, while 32 members train 26,645 env steps/s: docs/tuning.md): a pruning that would
+#: save fewer env steps than this (members pruned x steps left each, about 11 s of training) lets the
+#: pruned train on instead.
+COMPACT_MIN_STEPS = 300_000
+#: ``programs.jsonl`` in the study folder: one line per program run (members, steps from, to), the
+#: env steps a study computed (benchmarks/tune_pruning_saving.py sums them).
+PROGRAMS_FILE = "programs.jsonl"
+_SIZES: set[tuple[str, int]] = set()  # (structure, members) of the programs this process has run
 
 
 def ask_batch(study: Any, job: Any, space: Any, plan_fn: Any) -> list[tuple[Any, dict[str, Any]]]:
@@ -81,20 +95,54 @@ def member_config(job: Any, trial: Any, hp: dict[str, Any]) -> RunConfig:
                      backend="jax", hyperparameters=hp, task=dict(job.task))
 
 
+def checkpoint_chunk(run_dir: Any) -> int | None:
+    """The chunk of ``run_dir``'s checkpoint (None: none, or unreadable): retries that stopped at
+    one chunk resume together, apart from new trials and from retries of another chunk."""
+    import numpy as np
+
+    try:
+        with np.load(run_dir / JAX_CHECKPOINT_FILE) as f:
+            return int(f["chunk_done"])
+    except (OSError, KeyError, ValueError):
+        return None
+
+
 def run_batch(study: Any, job: Any, batch: list[tuple[Any, dict[str, Any]]]) -> None:
     """Train ``batch`` (grouped by structure), score and tell each trial."""
-    groups: dict[str, list[tuple[Any, RunConfig]]] = {}
+    groups: dict[tuple[str, int | None], list[tuple[Any, RunConfig]]] = {}
     for trial, hp in batch:
         rc = member_config(job, trial, hp)
-        trial.set_user_attr("run_dir", str(trial_dir(job.out, root_number(trial))))
+        d = trial_dir(job.out, root_number(trial))
+        trial.set_user_attr("run_dir", str(d))
         trial.set_user_attr("seed", rc.seed)
-        groups.setdefault(_structure_key(rc), []).append((trial, rc))
+        groups.setdefault((_structure_key(rc), checkpoint_chunk(d)), []).append((trial, rc))
     for members in groups.values():
         train_group(study, job, members)
 
 
+def _decide(study: Any, members: list[tuple[Any, RunConfig]], dirs: list[Any], scores: dict[int, float],
+            step: int) -> list[int]:
+    """Ask the pruner about every member scored at ``step`` (all have reported: the population
+    pruner compares a batch as a whole, :mod:`~flexdisassembly.tuning.pruners`). The pruned ones
+    are told PRUNED at once and lose their checkpoint; returns them."""
+    import optuna
+
+    pruned = []
+    for i in sorted(scores):
+        trial = members[i][0]
+        if trial.should_prune():
+            pruned.append(i)
+            atomic_write_json(dirs[i] / PRUNED_FILE, {"step": step, "score": scores[i], "trial": trial.number})
+            study.tell(trial, state=optuna.trial.TrialState.PRUNED)
+            (dirs[i] / JAX_CHECKPOINT_FILE).unlink(missing_ok=True)  # a pruned trial is never retried
+    return pruned
+
+
 def train_group(study: Any, job: Any, members: list[tuple[Any, RunConfig]]) -> None:
-    """One program: the members train together; pruned ones are told at once, the rest at the end."""
+    """One structure's members: trained together; after a chunk that prunes some of them the
+    program stops and the survivors go on as a smaller group from that chunk's checkpoints
+    (compaction: the pruned members' steps are not computed). Pruned ones are told at once, the
+    rest when they finish."""
     import optuna
     from optuna.storages._heartbeat import get_heartbeat_thread  # lazy: optuna; what study.optimize uses per trial
 
@@ -103,34 +151,47 @@ def train_group(study: Any, job: Any, members: list[tuple[Any, RunConfig]]) -> N
     dirs = [trial_dir(job.out, root_number(t)) for t, _ in members]
     live = [True] * len(members)
     cfg = evaluation_config(members[0][1])
+    group = list(range(len(members)))  # the members of the program now running
+    shape, at = _structure_key(members[0][1]), [0]  # the structure; the step the running program reached
 
     def on_chunk(step: int, policies: list[dict[str, Any]]) -> bool:
-        for i, ((trial, rc), arrays) in enumerate(zip(members, policies)):
-            if not live[i]:
+        at[0] = step
+        scores = {}
+        for i, arrays in zip(group, policies):
+            if not live[i]:  # pruned earlier, trained on since compacting did not pay
                 continue
+            trial, rc = members[i]
             metrics, _ = evaluate_policy(NumpyPolicy(arrays, rc.task.horizon), rc.scenario, job.eval_episodes,
                                          seed=VALIDATION_SEED, config=cfg)
-            value = objective_value(metrics)
-            trial.report(value, step)
-            if trial.should_prune():
-                live[i] = False
-                atomic_write_json(dirs[i] / PRUNED_FILE, {"step": step, "score": value, "trial": trial.number})
-                study.tell(trial, state=optuna.trial.TrialState.PRUNED)
-        return any(live)
+            scores[i] = objective_value(metrics)
+            trial.report(scores[i], step)
+        for i in _decide(study, members, dirs, scores, step):
+            live[i] = False
+        left = [i for i in group if live[i]]
+        worth = (len(group) - len(left)) * (job.steps - step) >= COMPACT_MIN_STEPS or (shape, len(left)) in _SIZES
+        return len(left) == len(group) or not (worth or not left)  # False: stop, the survivors resume as a group
 
     with ExitStack() as beats:
         for trial, _ in members:  # heartbeats, so a killed worker's trials are failed and retried
             beats.enter_context(get_heartbeat_thread(trial._trial_id, study._storage))
         try:
-            train_seeds([rc for _, rc in members], dirs, log_every=job.eval_every, progress=_quiet, on_chunk=on_chunk,
-                        checkpoint_every=job.eval_every)  # a killed worker's retried batch resumes
+            while group:
+                start = at[0]
+                _SIZES.add((shape, len(group)))
+                results = train_seeds([members[i][1] for i in group], [dirs[i] for i in group], log_every=job.eval_every,
+                                      progress=_quiet, on_chunk=on_chunk, checkpoint_every=1)  # a checkpoint every chunk
+                stopped = any(r is None for r in results)
+                _log_program(job, [members[i][0].number for i in group], start, at[0] if stopped else job.steps)
+                if not stopped:
+                    break
+                group = [i for i in group if live[i]]
         except Exception as exc:  # the group's trials fail with the reason (kept, not retried); the batch goes on
             for i, (trial, _) in enumerate(members):
                 if live[i]:
                     trial.set_user_attr("error", f"{type(exc).__name__}: {exc}"[:2000])
                     study.tell(trial, state=optuna.trial.TrialState.FAIL)
             return
-        for i, d in enumerate(dirs):  # a pruned member is never retried: its checkpoint is of no use
+        for i, d in enumerate(dirs):  # a pruned member trained on (compacting did not pay) checkpointed again
             if not live[i]:
                 (d / JAX_CHECKPOINT_FILE).unlink(missing_ok=True)
         for i, (trial, rc) in enumerate(members):
@@ -141,6 +202,14 @@ def train_group(study: Any, job: Any, members: list[tuple[Any, RunConfig]]) -> N
                 else:
                     trial.set_user_attr("error", f"ValueError: objective: the score is {value} (not finite)")
                     study.tell(trial, state=optuna.trial.TrialState.FAIL)
+
+
+def _log_program(job: Any, numbers: list[int], start: int, end: int) -> None:
+    """Append a program's line to the study folder's :data:`PROGRAMS_FILE` (from: 0 also for a resumed retry)."""
+    from pathlib import Path
+
+    with open(Path(job.out) / PROGRAMS_FILE, "a", encoding="utf-8") as f:
+        f.write(json.dumps({"trials": numbers, "from": start, "to": end}) + "\n")
 
 
 def _quiet(line: str) -> None:
