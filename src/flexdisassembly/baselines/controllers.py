@@ -11,6 +11,9 @@ env's ``info`` (privileged controllers read the true ``phi_deg`` from it).
   :class:`ForceFeedbackController`).
 * ``estimate_line``: probes near G, estimates the direction from the force readings and pulls
   along the estimated line (:mod:`flexdisassembly.baselines.estimate_line`; non-privileged).
+* ``fit_line``: probes out until the force clears the noise and along an arc, fits the direction
+  by least squares over every reading, pulls along it (:mod:`flexdisassembly.baselines.fit_line`;
+  non-privileged).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from flexdisassembly.baselines.estimate_line import EstimateLineController
+from flexdisassembly.baselines.fit_line import FitLineController
 from flexdisassembly.task import TaskConfig
 
 
@@ -195,7 +199,7 @@ class ForceFeedbackController:
         return toward(e, self.target, self.config.max_step)
 
 
-CONTROLLERS = ("ideal", "deg45", "force_feedback", "estimate_line")
+CONTROLLERS = ("ideal", "deg45", "force_feedback", "estimate_line", "fit_line")
 
 
 def make_controller(name: str, config: TaskConfig, **kwargs: Any):
@@ -208,4 +212,6 @@ def make_controller(name: str, config: TaskConfig, **kwargs: Any):
         return ForceFeedbackController(config, **kwargs)
     if name == "estimate_line":
         return EstimateLineController(config, **kwargs)
+    if name == "fit_line":
+        return FitLineController(config, **kwargs)
     raise ValueError(f"controller: unknown name {name!r}; allowed: {', '.join(CONTROLLERS)}")

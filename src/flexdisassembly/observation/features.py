@@ -51,7 +51,7 @@ import numpy as np
 from flexdisassembly.physics.force import DEFAULT_CONSTRAINT_FORCE
 from flexdisassembly.rewards import EXTRACTION_DISTANCE
 
-FEATURES = ("paper", "local_history", "local_delta", "local_estimate", "local_residual")
+FEATURES = ("paper", "local_history", "local_delta", "local_estimate", "local_residual", "line_fit")
 
 #: Default probe of :func:`line_pull_action`: three small moves at 1.5 cm from G (door normal, 20 deg to
 #: the side, 45 deg up), readings that fix both the direction and the stiffness for any admitted element.
@@ -155,9 +155,10 @@ class LocalFrameHistory:
         flat = local.reshape(local.shape[:-2] + (3 * self.history,))
         return xp.concatenate([flat, ratios, d[..., None]] + self._clock_of(t, xp), axis=-1).astype(xp.float32)
 
-    def world(self, psi: Any, local_action: Any, xp: Any = np, pos: Any = None, t: Any = None) -> Any:
+    def world(self, psi: Any, local_action: Any, xp: Any = np, pos: Any = None, t: Any = None,
+              force: Any = None) -> Any:
         """The policy's action turned from the local frame back to the world frame
-        (``pos``, ``t``: the buffers, for features whose action depends on them).
+        (``pos``, ``t``, ``force``: the buffers, for features whose action depends on them).
 
         ``round_actions``: the action is first scaled into the unit ball, so a step is at
         most ``max_step`` long in every direction. The env's box lets a diagonal step be
@@ -183,7 +184,7 @@ class LocalFrameHistory:
 
     def to_world(self, local_action: np.ndarray) -> np.ndarray:
         """Turn the policy's action from the local frame back to the world frame."""
-        return self.world(self.psi, np.asarray(local_action, dtype=np.float64), np, self.pos, self.t)
+        return self.world(self.psi, np.asarray(local_action, dtype=np.float64), np, self.pos, self.t, self.force)
 
 
 class LocalFrameDeltas(LocalFrameHistory):
@@ -368,7 +369,8 @@ class LocalFrameResidual(LocalFrameEstimate):
         return line_pull_action(pos[..., 0, :], psi, t, self.max_step, self.extraction_distance,
                                 self.probe, self.probe_radius, xp)
 
-    def world(self, psi: Any, local_action: Any, xp: Any = np, pos: Any = None, t: Any = None) -> Any:
+    def world(self, psi: Any, local_action: Any, xp: Any = np, pos: Any = None, t: Any = None,
+              force: Any = None) -> Any:
         if pos is None or t is None:
             raise ValueError("local_residual: world() needs the position buffer and the step (pos, t)")
         base = self.base_action(pos, psi, t, xp)
@@ -413,8 +415,10 @@ def make_features(spec: dict[str, Any] | None, horizon: int = 50) -> LocalFrameH
         return None
     spec = dict(spec)
     kind = spec.pop("type")
+    from flexdisassembly.observation.line_fit import LineFitResidual  # lazy: line_fit imports this module
+
     classes = {"local_history": LocalFrameHistory, "local_delta": LocalFrameDeltas, "local_estimate": LocalFrameEstimate,
-               "local_residual": LocalFrameResidual}
+               "local_residual": LocalFrameResidual, "line_fit": LineFitResidual}
     if kind not in classes:
         raise ValueError(f"features: unknown type {kind!r}; allowed: {', '.join(FEATURES)}")
     return classes[kind](horizon=horizon, **spec)

@@ -102,7 +102,7 @@ class FeatureEnv:
         sigma, key = self._level(key)
         k_env, k_last, k_new = jax.random.split(key, 3)
         fs0 = state.feat
-        world = self.features.world(fs0.psi, jnp.asarray(action, jnp.float32), jnp, fs0.pos, fs0.t)
+        world = self.features.world(fs0.psi, jnp.asarray(action, jnp.float32), jnp, fs0.pos, fs0.t, fs0.force)
         obs, es, reward, terminated, truncated, info, last_obs = self.env.step_autoreset(k_env, state.env, world, params)
         if self.force_shaping:
             k, d_s = state.env.k, self.env.config.extraction_distance

@@ -1,0 +1,266 @@
+"""``line_fit``: a noise-optimal direction estimate and the force-adaptive probe that feeds it.
+
+**Why.** The ``local_estimate`` features fit the log-spread of ``k`` over a window of 8
+readings taken 1.5 cm from G. At ``k = 10`` those readings are 0.15 to 0.3 N, below a
+0.5 N sensor noise, and a log-spread is not what white noise makes optimal. Readings
+along one ray from G carry no direction information at all (``F = k' d`` on any ray), so
+the information comes only from readings at different angles, and grows with ``k d``.
+
+**The estimate.** For a candidate direction ``phi`` the force model is linear in its
+unknowns: ``F_i = k slope_i(phi) + offset_i(phi) + b + g s_i + l F_{i-1}``, with ``slope``
+and ``offset`` the model's (``d + |e x p|`` in front, ``2 d`` and the constraint constant
+``a`` behind), ``b`` a constant (a sensor bias or Coulomb friction), ``s_i`` the length of
+the step's move (the robot's motion term) and ``F_{i-1}`` the previous reading (a
+first-order sensor lag; 0 before the first, as the tared sensor reads). For every
+candidate on the grid, ordinary least squares over **all** readings of the episode, kept
+as running normal-equation sums (``O(G)`` per step, so they fit in a JAX scan carry); the
+estimate is the candidate with the least residual sum of squares: the maximum-likelihood
+direction under white noise, with bias, friction, motion and lag as nuisance regressors
+(a small ridge keeps them at 0 where the readings do not fix them). Readings the sensor
+clipped at 0 are dropped, and a reading counts ``1 / (1 + (F / force_ref)^2)``: the few
+large pull readings carry no direction information and would swamp float32 sums.
+
+**The probe** (:meth:`LineFitResidual.base_action`): out along the door normal until the
+reading exceeds ``force_threshold`` (several noise sigmas) or ``d`` reaches ``probe_max``;
+then an arc at that radius, first toward ``+arc_deg`` and then across to ``-arc_deg``,
+stopped as soon as the visited arc brackets the running estimate by ``bracket_deg`` on
+both sides (or reaches the range's edge); then the pull along the running estimate to
+``d_s``, back onto the line in every step (as :func:`~flexdisassembly.observation.features.line_pull_action`).
+A stiff element is thus probed millimetres from G (little force), a soft one far enough
+out for its signal to clear the noise.
+
+**State.** The four buffers of the other feature classes (so :class:`FeatureWrapper`,
+the JAX :class:`~flexdisassembly.agents.jax_backend.feature_env.FeatureEnv` and the batch
+front end take it unchanged): ``pos (..., 2, 3)`` (newest, previous), ``psi`` the
+estimate, ``t`` the step, and ``force`` a packed vector: the sums ``(G, Q, Q)`` flattened,
+then the scalars of :data:`SCALARS`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from flexdisassembly.observation.features import LocalFrameHistory, line_pull_action, rotate_z
+from flexdisassembly.physics.force import DEFAULT_CONSTRAINT_FORCE
+from flexdisassembly.rewards import EXTRACTION_DISTANCE
+
+NUISANCE = ("bias", "motion", "lag")
+#: Scalars packed after the sums: probe radius (0 while going out), step the arc started,
+#: step the pull started (0: not yet), previous reading, best RSS per used reading,
+#: RSS margin to the best candidate 10 deg away, fitted k, fitted b, readings used.
+SCALARS = ("r_probe", "t_arc", "t_pull", "prev", "rss", "margin", "k", "b", "n")
+_IX = {name: i for i, name in enumerate(SCALARS)}
+#: Ridge (in units of one reading's weight) per nuisance regressor, on the scaled regressors.
+_RIDGE = {"bias": 0.05, "motion": 0.05, "lag": 1.0}
+
+
+class LineFitResidual(LocalFrameHistory):
+    """``line_fit`` features and base (module docstring); a residual policy's action ``a``
+    (estimate frame) is added as ``clip(base + residual_scale R(psi) a, -1, 1)``, so a zero
+    action is the scripted ``fit_line`` controller.
+
+    Args: ``phi_range_deg``, ``grid_deg`` (the candidates), ``constraint_force`` (a, N),
+    ``nuisance`` (subset of :data:`NUISANCE`), ``force_threshold`` (N), ``probe_min`` and
+    ``probe_max`` (m), ``arc_deg``, ``arc_step_deg``, ``bracket_deg`` (deg), ``force_ref`` (N),
+    ``residual_scale``, and the task's ``max_step`` and ``extraction_distance`` (m).
+    """
+
+    def __init__(self, horizon: int = 50, scale: float = EXTRACTION_DISTANCE, clock: bool = True,
+                 phi_range_deg: tuple[float, float] = (-90.0, 90.0), grid_deg: float = 1.0,
+                 constraint_force: float = DEFAULT_CONSTRAINT_FORCE, nuisance: Any = NUISANCE,
+                 force_threshold: float = 6.0, probe_min: float = 0.005, probe_max: float = 0.2,
+                 arc_deg: float = 90.0, arc_step_deg: float = 15.0, bracket_deg: float = 20.0,
+                 force_ref: float = 20.0, residual_scale: float = 0.5, max_step: float = 0.05,
+                 extraction_distance: float = EXTRACTION_DISTANCE):
+        super().__init__(2, 0.02, horizon, scale, clock, False)
+        lo, hi = (float(x) for x in phi_range_deg)
+        if not -90.0 <= lo < hi <= 90.0:
+            raise ValueError(f"phi_range_deg: need -90 <= lo < hi <= 90 deg, got {phi_range_deg!r}")
+        if not 0 < grid_deg <= (hi - lo):
+            raise ValueError(f"grid_deg: must be in (0, {hi - lo:g}] deg, got {grid_deg!r}")
+        bad = [n for n in nuisance if n not in NUISANCE]
+        if bad:
+            raise ValueError(f"nuisance: unknown {bad!r}; allowed: any of {', '.join(NUISANCE)}")
+        _check("force_threshold", force_threshold, 0.0, 1e3, "N")
+        _check("probe_min", probe_min, 0.0, extraction_distance, "m")
+        _check("probe_max", probe_max, probe_min, extraction_distance, "m", closed_lo=True)
+        _check("arc_deg", arc_deg, 0.0, 90.0, "deg", closed_hi=True)
+        _check("arc_step_deg", arc_step_deg, 0.0, 90.0, "deg", closed_hi=True)
+        _check("bracket_deg", bracket_deg, 0.0, 180.0, "deg", closed_hi=True)
+        _check("force_ref", force_ref, 0.0, 1e4, "N")
+        if not 0 <= residual_scale <= 2:
+            raise ValueError(f"residual_scale: must be in [0, 2], got {residual_scale!r}")
+        if not max_step > 0 or not extraction_distance > 0:
+            raise ValueError(f"max_step/extraction_distance: must be > 0 m, got {max_step!r}/{extraction_distance!r}")
+        self.grid = np.radians(np.linspace(lo, hi, round((hi - lo) / grid_deg) + 1))
+        self.constraint_force = float(constraint_force)
+        self.nuisance = tuple(n for n in NUISANCE if n in nuisance)
+        self.force_threshold, self.force_ref = float(force_threshold), float(force_ref)
+        self.probe_min, self.probe_max = float(probe_min), float(probe_max)
+        self.arc = np.radians(arc_deg)
+        self.arc_step = np.radians(arc_step_deg)
+        self.bracket = np.radians(bracket_deg)
+        self.residual_scale = float(residual_scale)
+        self.max_step = float(max_step)
+        self.extraction_distance = float(extraction_distance)
+        self.n_reg = 1 + len(self.nuisance)
+        self.ridge = np.array([1e-6] + [_RIDGE[n] for n in self.nuisance])
+
+    @property
+    def q(self) -> int:
+        return self.n_reg + 1
+
+    @property
+    def n_sums(self) -> int:
+        return len(self.grid) * self.q * self.q
+
+    @property
+    def dim(self) -> int:
+        return 3 + 1 + 3 + 1 + 4 + 2 + int(self.clock)
+
+    # -- the estimate (pure) ------------------------------------------------------------
+    def regressors(self, e: Any, moved: Any, prev: Any, reading: Any, xp: Any = np) -> Any:
+        """``Z = [X, y] (..., G, Q)`` of one reading for every candidate, scaled to O(1)
+        (forces by ``force_ref``, lengths by ``probe_max`` and ``max_step``)."""
+        grid = xp.asarray(self.grid, dtype=e.dtype)
+        d = xp.sqrt(xp.sum(e * e, axis=-1))[..., None]
+        along = e[..., None, 0] * xp.cos(grid) + e[..., None, 1] * xp.sin(grid)
+        across = xp.sqrt(xp.maximum(d * d - along * along, 0.0))
+        front = along >= 0
+        slope = xp.where(front, d + across, 2.0 * d) / self.probe_max
+        y = (reading[..., None] - xp.where(front, 0.0, self.constraint_force)) / self.force_ref
+        ones = xp.ones_like(slope)
+        cols = {"bias": ones, "motion": ones * (moved / self.max_step)[..., None],
+                "lag": ones * (prev / self.force_ref)[..., None]}
+        return xp.stack([slope] + [cols[n] for n in self.nuisance] + [y], axis=-1)
+
+    def solve(self, sums: Any, xp: Any = np):
+        """Per candidate: the RSS (scaled units) and the fitted ``k`` (N/m) and ``b`` (N)."""
+        p = self.n_reg
+        s = sums.reshape(sums.shape[:-1] + (len(self.grid), self.q, self.q))
+        xtx, xty, yty = s[..., :p, :p], s[..., :p, p], s[..., p, p]
+        ridge = xp.asarray(np.diag(self.ridge), dtype=sums.dtype)
+        theta = xp.linalg.solve(xtx + ridge, xty[..., None])[..., 0]
+        rss = yty - 2.0 * xp.sum(theta * xty, axis=-1) + xp.einsum("...i,...ij,...j->...", theta, xtx, theta)
+        k = theta[..., 0] * self.force_ref / self.probe_max
+        b = theta[..., 1] * self.force_ref if "bias" in self.nuisance else 0.0 * k
+        rss = xp.where(k > 0, xp.maximum(rss, 0.0), yty + 1.0)  # a negative stiffness explains nothing
+        return rss, k, b
+
+    # -- buffers -------------------------------------------------------------------------
+    def initial(self, obs: Any, xp: Any = np):
+        pos = xp.repeat(obs[..., None, :3], 2, axis=-2)
+        shape = obs.shape[:-1]
+        packed = xp.zeros(shape + (self.n_sums + len(SCALARS),), dtype=obs.dtype)
+        zero = xp.zeros(shape, dtype=obs.dtype)
+        return self._update(pos, packed, zero, zero, obs[..., 3], xp)
+
+    def pushed(self, pos: Any, force: Any, psi: Any, t: Any, obs: Any, xp: Any = np):
+        pos = xp.concatenate([obs[..., None, :3], pos[..., :1, :]], axis=-2)
+        return self._update(pos, force, psi, t + 1, obs[..., 3], xp)
+
+    def _update(self, pos: Any, packed: Any, psi: Any, t: Any, reading: Any, xp: Any):
+        """Add the newest reading to the sums, re-fit, advance the probe's phase."""
+        sc = {name: packed[..., self.n_sums + i] for i, name in enumerate(SCALARS)}
+        e = pos[..., 0, :]
+        moved = xp.sqrt(xp.sum((pos[..., 0, :] - pos[..., 1, :]) ** 2, axis=-1))
+        z = self.regressors(e, moved, sc["prev"], reading, xp)
+        w = (reading > 0).astype(e.dtype) / (1.0 + (reading / self.force_ref) ** 2)
+        outer = z[..., :, None] * z[..., None, :] * w[..., None, None, None]
+        sums = packed[..., :self.n_sums] + outer.reshape(outer.shape[:-3] + (self.n_sums,))
+        n = sc["n"] + (reading > 0).astype(e.dtype)
+        rss, k, b = self.solve(sums, xp)
+        grid = xp.asarray(self.grid, dtype=e.dtype)
+        scale = xp.min(rss, axis=-1, keepdims=True) + 1e-6
+        best = xp.argmin(rss + 1e-3 * scale * grid ** 2, axis=-1)  # ties (no information) go to the door normal
+        take = lambda a: xp.take_along_axis(a, best[..., None], axis=-1)[..., 0]  # noqa: E731
+        far = xp.abs(grid - grid[best][..., None]) >= np.radians(10.0)
+        margin = xp.min(xp.where(far, rss, xp.inf), axis=-1) - take(rss)
+        psi = xp.where(n >= 3, grid[best], 0.0 * psi)
+        r_probe, t_arc, t_pull = self._phase(e, reading, psi, t, sc, xp)
+        scal = [r_probe, t_arc, t_pull, reading, take(rss) / xp.maximum(n, 1.0), margin, take(k), take(b), n]
+        packed = xp.concatenate([sums, xp.stack(scal, axis=-1).astype(sums.dtype)], axis=-1)
+        return pos, packed, psi, t
+
+    def arc_steps(self, r: Any, xp: Any = np) -> Any:
+        """Steps of the arc's first leg (0 to ``arc_deg``) at radius ``r``: increments of at most
+        ``arc_step_deg`` and of a chord within one step."""
+        chord = 2.0 * xp.arcsin(xp.clip(0.95 * self.max_step / (2.0 * xp.maximum(r, 1e-6)), 0.0, 1.0))
+        return xp.ceil(self.arc / xp.minimum(self.arc_step, chord))
+
+    def arc_angle(self, j: Any, r: Any, xp: Any = np) -> Any:
+        """The arc's azimuth ``j`` steps after it started: up to ``+arc``, then down to ``-arc``."""
+        n1 = self.arc_steps(r, xp)
+        up = self.arc * j / n1
+        return xp.where(j <= n1, up, self.arc - self.arc * (j - n1) / n1).clip(-self.arc, self.arc)
+
+    def _phase(self, e: Any, reading: Any, psi: Any, t: Any, sc: dict, xp: Any):
+        d = xp.sqrt(xp.sum(e * e, axis=-1))
+        out = sc["r_probe"] <= 0
+        start = out & ((reading >= self.force_threshold) | (d >= self.probe_max - 1e-6))
+        r_probe = xp.where(start, xp.clip(d, self.probe_min, self.probe_max), sc["r_probe"])
+        t_arc = xp.where(start, t, sc["t_arc"])
+        j = t - t_arc
+        n1 = self.arc_steps(r_probe, xp)
+        alpha = self.arc_angle(j, r_probe, xp)
+        hi = xp.where(j <= n1, alpha, self.arc)
+        lo = xp.where(j <= n1, 0.0, alpha)
+        bracketed = (((psi + self.bracket) <= hi + 1e-6) | (hi >= self.arc - 1e-6)) & \
+                    (((psi - self.bracket) >= lo - 1e-6) | (lo <= -self.arc + 1e-6))
+        sweeping = ~out & ~start & (sc["t_pull"] <= 0)
+        stop = sweeping & ((j >= 1) & bracketed | (j >= 3 * n1))
+        t_pull = xp.where(stop, t, sc["t_pull"])
+        return r_probe, t_arc, t_pull
+
+    # -- features and actions ------------------------------------------------------------
+    def heading(self, pos: Any, force: Any, psi: Any, xp: Any = np) -> Any:
+        return psi
+
+    def scalars(self, force: Any) -> dict:
+        return {name: force[..., self.n_sums + i] for i, name in enumerate(SCALARS)}
+
+    def compute(self, pos: Any, force: Any, psi: Any, t: Any, xp: Any = np) -> Any:
+        sc = self.scalars(force)
+        here = rotate_z(pos[..., 0, :], -psi, xp) / self.scale
+        d = xp.sqrt(xp.sum(pos[..., 0, :] ** 2, axis=-1)) / self.scale
+        out = (sc["r_probe"] <= 0).astype(pos.dtype)
+        pull = (sc["t_pull"] > 0).astype(pos.dtype)
+        cols = [d, out, 1.0 - out - pull, pull, sc["r_probe"] / self.scale,
+                xp.clip(xp.log(xp.maximum(sc["k"], 1e-3)) / 5.0, -2.0, 2.0), xp.clip(sc["b"] / 5.0, -3.0, 3.0),
+                xp.log(sc["rss"] + 1e-4) / 10.0, xp.log(xp.maximum(sc["margin"], 0.0) + 1e-4) / 10.0,
+                xp.sin(psi), xp.cos(psi)] + ([t / self.horizon] if self.clock else [])
+        return xp.concatenate([here, xp.stack(cols, axis=-1)], axis=-1).astype(xp.float32)
+
+    def base_action(self, pos: Any, force: Any, psi: Any, t: Any, xp: Any = np) -> Any:
+        """The scripted base's normalised action (world frame): out, arc, or pull (module docstring)."""
+        sc = self.scalars(force)
+        e = pos[..., 0, :]
+        d = xp.sqrt(xp.sum(e * e, axis=-1))
+        zero = xp.zeros_like(d)
+        out_t = xp.stack([xp.minimum(d + self.max_step, self.probe_max), zero, zero], axis=-1)
+        r = sc["r_probe"]
+        alpha = self.arc_angle(t - sc["t_arc"] + 1, r, xp)
+        arc_t = xp.stack([r * xp.cos(alpha), r * xp.sin(alpha), zero], axis=-1)
+        target = xp.where((r <= 0)[..., None], out_t, arc_t)
+        delta = target - e
+        step = delta / xp.maximum(xp.max(xp.abs(delta), axis=-1, keepdims=True), self.max_step)
+        pull = line_pull_action(e, psi, t + 10**6, self.max_step, self.extraction_distance, ((1.0, 0.0, 0.0),),
+                                self.probe_min + 0.011, xp)
+        return xp.where((sc["t_pull"] > 0)[..., None], pull, step)
+
+    def world(self, psi: Any, local_action: Any, xp: Any = np, pos: Any = None, t: Any = None,
+              force: Any = None) -> Any:
+        if pos is None or t is None or force is None:
+            raise ValueError("line_fit: world() needs the buffers (pos, force, t)")
+        base = self.base_action(pos, force, psi, t, xp)
+        return xp.clip(base + rotate_z(local_action, psi, xp) * self.residual_scale, -1.0, 1.0).astype(xp.float32)
+
+
+def _check(name: str, value: float, lo: float, hi: float, unit: str, closed_lo: bool = False,
+           closed_hi: bool = False) -> None:
+    ok = (value >= lo if closed_lo else value > lo) and (value <= hi if closed_hi else value < hi)
+    if not ok:
+        lb, rb = "[" if closed_lo else "(", "]" if closed_hi else ")"
+        raise ValueError(f"{name}: must be in {lb}{lo:g}, {hi:g}{rb} {unit}, got {value!r}")
