@@ -20,11 +20,12 @@ direction under white noise, with bias, friction, motion and lag as nuisance reg
 clipped at 0 are dropped, and a reading counts ``1 / (1 + (F / force_ref)^2)``: the few
 large pull readings carry no direction information and would swamp float32 sums.
 
-**The probe** (:meth:`LineFitResidual.base_action`): out along the door normal until the
-reading exceeds ``force_threshold`` (several noise sigmas) or ``d`` reaches ``probe_max``;
-then an arc at that radius, first toward ``+arc_deg`` and then across to ``-arc_deg``,
-stopped as soon as the visited arc brackets the running estimate by ``bracket_deg`` on
-both sides (or reaches the range's edge); then the pull along the running estimate to
+**The probe** (:meth:`LineFitResidual.base_action`): out along the door normal (each step
+aimed at the distance where the force, proportional to ``d``, would reach the threshold)
+until the reading exceeds ``force_threshold`` (several noise sigmas) or ``d`` reaches
+``probe_max``; then an arc at that radius, one increment per step toward the side where
+the running estimate is not yet bracketed by ``bracket_deg`` (``+`` first on a tie), until
+the visited azimuths bracket it on both sides (or reach ``+-arc_deg``); then the pull along the running estimate to
 ``d_s``, back onto the line in every step (as :func:`~flexdisassembly.observation.features.line_pull_action`).
 A stiff element is thus probed millimetres from G (little force), a soft one far enough
 out for its signal to clear the noise.
@@ -47,10 +48,10 @@ from flexdisassembly.physics.force import DEFAULT_CONSTRAINT_FORCE
 from flexdisassembly.rewards import EXTRACTION_DISTANCE
 
 NUISANCE = ("bias", "motion", "lag")
-#: Scalars packed after the sums: probe radius (0 while going out), step the arc started,
-#: step the pull started (0: not yet), previous reading, best RSS per used reading,
+#: Scalars packed after the sums: probe radius (0 while going out), the arc's next azimuth,
+#: the visited azimuths' range, the arc's direction (+-1), 1 once pulling, the newest reading, best RSS per used reading,
 #: RSS margin to the best candidate 10 deg away, fitted k, fitted b, readings used.
-SCALARS = ("r_probe", "t_arc", "t_pull", "prev", "rss", "margin", "k", "b", "n")
+SCALARS = ("r_probe", "alpha", "lo", "hi", "dir", "pull", "prev", "rss", "margin", "k", "b", "n")
 _IX = {name: i for i, name in enumerate(SCALARS)}
 #: Ridge (in units of one reading's weight) per nuisance regressor, on the scaled regressors.
 _RIDGE = {"bias": 0.05, "motion": 0.05, "lag": 1.0}
@@ -64,7 +65,8 @@ class LineFitResidual(LocalFrameHistory):
     Args: ``phi_range_deg``, ``grid_deg`` (the candidates), ``constraint_force`` (a, N),
     ``nuisance`` (subset of :data:`NUISANCE`), ``force_threshold`` (N), ``probe_min`` and
     ``probe_max`` (m), ``arc_deg``, ``arc_step_deg``, ``bracket_deg`` (deg), ``force_ref`` (N),
-    ``residual_scale``, and the task's ``max_step`` and ``extraction_distance`` (m).
+    ``confidence`` (the RSS margin, in noise variances, of the best candidate over any 10 deg
+    away that ends the arc), ``pull_reserve`` (steps kept for the pull), ``residual_scale``, and the task's ``max_step`` and ``extraction_distance`` (m).
     """
 
     def __init__(self, horizon: int = 50, scale: float = EXTRACTION_DISTANCE, clock: bool = True,
@@ -72,7 +74,8 @@ class LineFitResidual(LocalFrameHistory):
                  constraint_force: float = DEFAULT_CONSTRAINT_FORCE, nuisance: Any = NUISANCE,
                  force_threshold: float = 6.0, probe_min: float = 0.005, probe_max: float = 0.2,
                  arc_deg: float = 90.0, arc_step_deg: float = 15.0, bracket_deg: float = 20.0,
-                 force_ref: float = 20.0, residual_scale: float = 0.5, max_step: float = 0.05,
+                 force_ref: float = 20.0, confidence: float = 9.0, pull_reserve: int = 11,
+                 residual_scale: float = 0.5, max_step: float = 0.05,
                  extraction_distance: float = EXTRACTION_DISTANCE):
         super().__init__(2, 0.02, horizon, scale, clock, False)
         lo, hi = (float(x) for x in phi_range_deg)
@@ -90,6 +93,9 @@ class LineFitResidual(LocalFrameHistory):
         _check("arc_step_deg", arc_step_deg, 0.0, 90.0, "deg", closed_hi=True)
         _check("bracket_deg", bracket_deg, 0.0, 180.0, "deg", closed_hi=True)
         _check("force_ref", force_ref, 0.0, 1e4, "N")
+        _check("confidence", confidence, 0.0, 1e6, "(RSS margin in noise variances)", closed_lo=True)
+        if isinstance(pull_reserve, bool) or not isinstance(pull_reserve, int) or not 0 <= pull_reserve <= horizon:
+            raise ValueError(f"pull_reserve: must be an integer in [0, {horizon}] steps, got {pull_reserve!r}")
         if not 0 <= residual_scale <= 2:
             raise ValueError(f"residual_scale: must be in [0, 2], got {residual_scale!r}")
         if not max_step > 0 or not extraction_distance > 0:
@@ -98,6 +104,7 @@ class LineFitResidual(LocalFrameHistory):
         self.constraint_force = float(constraint_force)
         self.nuisance = tuple(n for n in NUISANCE if n in nuisance)
         self.force_threshold, self.force_ref = float(force_threshold), float(force_ref)
+        self.confidence, self.pull_reserve = float(confidence), int(pull_reserve)
         self.probe_min, self.probe_max = float(probe_min), float(probe_max)
         self.arc = np.radians(arc_deg)
         self.arc_step = np.radians(arc_step_deg)
@@ -179,40 +186,48 @@ class LineFitResidual(LocalFrameHistory):
         far = xp.abs(grid - grid[best][..., None]) >= np.radians(10.0)
         margin = xp.min(xp.where(far, rss, xp.inf), axis=-1) - take(rss)
         psi = xp.where(n >= 3, grid[best], 0.0 * psi)
-        r_probe, t_arc, t_pull = self._phase(e, reading, psi, t, sc, xp)
-        scal = [r_probe, t_arc, t_pull, reading, take(rss) / xp.maximum(n, 1.0), margin, take(k), take(b), n]
+        sigma2 = take(rss) / xp.maximum(n - self.n_reg - 1.0, 1.0) + (0.05 / self.force_ref) ** 2
+        ph = self._phase(e, reading, psi, t, sc, margin >= self.confidence * sigma2, xp)
+        ph.update(prev=reading, rss=take(rss) / xp.maximum(n, 1.0), margin=margin, k=take(k), b=take(b), n=n)
+        scal = [ph[name] for name in SCALARS]
         packed = xp.concatenate([sums, xp.stack(scal, axis=-1).astype(sums.dtype)], axis=-1)
         return pos, packed, psi, t
 
-    def arc_steps(self, r: Any, xp: Any = np) -> Any:
-        """Steps of the arc's first leg (0 to ``arc_deg``) at radius ``r``: increments of at most
-        ``arc_step_deg`` and of a chord within one step."""
+    def arc_increment(self, r: Any, xp: Any = np) -> Any:
+        """The arc's step in azimuth at radius ``r``: at most ``arc_step_deg``, and a chord within one step."""
         chord = 2.0 * xp.arcsin(xp.clip(0.95 * self.max_step / (2.0 * xp.maximum(r, 1e-6)), 0.0, 1.0))
-        return xp.ceil(self.arc / xp.minimum(self.arc_step, chord))
+        return xp.minimum(self.arc_step, chord)
 
-    def arc_angle(self, j: Any, r: Any, xp: Any = np) -> Any:
-        """The arc's azimuth ``j`` steps after it started: up to ``+arc``, then down to ``-arc``."""
-        n1 = self.arc_steps(r, xp)
-        up = self.arc * j / n1
-        return xp.where(j <= n1, up, self.arc - self.arc * (j - n1) / n1).clip(-self.arc, self.arc)
-
-    def _phase(self, e: Any, reading: Any, psi: Any, t: Any, sc: dict, xp: Any):
+    def _phase(self, e: Any, reading: Any, psi: Any, t: Any, sc: dict, confident: Any, xp: Any):
+        """Out until the force clears ``force_threshold`` (or ``probe_max``); then the arc, one
+        increment per step toward the side where the estimate is not yet bracketed by the visited
+        azimuths ``[lo, hi]``; once it is bracketed on both sides (or an edge is reached) the pull
+        if the fit is ``confident``, else the arc goes on about the estimate (turning ``2 bracket``
+        past it or at an edge), until ``pull_reserve`` steps before the horizon."""
         d = xp.sqrt(xp.sum(e * e, axis=-1))
         out = sc["r_probe"] <= 0
         start = out & ((reading >= self.force_threshold) | (d >= self.probe_max - 1e-6))
-        r_probe = xp.where(start, xp.clip(d, self.probe_min, self.probe_max), sc["r_probe"])
-        t_arc = xp.where(start, t, sc["t_arc"])
-        j = t - t_arc
-        n1 = self.arc_steps(r_probe, xp)
-        alpha = self.arc_angle(j, r_probe, xp)
-        hi = xp.where(j <= n1, alpha, self.arc)
-        lo = xp.where(j <= n1, 0.0, alpha)
-        bracketed = (((psi + self.bracket) <= hi + 1e-6) | (hi >= self.arc - 1e-6)) & \
-                    (((psi - self.bracket) >= lo - 1e-6) | (lo <= -self.arc + 1e-6))
-        sweeping = ~out & ~start & (sc["t_pull"] <= 0)
-        stop = sweeping & ((j >= 1) & bracketed | (j >= 3 * n1))
-        t_pull = xp.where(stop, t, sc["t_pull"])
-        return r_probe, t_arc, t_pull
+        r = xp.where(start, xp.clip(d, self.probe_min, self.probe_max), sc["r_probe"])
+        arcing = ~out & (sc["pull"] <= 0)
+        alpha = xp.where(start, 0.0, sc["alpha"])
+        lo = xp.where(start, 0.0, xp.where(arcing, xp.minimum(sc["lo"], alpha), sc["lo"]))
+        hi = xp.where(start, 0.0, xp.where(arcing, xp.maximum(sc["hi"], alpha), sc["hi"]))
+        m, edge = self.bracket, self.arc - 1e-6
+        need_up = (psi + m > hi + 1e-6) & (hi < edge)
+        need_down = (psi - m < lo - 1e-6) & (lo > -edge)
+        bracketed = ~need_up & ~need_down
+        late = t >= self.horizon - self.pull_reserve
+        stop = (start | arcing) & ((bracketed & confident) | late)
+        prev_dir = xp.where(start, 1.0, sc["dir"])
+        turn = ((prev_dir > 0) & ((alpha >= psi + 2 * m) | (alpha >= edge))) | \
+               ((prev_dir < 0) & ((alpha <= psi - 2 * m) | (alpha <= -edge)))
+        free = xp.where(turn, -prev_dir, prev_dir)  # bracketed, not confident: about the estimate
+        seek = xp.where(need_up & (~need_down | (psi >= alpha)), 1.0, -1.0)
+        direction = xp.where(bracketed, free, seek)
+        moving = (start | arcing) & ~stop
+        alpha = xp.where(moving, xp.clip(alpha + direction * self.arc_increment(r, xp), -self.arc, self.arc), alpha)
+        pull = xp.where(stop, 1.0, sc["pull"])
+        return dict(r_probe=r, alpha=alpha, lo=lo, hi=hi, dir=xp.where(moving, direction, prev_dir), pull=pull)
 
     # -- features and actions ------------------------------------------------------------
     def heading(self, pos: Any, force: Any, psi: Any, xp: Any = np) -> Any:
@@ -226,7 +241,7 @@ class LineFitResidual(LocalFrameHistory):
         here = rotate_z(pos[..., 0, :], -psi, xp) / self.scale
         d = xp.sqrt(xp.sum(pos[..., 0, :] ** 2, axis=-1)) / self.scale
         out = (sc["r_probe"] <= 0).astype(pos.dtype)
-        pull = (sc["t_pull"] > 0).astype(pos.dtype)
+        pull = sc["pull"]
         cols = [d, out, 1.0 - out - pull, pull, sc["r_probe"] / self.scale,
                 xp.clip(xp.log(xp.maximum(sc["k"], 1e-3)) / 5.0, -2.0, 2.0), xp.clip(sc["b"] / 5.0, -3.0, 3.0),
                 xp.log(sc["rss"] + 1e-4) / 10.0, xp.log(xp.maximum(sc["margin"], 0.0) + 1e-4) / 10.0,
@@ -239,16 +254,17 @@ class LineFitResidual(LocalFrameHistory):
         e = pos[..., 0, :]
         d = xp.sqrt(xp.sum(e * e, axis=-1))
         zero = xp.zeros_like(d)
-        out_t = xp.stack([xp.minimum(d + self.max_step, self.probe_max), zero, zero], axis=-1)
-        r = sc["r_probe"]
-        alpha = self.arc_angle(t - sc["t_arc"] + 1, r, xp)
+        grow = xp.clip(self.force_threshold / xp.maximum(sc["prev"], 1e-3), 1.0, 3.0)  # F ~ d: aim at the threshold
+        out_d = xp.minimum(xp.minimum(d + self.max_step, xp.maximum(d, self.probe_min) * grow), self.probe_max)
+        out_t = xp.stack([out_d, zero, zero], axis=-1)
+        r, alpha = sc["r_probe"], sc["alpha"]
         arc_t = xp.stack([r * xp.cos(alpha), r * xp.sin(alpha), zero], axis=-1)
         target = xp.where((r <= 0)[..., None], out_t, arc_t)
         delta = target - e
         step = delta / xp.maximum(xp.max(xp.abs(delta), axis=-1, keepdims=True), self.max_step)
         pull = line_pull_action(e, psi, t + 10**6, self.max_step, self.extraction_distance, ((1.0, 0.0, 0.0),),
                                 self.probe_min + 0.011, xp)
-        return xp.where((sc["t_pull"] > 0)[..., None], pull, step)
+        return xp.where((sc["pull"] > 0)[..., None], pull, step)
 
     def world(self, psi: Any, local_action: Any, xp: Any = np, pos: Any = None, t: Any = None,
               force: Any = None) -> Any:
