@@ -7,7 +7,7 @@ along one ray from G carry no direction information at all (``F = k' d`` on any 
 the information comes only from readings at different angles, and grows with ``k d``.
 
 **The estimate.** For a candidate direction ``phi`` the force model is linear in its
-unknowns: ``F_i = k slope_i(phi) + offset_i(phi) + b + g s_i + l F_{i-1}``, with ``slope``
+unknowns: ``F_i - offset_i(phi) = k' slope_i(phi) + b' + g s_i + l (F_{i-1} - offset_i(phi))``, with ``slope``
 and ``offset`` the model's (``d + |e x p|`` in front, ``2 d`` and the constraint constant
 ``a`` behind), ``b`` a constant (a sensor bias or Coulomb friction), ``s_i`` the length of
 the step's move (the robot's motion term) and ``F_{i-1}`` the previous reading (a
@@ -72,7 +72,7 @@ class LineFitResidual(LocalFrameHistory):
     def __init__(self, horizon: int = 50, scale: float = EXTRACTION_DISTANCE, clock: bool = True,
                  phi_range_deg: tuple[float, float] = (-90.0, 90.0), grid_deg: float = 1.0,
                  constraint_force: float = DEFAULT_CONSTRAINT_FORCE, nuisance: Any = NUISANCE,
-                 force_threshold: float = 6.0, probe_min: float = 0.005, probe_max: float = 0.2,
+                 force_threshold: float = 15.0, probe_min: float = 0.01, probe_max: float = 0.2,
                  arc_deg: float = 90.0, arc_step_deg: float = 15.0, bracket_deg: float = 20.0,
                  force_ref: float = 20.0, confidence: float = 9.0, pull_reserve: int = 11,
                  residual_scale: float = 0.5, max_step: float = 0.05,
@@ -137,10 +137,12 @@ class LineFitResidual(LocalFrameHistory):
         across = xp.sqrt(xp.maximum(d * d - along * along, 0.0))
         front = along >= 0
         slope = xp.where(front, d + across, 2.0 * d) / self.probe_max
-        y = (reading[..., None] - xp.where(front, 0.0, self.constraint_force)) / self.force_ref
+        offset = xp.where(front, 0.0, self.constraint_force)
+        y = (reading[..., None] - offset) / self.force_ref
         ones = xp.ones_like(slope)
+        # lag l: F_t - a_t = l (F_{t-1} - a_t) + (1 - l) k slope_t + (1 - l) b, exact in both zones
         cols = {"bias": ones, "motion": ones * (moved / self.max_step)[..., None],
-                "lag": ones * (prev / self.force_ref)[..., None]}
+                "lag": (prev[..., None] - offset) / self.force_ref}
         return xp.stack([slope] + [cols[n] for n in self.nuisance] + [y], axis=-1)
 
     def solve(self, sums: Any, xp: Any = np):
@@ -180,13 +182,13 @@ class LineFitResidual(LocalFrameHistory):
         n = sc["n"] + (reading > 0).astype(e.dtype)
         rss, k, b = self.solve(sums, xp)
         grid = xp.asarray(self.grid, dtype=e.dtype)
-        scale = xp.min(rss, axis=-1, keepdims=True) + 1e-6
-        best = xp.argmin(rss + 1e-3 * scale * grid ** 2, axis=-1)  # ties (no information) go to the door normal
+        floor = (0.05 / self.force_ref) ** 2  # RSS differences below (0.05 N)^2 are ties: they go to the door normal
+        best = xp.argmin(rss + floor * (grid / (np.pi / 2)) ** 2, axis=-1)
         take = lambda a: xp.take_along_axis(a, best[..., None], axis=-1)[..., 0]  # noqa: E731
         far = xp.abs(grid - grid[best][..., None]) >= np.radians(10.0)
         margin = xp.min(xp.where(far, rss, xp.inf), axis=-1) - take(rss)
         psi = xp.where(n >= 3, grid[best], 0.0 * psi)
-        sigma2 = take(rss) / xp.maximum(n - self.n_reg - 1.0, 1.0) + (0.05 / self.force_ref) ** 2
+        sigma2 = take(rss) / xp.maximum(n - self.n_reg - 1.0, 1.0) + floor
         ph = self._phase(e, reading, psi, t, sc, margin >= self.confidence * sigma2, xp)
         ph.update(prev=reading, rss=take(rss) / xp.maximum(n, 1.0), margin=margin, k=take(k), b=take(b), n=n)
         scal = [ph[name] for name in SCALARS]

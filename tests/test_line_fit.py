@@ -1,0 +1,111 @@
+"""The least-squares direction fit (``line_fit``) and the ``fit_line`` controller: the closed
+form (exact readings give the direction exactly, nuisances do not move it), numpy == JAX,
+the controller's success under noise, the residual features' shapes."""
+
+import numpy as np
+import pytest
+
+from flexdisassembly.baselines.controllers import make_controller
+from flexdisassembly.evaluation.evaluate import evaluate_policy
+from flexdisassembly.observation.features import make_features
+from flexdisassembly.observation.line_fit import LineFitResidual
+from flexdisassembly.physics.force import force_components
+from flexdisassembly.task import TaskConfig
+
+ARC = [(0.004, -0.003, 0.002)] + [(0.03 * np.cos(a), 0.03 * np.sin(a), 0.0) for a in np.radians(np.arange(0, 91, 15))] \
+    + [(0.03 * np.cos(a), 0.03 * np.sin(a), 0.0) for a in np.radians(np.arange(75, -91, -15))]
+
+
+def _readings(k, phi_deg, path, bias=0.0, motion=0.0):
+    """Observations ``(T, 5)`` of the model force along ``path`` plus a bias and a motion term."""
+    p = np.radians(phi_deg)
+    obs, last = [], np.asarray(path[0])
+    for i, e in enumerate(np.asarray(path, dtype=np.float64)):
+        f = force_components(e[0], e[1], e[2], np.cos(p), np.sin(p), 0.0, k, 5.0).total
+        moved = 0.0 if i == 0 else np.linalg.norm(e - last)
+        obs.append([*e, f + bias + motion * moved, np.linalg.norm(e)])
+        last = e
+    return np.asarray(obs)
+
+
+def _estimate(feats, obs):
+    feats.reset(obs[:1])
+    for o in obs[1:]:
+        feats.push(o[None])
+    return np.degrees(feats.psi[0])
+
+
+@pytest.mark.parametrize("k, phi", [(10.0, 0.0), (150.0, 75.0), (1500.0, -85.0), (300.0, -90.0), (600.0, 37.0)])
+def test_exact_readings_give_the_direction_exactly(k, phi):
+    assert _estimate(LineFitResidual(), _readings(k, phi, ARC)) == pytest.approx(phi, abs=1e-9)
+
+
+@pytest.mark.parametrize("bias, motion", [(3.0, 0.0), (-1.5, 0.0), (0.0, -40.0), (2.0, 60.0)])
+def test_bias_and_motion_do_not_move_the_estimate(bias, motion):
+    for k, phi in [(50.0, -60.0), (800.0, 45.0)]:
+        obs = _readings(k, phi, ARC, bias, motion)
+        assert _estimate(LineFitResidual(), obs) == pytest.approx(phi, abs=1e-9), (k, phi)
+    # without the nuisance regressors a bias does move it (the test can fail)
+    off = _estimate(LineFitResidual(nuisance=()), _readings(50.0, -60.0, ARC, 3.0))
+    assert abs(off + 60.0) >= 1.0
+
+
+def test_one_ray_carries_no_direction_information():
+    """Readings along the door normal fit every candidate alike: the tie goes to the normal."""
+    ray = [(0.01 * i, 0.0, 0.0) for i in range(1, 8)]
+    assert _estimate(LineFitResidual(), _readings(300.0, 50.0, ray)) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_numpy_and_jax_agree():
+    jax = pytest.importorskip("jax")
+    import jax.numpy as jnp
+
+    feats = LineFitResidual()
+    obs = _readings(300.0, 20.0, ARC, 1.0, -40.0)
+    state = feats.initial(jnp.asarray(obs[0], jnp.float32), jnp)
+    push = jax.jit(lambda s, o: feats.pushed(*s, o, jnp))
+    for o in obs[1:]:
+        state = push(state, jnp.asarray(o, jnp.float32))
+    assert _estimate(feats, obs) == pytest.approx(float(np.degrees(state[2])), abs=1.01)
+    x_np = feats.features()[0]
+    x_jax = np.asarray(feats.compute(*state, jnp))
+    np.testing.assert_allclose(x_jax[:8], x_np[:8], atol=1e-4)  # position, phase, probe radius
+    a_jax = np.asarray(feats.world(state[2], jnp.zeros(3), jnp, state[0], state[3], state[1]))
+    np.testing.assert_allclose(a_jax, feats.to_world(np.zeros((1, 3)))[0], atol=1e-4)
+
+
+def test_residual_features_shapes_and_zero_residual_is_the_base():
+    feats = make_features({"type": "line_fit", "residual_scale": 0.3})
+    obs = _readings(150.0, 30.0, ARC[:5])
+    x = feats.reset(np.repeat(obs[:1], 4, axis=0))
+    assert x.shape == (4, feats.dim) and x.dtype == np.float32
+    base = feats.base_action(feats.pos, feats.force, feats.psi, feats.t)
+    np.testing.assert_allclose(feats.to_world(np.zeros((4, 3))), base, atol=1e-6)
+    moved = feats.to_world(np.ones((4, 3)))
+    assert np.all(np.abs(moved) <= 1.0) and not np.allclose(moved, base)
+
+
+@pytest.mark.parametrize("element, task", [("k=50,phi=-60", {"force_noise_std": 0.5}),
+                                           ("k=300,phi=-90", {"force_bias_std": 1.0, "force_lag": 0.5}),
+                                           ("k=1500,phi=10", {"force_noise_std": 2.0})])
+def test_fit_line_extracts_under_the_gap(element, task):
+    cfg = TaskConfig(**task)
+    metrics, _ = evaluate_policy(make_controller("fit_line", cfg), element, 20, seed=0, config=cfg)
+    assert metrics["success_rate"] >= 0.9, metrics["success_rate"]
+
+
+def test_fit_line_clean_force_is_near_ideal():
+    cfg = TaskConfig()
+    for element in ("k=10,phi=0", "k=800,phi=45"):
+        metrics, _ = evaluate_policy(make_controller("fit_line", cfg), element, 10, seed=0, config=cfg)
+        assert metrics["success_rate"] == 1.0 and metrics["force_ratio_ideal"] < 1.2, (element, metrics)
+
+
+@pytest.mark.parametrize("kwargs, field", [({"force_threshold": -1.0}, "force_threshold"),
+                                           ({"nuisance": ("drift",)}, "nuisance"),
+                                           ({"probe_max": 0.001}, "probe_max"),
+                                           ({"phi_range_deg": (-120.0, 90.0)}, "phi_range_deg"),
+                                           ({"pull_reserve": 99}, "pull_reserve")])
+def test_bad_settings_are_refused_by_name(kwargs, field):
+    with pytest.raises(ValueError, match=f"^{field}:"):
+        LineFitResidual(**kwargs)
