@@ -409,16 +409,19 @@ class FeatureWrapper(gym.Wrapper):
         return self.features.push(obs[None])[0], reward, term, trunc, info
 
 
+#: Feature classes of other modules of this package, by type name (``line_fit`` registers itself: it builds
+#: on this module, so this module cannot import it; the package's ``__init__`` imports it).
+EXTRA_CLASSES: dict[str, type] = {}
+
+
 def make_features(spec: dict[str, Any] | None, horizon: int = 50) -> LocalFrameHistory | None:
     """The feature extractor named by an agent config's ``features`` entry (None: paper)."""
     if not spec or spec.get("type", "paper") == "paper":
         return None
     spec = dict(spec)
     kind = spec.pop("type")
-    from flexdisassembly.observation.line_fit import LineFitResidual  # lazy: line_fit imports this module
-
     classes = {"local_history": LocalFrameHistory, "local_delta": LocalFrameDeltas, "local_estimate": LocalFrameEstimate,
-               "local_residual": LocalFrameResidual, "line_fit": LineFitResidual}
+               "local_residual": LocalFrameResidual, **EXTRA_CLASSES}
     if kind not in classes:
         raise ValueError(f"features: unknown type {kind!r}; allowed: {', '.join(FEATURES)}")
     return classes[kind](horizon=horizon, **spec)

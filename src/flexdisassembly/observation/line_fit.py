@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from flexdisassembly.observation.features import LocalFrameHistory, line_pull_action, rotate_z
+from flexdisassembly.observation.features import EXTRA_CLASSES, LocalFrameHistory, line_pull_action, rotate_z
 from flexdisassembly.physics.force import DEFAULT_CONSTRAINT_FORCE
 from flexdisassembly.rewards import EXTRACTION_DISTANCE
 
@@ -282,3 +282,6 @@ def _check(name: str, value: float, lo: float, hi: float, unit: str, closed_lo: 
     if not ok:
         lb, rb = "[" if closed_lo else "(", "]" if closed_hi else ")"
         raise ValueError(f"{name}: must be in {lb}{lo:g}, {hi:g}{rb} {unit}, got {value!r}")
+
+
+EXTRA_CLASSES["line_fit"] = LineFitResidual
