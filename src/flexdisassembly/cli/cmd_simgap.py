@@ -12,7 +12,7 @@ from flexdisassembly.extras import require
 from flexdisassembly.figures.simgap import plot_suite
 from flexdisassembly.io import atomic_write_json, atomic_write_text
 
-DEFAULT_CONTROLLERS = ("force_feedback", "estimate_line", "pretrained:universal")
+DEFAULT_CONTROLLERS = ("fit_line", "force_feedback", "estimate_line", "pretrained:universal")
 
 
 def register(sub) -> None:
