@@ -109,3 +109,16 @@ def test_fit_line_clean_force_is_near_ideal():
 def test_bad_settings_are_refused_by_name(kwargs, field):
     with pytest.raises(ValueError, match=f"^{field}:"):
         LineFitResidual(**kwargs)
+
+
+def test_a_residual_holding_back_does_not_stall_the_probe():
+    """A residual that keeps the gripper short of probe_max still gets the arc by out_steps."""
+    from flexdisassembly.envs import FlexibleExtractionEnv
+    from flexdisassembly.observation.features import FeatureWrapper
+
+    feats = LineFitResidual(residual_scale=0.1, out_steps=10)
+    env = FeatureWrapper(FlexibleExtractionEnv("S"), feats)
+    env.reset(seed=0, options={"k": 10.0, "phi_deg": 0.0, "offset": np.zeros(3)})
+    for _ in range(11):
+        env.step(np.array([-1.0, 0.0, 0.0], np.float32))  # 5 mm inward on every step
+    assert feats.scalars(feats.force)["r_probe"][0] > 0

@@ -66,7 +66,8 @@ class LineFitResidual(LocalFrameHistory):
     ``nuisance`` (subset of :data:`NUISANCE`), ``force_threshold`` (N), ``probe_min`` and
     ``probe_max`` (m), ``arc_deg``, ``arc_step_deg``, ``bracket_deg`` (deg), ``force_ref`` (N),
     ``confidence`` (the RSS margin, in noise variances, of the best candidate over any 10 deg
-    away that ends the arc), ``pull_reserve`` (steps kept for the pull), ``residual_scale``, and the task's ``max_step`` and ``extraction_distance`` (m).
+    away that ends the arc), ``pull_reserve`` (steps kept for the pull), ``out_steps`` (the
+    arc starts at this step at the latest), ``residual_scale``, and the task's ``max_step`` and ``extraction_distance`` (m).
     """
 
     def __init__(self, horizon: int = 50, scale: float = EXTRACTION_DISTANCE, clock: bool = True,
@@ -74,7 +75,7 @@ class LineFitResidual(LocalFrameHistory):
                  constraint_force: float = DEFAULT_CONSTRAINT_FORCE, nuisance: Any = NUISANCE,
                  force_threshold: float = 15.0, probe_min: float = 0.01, probe_max: float = 0.2,
                  arc_deg: float = 90.0, arc_step_deg: float = 15.0, bracket_deg: float = 20.0,
-                 force_ref: float = 20.0, confidence: float = 9.0, pull_reserve: int = 11,
+                 force_ref: float = 20.0, confidence: float = 9.0, pull_reserve: int = 11, out_steps: int = 12,
                  residual_scale: float = 0.5, max_step: float = 0.05,
                  extraction_distance: float = EXTRACTION_DISTANCE):
         super().__init__(2, 0.02, horizon, scale, clock, False)
@@ -96,6 +97,8 @@ class LineFitResidual(LocalFrameHistory):
         _check("confidence", confidence, 0.0, 1e6, "(RSS margin in noise variances)", closed_lo=True)
         if isinstance(pull_reserve, bool) or not isinstance(pull_reserve, int) or not 0 <= pull_reserve <= horizon:
             raise ValueError(f"pull_reserve: must be an integer in [0, {horizon}] steps, got {pull_reserve!r}")
+        if isinstance(out_steps, bool) or not isinstance(out_steps, int) or not 1 <= out_steps <= horizon:
+            raise ValueError(f"out_steps: must be an integer in [1, {horizon}] steps, got {out_steps!r}")
         if not 0 <= residual_scale <= 2:
             raise ValueError(f"residual_scale: must be in [0, 2], got {residual_scale!r}")
         if not max_step > 0 or not extraction_distance > 0:
@@ -104,7 +107,7 @@ class LineFitResidual(LocalFrameHistory):
         self.constraint_force = float(constraint_force)
         self.nuisance = tuple(n for n in NUISANCE if n in nuisance)
         self.force_threshold, self.force_ref = float(force_threshold), float(force_ref)
-        self.confidence, self.pull_reserve = float(confidence), int(pull_reserve)
+        self.confidence, self.pull_reserve, self.out_steps = float(confidence), int(pull_reserve), int(out_steps)
         self.probe_min, self.probe_max = float(probe_min), float(probe_max)
         self.arc = np.radians(arc_deg)
         self.arc_step = np.radians(arc_step_deg)
@@ -208,7 +211,8 @@ class LineFitResidual(LocalFrameHistory):
         past it or at an edge), until ``pull_reserve`` steps before the horizon."""
         d = xp.sqrt(xp.sum(e * e, axis=-1))
         out = sc["r_probe"] <= 0
-        start = out & ((reading >= self.force_threshold) | (d >= self.probe_max - 1e-6))
+        # the step cap: a residual that holds the gripper short of probe_max must not stall the probe
+        start = out & ((reading >= self.force_threshold) | (d >= self.probe_max - 1e-6) | (t >= self.out_steps))
         r = xp.where(start, xp.clip(d, self.probe_min, self.probe_max), sc["r_probe"])
         arcing = ~out & (sc["pull"] <= 0)
         alpha = xp.where(start, 0.0, sc["alpha"])
