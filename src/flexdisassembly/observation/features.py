@@ -51,7 +51,8 @@ import numpy as np
 from flexdisassembly.physics.force import DEFAULT_CONSTRAINT_FORCE
 from flexdisassembly.rewards import EXTRACTION_DISTANCE
 
-FEATURES = ("paper", "local_history", "local_delta", "local_estimate", "local_residual", "line_fit")
+#: The designs of this module (each exports to ONNX); ``line_fit`` (:data:`EXTRA_CLASSES`) does not export yet.
+FEATURES = ("paper", "local_history", "local_delta", "local_estimate", "local_residual")
 
 #: Default probe of :func:`line_pull_action`: three small moves at 1.5 cm from G (door normal, 20 deg to
 #: the side, 45 deg up), readings that fix both the direction and the stiffness for any admitted element.
@@ -423,5 +424,5 @@ def make_features(spec: dict[str, Any] | None, horizon: int = 50) -> LocalFrameH
     classes = {"local_history": LocalFrameHistory, "local_delta": LocalFrameDeltas, "local_estimate": LocalFrameEstimate,
                "local_residual": LocalFrameResidual, **EXTRA_CLASSES}
     if kind not in classes:
-        raise ValueError(f"features: unknown type {kind!r}; allowed: {', '.join(FEATURES)}")
+        raise ValueError(f"features: unknown type {kind!r}; allowed: {', '.join(FEATURES + tuple(EXTRA_CLASSES))}")
     return classes[kind](horizon=horizon, **spec)
