@@ -122,3 +122,28 @@ def test_a_residual_holding_back_does_not_stall_the_probe():
     for _ in range(11):
         env.step(np.array([-1.0, 0.0, 0.0], np.float32))  # 5 mm inward on every step
     assert feats.scalars(feats.force)["r_probe"][0] > 0
+
+
+def test_jax_feature_env_matches_the_numpy_wrapper():
+    """The line_fit features inside the jitted FeatureEnv step equal the numpy wrapper's on one trajectory."""
+    jax = pytest.importorskip("jax")
+    import jax.numpy as jnp
+
+    from flexdisassembly.agents.jax_backend.feature_env import FeatureEnv, FeatureEnvState
+    from flexdisassembly.envs import FlexibleExtractionEnv
+    from flexdisassembly.envs.jax_env import JaxExtractionEnv
+    from flexdisassembly.observation.features import FeatureWrapper
+
+    spec = {"type": "line_fit", "residual_scale": 0.1}
+    offset = np.array([0.004, -0.003, 0.002])
+    wrapped = FeatureWrapper(FlexibleExtractionEnv("S"), make_features(spec))
+    wrapped.reset(seed=0, options={"k": 300.0, "phi_deg": -40.0, "offset": offset})
+    fenv = FeatureEnv(JaxExtractionEnv("S"), make_features(spec))
+    obs, es = fenv.env.reset_to(300.0, -40.0, offset)
+    state = FeatureEnvState(es, fenv._start(obs))
+    step = jax.jit(fenv.step_autoreset)
+    for t in range(20):
+        x_np, *_ = wrapped.step(np.zeros(3, np.float32))
+        x_jax, state, *_ = step(jax.random.PRNGKey(t), state, jnp.zeros(3))
+        np.testing.assert_allclose(np.asarray(x_jax)[:8], x_np[:8], atol=2e-3, err_msg=f"step {t + 1}")
+    assert abs(np.degrees(float(state.feat.psi)) + 40.0) <= 1.01 and abs(np.degrees(wrapped.features.psi[0]) + 40.0) <= 1e-6
