@@ -146,4 +146,5 @@ def test_jax_feature_env_matches_the_numpy_wrapper():
         x_np, *_ = wrapped.step(np.zeros(3, np.float32))
         x_jax, state, *_ = step(jax.random.PRNGKey(t), state, jnp.zeros(3))
         np.testing.assert_allclose(np.asarray(x_jax)[:8], x_np[:8], atol=2e-3, err_msg=f"step {t + 1}")
-    assert abs(np.degrees(float(state.feat.psi)) + 40.0) <= 1.01 and abs(np.degrees(wrapped.features.psi[0]) + 40.0) <= 1e-6
+    assert abs(np.degrees(float(state.feat.psi)) + 40.0) <= 1.01
+    assert abs(np.degrees(wrapped.features.psi[0]) + 40.0) <= 1e-6

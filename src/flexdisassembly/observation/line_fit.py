@@ -49,8 +49,9 @@ from flexdisassembly.rewards import EXTRACTION_DISTANCE
 
 NUISANCE = ("bias", "motion", "lag")
 #: Scalars packed after the sums: probe radius (0 while going out), the arc's next azimuth,
-#: the visited azimuths' range, the arc's direction (+-1), 1 once pulling, the newest reading, best RSS per used reading,
-#: RSS margin to the best candidate 10 deg away, fitted k, fitted b, readings used.
+#: the visited azimuths' range, the arc's direction (+-1), 1 once pulling, the newest reading,
+#: best RSS per used reading, RSS margin to the best candidate 10 deg away, fitted k, fitted b,
+#: readings used.
 SCALARS = ("r_probe", "alpha", "lo", "hi", "dir", "pull", "prev", "rss", "margin", "k", "b", "n")
 _IX = {name: i for i, name in enumerate(SCALARS)}
 #: Ridge (in units of one reading's weight) per nuisance regressor, on the scaled regressors.
@@ -67,7 +68,8 @@ class LineFitResidual(LocalFrameHistory):
     ``probe_max`` (m), ``arc_deg``, ``arc_step_deg``, ``bracket_deg`` (deg), ``force_ref`` (N),
     ``confidence`` (the RSS margin, in noise variances, of the best candidate over any 10 deg
     away that ends the arc), ``pull_reserve`` (steps kept for the pull), ``out_steps`` (the
-    arc starts at this step at the latest), ``residual_scale``, and the task's ``max_step`` and ``extraction_distance`` (m).
+    arc starts at this step at the latest), ``residual_scale``, and the task's ``max_step`` and
+    ``extraction_distance`` (m).
     """
 
     def __init__(self, horizon: int = 50, scale: float = EXTRACTION_DISTANCE, clock: bool = True,
