@@ -105,7 +105,9 @@ def test_fit_line_clean_force_is_near_ideal():
                                            ({"nuisance": ("drift",)}, "nuisance"),
                                            ({"probe_max": 0.001}, "probe_max"),
                                            ({"phi_range_deg": (-120.0, 90.0)}, "phi_range_deg"),
-                                           ({"pull_reserve": 99}, "pull_reserve")])
+                                           ({"pull_reserve": 99}, "pull_reserve"),
+                                           ({"force_threshold_clean": 20.0}, "force_threshold_clean"),
+                                           ({"noise_sigmas": -1.0}, "noise_sigmas")])
 def test_bad_settings_are_refused_by_name(kwargs, field):
     with pytest.raises(ValueError, match=f"^{field}:"):
         LineFitResidual(**kwargs)
@@ -148,3 +150,42 @@ def test_jax_feature_env_matches_the_numpy_wrapper():
         np.testing.assert_allclose(np.asarray(x_jax)[:8], x_np[:8], atol=2e-3, err_msg=f"step {t + 1}")
     assert abs(np.degrees(float(state.feat.psi)) + 40.0) <= 1.01
     assert abs(np.degrees(wrapped.features.psi[0]) + 40.0) <= 1e-6
+
+
+def test_noise_sigma_is_the_weighted_residual_closed_form():
+    """On one ray ``F = k' d``: the sigma estimate is sqrt(sum w r^2 / sum w * n / (n - 1) + 0.05^2)
+    of the weighted least-squares line through the origin, computed here from scratch."""
+    feats = LineFitResidual(nuisance=())
+    rng = np.random.default_rng(3)
+    d = 0.01 * np.arange(1, 13)
+    y = 120.0 * d + rng.normal(0.0, 1.5, d.size) + 2.0
+    obs = np.array([[di, 0.0, 0.0, yi, di] for di, yi in zip(d, y)])
+    _estimate(feats, obs)
+    w = 1.0 / (1.0 + (y / feats.force_ref) ** 2)
+    slope = np.sum(w * d * y) / np.sum(w * d * d)
+    expect = np.sqrt(np.sum(w * (y - slope * d) ** 2) / np.sum(w) * d.size / (d.size - 1) + 0.05 ** 2)
+    assert feats.scalars(feats.force)["sigma"][0] == pytest.approx(expect, rel=1e-4)
+
+
+def test_noise_sigma_tracks_the_sensor_noise_and_sets_the_probe():
+    for sigma in (0.5, 2.0):
+        cfg = TaskConfig(force_noise_std=sigma)
+        ctrl = make_controller("fit_line", cfg)
+        evaluate_policy(ctrl, "k=300,phi=-90", 1, seed=0, config=cfg)
+        assert ctrl.features.scalars(ctrl.features.force)["sigma"][0] == pytest.approx(sigma, rel=0.35)
+    feats = LineFitResidual()
+    thr, r_min, bracket = feats.probe_targets(np.array([0.0, 0.1, 1.0, 2.0, 5.0]))
+    np.testing.assert_allclose(thr, [15.0, 6.0, 7.5, 15.0, 15.0])  # 0: the noise not yet known
+    np.testing.assert_allclose(r_min, [0.01, 0.005, 0.005 + 0.005 * 1.5 / 9.0, 0.01, 0.01])
+    np.testing.assert_allclose(np.degrees(bracket), [20.0, 10.0, 10.0 + 10.0 * 1.5 / 9.0, 20.0, 20.0])
+
+
+def test_a_clean_sensor_probes_closer_than_a_noisy_one():
+    """The quiet test and the noise estimate: the arc's radius on a clean sensor is smaller."""
+    radius = {}
+    for sigma in (0.0, 2.0):
+        cfg = TaskConfig(force_noise_std=sigma)
+        ctrl = make_controller("fit_line", cfg)
+        evaluate_policy(ctrl, "k=150,phi=75", 4, seed=0, config=cfg)
+        radius[sigma] = ctrl.features.scalars(ctrl.features.force)["r_probe"]
+    assert np.all(radius[0.0] <= 0.03) and np.mean(radius[2.0]) > 2 * np.mean(radius[0.0]), radius

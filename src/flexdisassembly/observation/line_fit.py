@@ -51,11 +51,14 @@ NUISANCE = ("bias", "motion", "lag")
 #: Scalars packed after the sums: probe radius (0 while going out), the arc's next azimuth,
 #: the visited azimuths' range, the arc's direction (+-1), 1 once pulling, the newest reading,
 #: best RSS per used reading, RSS margin to the best candidate 10 deg away, fitted k, fitted b,
-#: readings used.
-SCALARS = ("r_probe", "alpha", "lo", "hi", "dir", "pull", "prev", "rss", "margin", "k", "b", "n")
+#: readings used, their summed weight, the noise sigma estimate (N; 0 while unknown), the quiet
+#: test's state (0 not yet, 1 holding for it, 2 done).
+SCALARS = ("r_probe", "alpha", "lo", "hi", "dir", "pull", "prev", "rss", "margin", "k", "b", "n", "wsum", "sigma", "held")
 _IX = {name: i for i, name in enumerate(SCALARS)}
 #: Ridge (in units of one reading's weight) per nuisance regressor, on the scaled regressors.
 _RIDGE = {"bias": 0.05, "motion": 0.05, "lag": 1.0}
+#: Two readings at one place that differ by at most this much (N) show a clean sensor.
+QUIET = 0.25
 
 
 class LineFitResidual(LocalFrameHistory):
@@ -76,6 +79,8 @@ class LineFitResidual(LocalFrameHistory):
                  phi_range_deg: tuple[float, float] = (-90.0, 90.0), grid_deg: float = 1.0,
                  constraint_force: float = DEFAULT_CONSTRAINT_FORCE, nuisance: Any = NUISANCE,
                  force_threshold: float = 15.0, probe_min: float = 0.01, probe_max: float = 0.2,
+                 force_threshold_clean: float = 6.0, probe_min_clean: float = 0.005, noise_sigmas: float = 7.5,
+                 bracket_clean_deg: float = 10.0,
                  arc_deg: float = 90.0, arc_step_deg: float = 15.0, bracket_deg: float = 20.0,
                  force_ref: float = 20.0, confidence: float = 9.0, pull_reserve: int = 11, out_steps: int = 12,
                  residual_scale: float = 0.5, max_step: float = 0.05,
@@ -92,6 +97,10 @@ class LineFitResidual(LocalFrameHistory):
         _check("force_threshold", force_threshold, 0.0, 1e3, "N")
         _check("probe_min", probe_min, 0.0, extraction_distance, "m")
         _check("probe_max", probe_max, probe_min, extraction_distance, "m", closed_lo=True)
+        _check("force_threshold_clean", force_threshold_clean, 0.0, force_threshold, "N", closed_hi=True)
+        _check("probe_min_clean", probe_min_clean, 0.0, probe_max, "m", closed_hi=True)
+        _check("noise_sigmas", noise_sigmas, 0.0, 1e3, "(noise sigmas)", closed_lo=True)
+        _check("bracket_clean_deg", bracket_clean_deg, 0.0, bracket_deg, "deg", closed_lo=True, closed_hi=True)
         _check("arc_deg", arc_deg, 0.0, 90.0, "deg", closed_hi=True)
         _check("arc_step_deg", arc_step_deg, 0.0, 90.0, "deg", closed_hi=True)
         _check("bracket_deg", bracket_deg, 0.0, 180.0, "deg", closed_hi=True)
@@ -111,9 +120,12 @@ class LineFitResidual(LocalFrameHistory):
         self.force_threshold, self.force_ref = float(force_threshold), float(force_ref)
         self.confidence, self.pull_reserve, self.out_steps = float(confidence), int(pull_reserve), int(out_steps)
         self.probe_min, self.probe_max = float(probe_min), float(probe_max)
+        self.force_threshold_clean, self.probe_min_clean = float(force_threshold_clean), float(probe_min_clean)
+        self.noise_sigmas = float(noise_sigmas)
         self.arc = np.radians(arc_deg)
         self.arc_step = np.radians(arc_step_deg)
         self.bracket = np.radians(bracket_deg)
+        self.bracket_clean = np.radians(bracket_clean_deg)
         self.residual_scale = float(residual_scale)
         self.max_step = float(max_step)
         self.extraction_distance = float(extraction_distance)
@@ -185,6 +197,7 @@ class LineFitResidual(LocalFrameHistory):
         outer = z[..., :, None] * z[..., None, :] * w[..., None, None, None]
         sums = packed[..., :self.n_sums] + outer.reshape(outer.shape[:-3] + (self.n_sums,))
         n = sc["n"] + (reading > 0).astype(e.dtype)
+        wsum = sc["wsum"] + w
         rss, k, b = self.solve(sums, xp)
         grid = xp.asarray(self.grid, dtype=e.dtype)
         floor = (0.05 / self.force_ref) ** 2  # RSS differences below (0.05 N)^2 are ties: they go to the door normal
@@ -194,38 +207,76 @@ class LineFitResidual(LocalFrameHistory):
         margin = xp.min(xp.where(far, rss, xp.inf), axis=-1) - take(rss)
         psi = xp.where(n >= 3, grid[best], 0.0 * psi)
         sigma2 = take(rss) / xp.maximum(n - self.n_reg - 1.0, 1.0) + floor
-        ph = self._phase(e, reading, psi, t, sc, margin >= self.confidence * sigma2, xp)
-        ph.update(prev=reading, rss=take(rss) / xp.maximum(n, 1.0), margin=margin, k=take(k), b=take(b), n=n)
+        sigma = self.noise_sigma(take(rss), wsum, n, xp)
+        k_fit = xp.where(n >= self.n_reg + 3, take(k), 0.0 * n)  # a k from a handful of readings does not widen the arc
+        ph = self._phase(e, reading, psi, t, sc, margin >= self.confidence * sigma2, sigma, k_fit, xp)
+        ph.update(prev=reading, rss=take(rss) / xp.maximum(n, 1.0), margin=margin, k=take(k), b=take(b), n=n,
+                  wsum=wsum, sigma=sigma)
         scal = [ph[name] for name in SCALARS]
         packed = xp.concatenate([sums, xp.stack(scal, axis=-1).astype(sums.dtype)], axis=-1)
         return pos, packed, psi, t
+
+    def noise_sigma(self, rss: Any, wsum: Any, n: Any, xp: Any = np) -> Any:
+        """The sensor noise the readings show (N): ``force_ref sqrt(RSS / sum w * n / (n - p))``,
+        the best candidate's weighted mean squared residual (each reading's residual has the
+        noise's variance whatever its weight) over the ``n - p`` degrees of freedom of ``n``
+        readings and ``p`` regressors; 0 (unknown) until there is at least one. A clean sensor
+        reads the ``(0.05 N)^2`` floor's sigma at most, never exactly 0."""
+        dof = n - self.n_reg
+        ms = xp.maximum(rss, 0.0) / xp.maximum(wsum, 1e-9) * n / xp.maximum(dof, 1.0)
+        return xp.where(dof >= 1.0, self.force_ref * xp.sqrt(ms + (0.05 / self.force_ref) ** 2), 0.0 * rss)
+
+    def probe_targets(self, sigma: Any, xp: Any = np):
+        """The probe's force threshold (N) and least radius (m) for a noise ``sigma`` (N):
+        ``noise_sigmas`` sigmas, between the clean sensor's ``force_threshold_clean`` and
+        ``force_threshold`` (this one while the noise is unknown, ``sigma = 0``); the radius moves
+        between ``probe_min_clean`` and ``probe_min`` alike, and so does the arc's bracket margin (rad)."""
+        lo, hi = self.force_threshold_clean, self.force_threshold
+        thr = xp.where(sigma > 0, xp.clip(self.noise_sigmas * sigma, lo, hi), hi)
+        u = (thr - lo) / (hi - lo) if hi > lo else 1.0 + 0.0 * thr
+        bracket = self.bracket_clean + u * (self.bracket - self.bracket_clean)
+        return thr, self.probe_min_clean + u * (self.probe_min - self.probe_min_clean), bracket
 
     def arc_increment(self, r: Any, xp: Any = np) -> Any:
         """The arc's step in azimuth at radius ``r``: at most ``arc_step_deg``, and a chord within one step."""
         chord = 2.0 * xp.arcsin(xp.clip(0.95 * self.max_step / (2.0 * xp.maximum(r, 1e-6)), 0.0, 1.0))
         return xp.minimum(self.arc_step, chord)
 
-    def _phase(self, e: Any, reading: Any, psi: Any, t: Any, sc: dict, confident: Any, xp: Any):
-        """Out until the force clears ``force_threshold`` (or ``probe_max``); then the arc, one
+    def _phase(self, e: Any, reading: Any, psi: Any, t: Any, sc: dict, confident: Any, sigma: Any, k: Any, xp: Any):
+        """Out until the force clears the threshold for the noise ``sigma`` (or ``probe_max``;
+        :meth:`probe_targets`); then the arc, widened while the noise shows (to the radius where
+        the fitted ``k`` gives the threshold), one
         increment per step toward the side where the estimate is not yet bracketed by the visited
         azimuths ``[lo, hi]``; once it is bracketed on both sides (or an edge is reached) the pull
         if the fit is ``confident``, else the arc goes on about the estimate (turning ``2 bracket``
-        past it or at an edge), until ``pull_reserve`` steps before the horizon."""
+        past it or at an edge), until ``pull_reserve`` steps before the horizon; the pull waits
+        for the widened radius."""
         d = xp.sqrt(xp.sum(e * e, axis=-1))
         out = sc["r_probe"] <= 0
+        thr, r_min, m = self.probe_targets(sigma, xp)
+        both = xp.minimum(reading, sc["prev"])  # two readings in a row: one noise spike does not start the arc
+        # the quiet test: the first reading over the clean threshold, held for one step; two alike show a clean sensor
+        quiet = out & (sc["held"] == 1) & (both >= self.force_threshold_clean) & (xp.abs(reading - sc["prev"]) <= QUIET)
+        r_min = xp.where(quiet, self.probe_min_clean, r_min)
+        # (not on the first reading: the one at reset is not the sensor's at rest there)
+        held = xp.where(out & (sc["held"] == 0) & (reading >= self.force_threshold_clean) & (t >= 1), 1.0,
+                        xp.where(sc["held"] == 1, 2.0, sc["held"]))
         # the step cap: a residual that holds the gripper short of probe_max must not stall the probe
-        start = out & ((reading >= self.force_threshold) | (d >= self.probe_max - 1e-6) | (t >= self.out_steps))
-        r = xp.where(start, xp.clip(d, self.probe_min, self.probe_max), sc["r_probe"])
+        start = out & (quiet | (both >= thr) | (d >= self.probe_max - 1e-6) | (t >= self.out_steps))
+        r = xp.where(start, xp.clip(d, r_min, self.probe_max), sc["r_probe"])
         arcing = ~out & (sc["pull"] <= 0)
+        need = xp.clip(thr / xp.maximum(k * (1.0 + xp.abs(xp.sin(psi))), 1e-3), r_min, self.probe_max)
+        r = xp.where(arcing & (k > 0), xp.maximum(r, need), r)
+        reached = xp.abs(d - r) <= 0.1 * r
         alpha = xp.where(start, 0.0, sc["alpha"])
         lo = xp.where(start, 0.0, xp.where(arcing, xp.minimum(sc["lo"], alpha), sc["lo"]))
         hi = xp.where(start, 0.0, xp.where(arcing, xp.maximum(sc["hi"], alpha), sc["hi"]))
-        m, edge = self.bracket, self.arc - 1e-6
+        edge = self.arc - 1e-6
         need_up = (psi + m > hi + 1e-6) & (hi < edge)
         need_down = (psi - m < lo - 1e-6) & (lo > -edge)
         bracketed = ~need_up & ~need_down
         late = t >= self.horizon - self.pull_reserve
-        stop = (start | arcing) & ((bracketed & confident) | late)
+        stop = (start | arcing) & ((bracketed & confident & reached) | late)
         prev_dir = xp.where(start, 1.0, sc["dir"])
         turn = ((prev_dir > 0) & ((alpha >= psi + 2 * m) | (alpha >= edge))) | \
                ((prev_dir < 0) & ((alpha <= psi - 2 * m) | (alpha <= -edge)))
@@ -235,7 +286,8 @@ class LineFitResidual(LocalFrameHistory):
         moving = (start | arcing) & ~stop
         alpha = xp.where(moving, xp.clip(alpha + direction * self.arc_increment(r, xp), -self.arc, self.arc), alpha)
         pull = xp.where(stop, 1.0, sc["pull"])
-        return dict(r_probe=r, alpha=alpha, lo=lo, hi=hi, dir=xp.where(moving, direction, prev_dir), pull=pull)
+        return dict(r_probe=r, alpha=alpha, lo=lo, hi=hi, dir=xp.where(moving, direction, prev_dir), pull=pull,
+                    held=held)
 
     # -- features and actions ------------------------------------------------------------
     def heading(self, pos: Any, force: Any, psi: Any, xp: Any = np) -> Any:
@@ -262,8 +314,10 @@ class LineFitResidual(LocalFrameHistory):
         e = pos[..., 0, :]
         d = xp.sqrt(xp.sum(e * e, axis=-1))
         zero = xp.zeros_like(d)
-        grow = xp.clip(self.force_threshold / xp.maximum(sc["prev"], 1e-3), 1.0, 3.0)  # F ~ d: aim at the threshold
-        out_d = xp.minimum(xp.minimum(d + self.max_step, xp.maximum(d, self.probe_min) * grow), self.probe_max)
+        thr, r_min, _ = self.probe_targets(sc["sigma"], xp)
+        grow = xp.clip(thr / xp.maximum(sc["prev"], 1e-3), 1.0, 3.0)  # F ~ d: aim at the threshold
+        out_d = xp.minimum(xp.minimum(d + self.max_step, xp.maximum(d, r_min) * grow), self.probe_max)
+        out_d = xp.where(sc["held"] == 1, d, out_d)  # hold for the quiet test
         out_t = xp.stack([out_d, zero, zero], axis=-1)
         r, alpha = sc["r_probe"], sc["alpha"]
         arc_t = xp.stack([r * xp.cos(alpha), r * xp.sin(alpha), zero], axis=-1)
