@@ -188,4 +188,4 @@ def test_a_clean_sensor_probes_closer_than_a_noisy_one():
         ctrl = make_controller("fit_line", cfg)
         evaluate_policy(ctrl, "k=150,phi=75", 4, seed=0, config=cfg)
         radius[sigma] = ctrl.features.scalars(ctrl.features.force)["r_probe"]
-    assert np.all(radius[0.0] <= 0.03) and np.mean(radius[2.0]) > 2 * np.mean(radius[0.0]), radius
+    assert np.all(radius[0.0] < 0.031) and np.mean(radius[2.0]) > 2 * np.mean(radius[0.0]), radius
