@@ -189,3 +189,12 @@ def test_a_clean_sensor_probes_closer_than_a_noisy_one():
         evaluate_policy(ctrl, "k=150,phi=75", 4, seed=0, config=cfg)
         radius[sigma] = ctrl.features.scalars(ctrl.features.force)["r_probe"]
     assert np.all(radius[0.0] < 0.031) and np.mean(radius[2.0]) > 2 * np.mean(radius[0.0]), radius
+
+
+def test_onnx_export_refuses_line_fit_by_name():
+    """The tracer's array module has no linalg (``flexdis export RUN`` prints this one line)."""
+    from types import SimpleNamespace
+
+    feats = LineFitResidual()
+    with pytest.raises(ValueError, match="^features: line_fit does not export to ONNX"):
+        feats.initial(np.zeros(5), SimpleNamespace(repeat=np.repeat))

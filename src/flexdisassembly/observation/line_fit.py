@@ -177,6 +177,7 @@ class LineFitResidual(LocalFrameHistory):
 
     # -- buffers -------------------------------------------------------------------------
     def initial(self, obs: Any, xp: Any = np):
+        _traceable(xp)
         pos = xp.repeat(obs[..., None, :3], 2, axis=-2)
         shape = obs.shape[:-1]
         packed = xp.zeros(shape + (self.n_sums + len(SCALARS),), dtype=obs.dtype)
@@ -184,6 +185,7 @@ class LineFitResidual(LocalFrameHistory):
         return self._update(pos, packed, zero, zero, obs[..., 3], xp)
 
     def pushed(self, pos: Any, force: Any, psi: Any, t: Any, obs: Any, xp: Any = np):
+        _traceable(xp)
         pos = xp.concatenate([obs[..., None, :3], pos[..., :1, :]], axis=-2)
         return self._update(pos, force, psi, t + 1, obs[..., 3], xp)
 
@@ -334,6 +336,13 @@ class LineFitResidual(LocalFrameHistory):
             raise ValueError("line_fit: world() needs the buffers (pos, force, t)")
         base = self.base_action(pos, force, psi, t, xp)
         return xp.clip(base + rotate_z(local_action, psi, xp) * self.residual_scale, -1.0, 1.0).astype(xp.float32)
+
+
+def _traceable(xp: Any) -> None:
+    """The ONNX tracer's array module has no ``linalg``: one clear line, not a traceback."""
+    if getattr(xp, "linalg", None) is None:
+        raise ValueError("features: line_fit does not export to ONNX (its fit solves one small linear system per "
+                         "candidate direction per step; the tracer has no linalg.solve); run it from its run folder")
 
 
 def _check(name: str, value: float, lo: float, hi: float, unit: str, closed_lo: bool = False,
