@@ -26,7 +26,13 @@ def _split(text: str) -> tuple[dict, str]:
 
 def _table(body: str) -> dict[tuple[str, str], dict[str, str]]:
     """Every per-scenario row of the card's table, by (set, scenario): column title -> cell."""
-    lines = [line for line in body.splitlines() if line.startswith("|")]  # title row, |---|, rows
+    all_lines = body.splitlines()
+    first = next(i for i, line in enumerate(all_lines) if line.startswith("|"))
+    lines = []  # the first table only (title row, |---|, rows); a sim-gap section's tables follow it
+    for line in all_lines[first:]:
+        if not line.startswith("|"):
+            break
+        lines.append(line)
     titles = [c.strip() for c in lines[0].strip("|").split("|")]
     rows = {}
     for line in lines[2:]:
