@@ -198,3 +198,14 @@ def test_onnx_export_refuses_line_fit_by_name():
     feats = LineFitResidual()
     with pytest.raises(ValueError, match="^features: line_fit does not export to ONNX"):
         feats.initial(np.zeros(5), SimpleNamespace(repeat=np.repeat))
+
+
+def test_pretrained_robust_loads_and_extracts_under_noise():
+    """The shipped line_fit residual policy: a clean and a 2 N noise element, fixed seed."""
+    pytest.importorskip("jax")
+    from flexdisassembly.agents import load_run_policy
+
+    for element, task in (("k=800,phi=45", {}), ("k=1500,phi=10", {"force_noise_std": 2.0})):
+        cfg = TaskConfig(**task)
+        metrics, _ = evaluate_policy(load_run_policy("pretrained:robust"), element, 5, seed=0, config=cfg)
+        assert metrics["success_rate"] == 1.0 and metrics["force_ratio_ideal"] < 1.25, (element, metrics)
