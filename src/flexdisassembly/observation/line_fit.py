@@ -30,6 +30,15 @@ the visited azimuths bracket it on both sides (or reach ``+-arc_deg``); then the
 A stiff element is thus probed millimetres from G (little force), a soft one far enough
 out for its signal to clear the noise.
 
+**Noise-adaptive** (:meth:`LineFitResidual.noise_sigma`, :meth:`LineFitResidual.probe_targets`):
+the threshold is ``noise_sigmas`` times the noise the fit's residual shows, between
+``force_threshold_clean`` (6 N) and ``force_threshold`` (15 N; while the noise is unknown);
+the least radius and the bracket margin move with it. At the first reading over 6 N the
+gripper holds one step: two readings alike (within :data:`QUIET`) show a clean sensor and
+the arc starts there. The arc widens, never narrows, to the radius where the fitted ``k``
+gives the threshold once the fit has 3 degrees of freedom. Why: a clean sensor then pulls
+little, a noisy one probes as wide as its noise needs (docs/generalisation.md, "Fourth round").
+
 **State.** The four buffers of the other feature classes (so :class:`FeatureWrapper`,
 the JAX :class:`~flexdisassembly.agents.jax_backend.feature_env.FeatureEnv` and the batch
 front end take it unchanged): ``pos (..., 2, 3)`` (newest, previous), ``psi`` the
