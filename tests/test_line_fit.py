@@ -1,0 +1,211 @@
+"""The least-squares direction fit (``line_fit``) and the ``fit_line`` controller: the closed
+form (exact readings give the direction exactly, nuisances do not move it), numpy == JAX,
+the controller's success under noise, the residual features' shapes."""
+
+import numpy as np
+import pytest
+
+from flexdisassembly.baselines.controllers import make_controller
+from flexdisassembly.evaluation.evaluate import evaluate_policy
+from flexdisassembly.observation.features import make_features
+from flexdisassembly.observation.line_fit import LineFitResidual
+from flexdisassembly.physics.force import force_components
+from flexdisassembly.task import TaskConfig
+
+ARC = [(0.004, -0.003, 0.002)] + [(0.03 * np.cos(a), 0.03 * np.sin(a), 0.0) for a in np.radians(np.arange(0, 91, 15))] \
+    + [(0.03 * np.cos(a), 0.03 * np.sin(a), 0.0) for a in np.radians(np.arange(75, -91, -15))]
+
+
+def _readings(k, phi_deg, path, bias=0.0, motion=0.0):
+    """Observations ``(T, 5)`` of the model force along ``path`` plus a bias and a motion term."""
+    p = np.radians(phi_deg)
+    obs, last = [], np.asarray(path[0])
+    for i, e in enumerate(np.asarray(path, dtype=np.float64)):
+        f = force_components(e[0], e[1], e[2], np.cos(p), np.sin(p), 0.0, k, 5.0).total
+        moved = 0.0 if i == 0 else np.linalg.norm(e - last)
+        obs.append([*e, f + bias + motion * moved, np.linalg.norm(e)])
+        last = e
+    return np.asarray(obs)
+
+
+def _estimate(feats, obs):
+    feats.reset(obs[:1])
+    for o in obs[1:]:
+        feats.push(o[None])
+    return np.degrees(feats.psi[0])
+
+
+@pytest.mark.parametrize("k, phi", [(10.0, 0.0), (150.0, 75.0), (1500.0, -85.0), (300.0, -90.0), (600.0, 37.0)])
+def test_exact_readings_give_the_direction_exactly(k, phi):
+    assert _estimate(LineFitResidual(), _readings(k, phi, ARC)) == pytest.approx(phi, abs=1e-9)
+
+
+@pytest.mark.parametrize("bias, motion", [(3.0, 0.0), (-1.5, 0.0), (0.0, -40.0), (2.0, 60.0)])
+def test_bias_and_motion_do_not_move_the_estimate(bias, motion):
+    for k, phi in [(50.0, -60.0), (800.0, 45.0)]:
+        obs = _readings(k, phi, ARC, bias, motion)
+        assert _estimate(LineFitResidual(), obs) == pytest.approx(phi, abs=1e-9), (k, phi)
+    # without the nuisance regressors a bias does move it (the test can fail)
+    off = _estimate(LineFitResidual(nuisance=()), _readings(50.0, -60.0, ARC, 3.0))
+    assert abs(off + 60.0) >= 1.0
+
+
+def test_one_ray_carries_no_direction_information():
+    """Readings along the door normal fit every candidate alike: the tie goes to the normal."""
+    ray = [(0.01 * i, 0.0, 0.0) for i in range(1, 8)]
+    assert _estimate(LineFitResidual(), _readings(300.0, 50.0, ray)) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_numpy_and_jax_agree():
+    jax = pytest.importorskip("jax")
+    import jax.numpy as jnp
+
+    feats = LineFitResidual()
+    obs = _readings(300.0, 20.0, ARC, 1.0, -40.0)
+    state = feats.initial(jnp.asarray(obs[0], jnp.float32), jnp)
+    push = jax.jit(lambda s, o: feats.pushed(*s, o, jnp))
+    for o in obs[1:]:
+        state = push(state, jnp.asarray(o, jnp.float32))
+    assert _estimate(feats, obs) == pytest.approx(float(np.degrees(state[2])), abs=1.01)
+    x_np = feats.features()[0]
+    x_jax = np.asarray(feats.compute(*state, jnp))
+    np.testing.assert_allclose(x_jax[:8], x_np[:8], atol=1e-4)  # position, phase, probe radius
+    a_jax = np.asarray(feats.world(state[2], jnp.zeros(3), jnp, state[0], state[3], state[1]))
+    np.testing.assert_allclose(a_jax, feats.to_world(np.zeros((1, 3)))[0], atol=1e-4)
+
+
+def test_residual_features_shapes_and_zero_residual_is_the_base():
+    feats = make_features({"type": "line_fit", "residual_scale": 0.3})
+    obs = _readings(150.0, 30.0, ARC[:5])
+    x = feats.reset(np.repeat(obs[:1], 4, axis=0))
+    assert x.shape == (4, feats.dim) and x.dtype == np.float32
+    base = feats.base_action(feats.pos, feats.force, feats.psi, feats.t)
+    np.testing.assert_allclose(feats.to_world(np.zeros((4, 3))), base, atol=1e-6)
+    moved = feats.to_world(np.ones((4, 3)))
+    assert np.all(np.abs(moved) <= 1.0) and not np.allclose(moved, base)
+
+
+@pytest.mark.parametrize("element, task", [("k=50,phi=-60", {"force_noise_std": 0.5}),
+                                           ("k=300,phi=-90", {"force_bias_std": 1.0, "force_lag": 0.5}),
+                                           ("k=1500,phi=10", {"force_noise_std": 2.0})])
+def test_fit_line_extracts_under_the_gap(element, task):
+    cfg = TaskConfig(**task)
+    metrics, _ = evaluate_policy(make_controller("fit_line", cfg), element, 20, seed=0, config=cfg)
+    assert metrics["success_rate"] >= 0.9, metrics["success_rate"]
+
+
+def test_fit_line_clean_force_is_near_ideal():
+    cfg = TaskConfig()
+    for element in ("k=10,phi=0", "k=800,phi=45"):
+        metrics, _ = evaluate_policy(make_controller("fit_line", cfg), element, 10, seed=0, config=cfg)
+        assert metrics["success_rate"] == 1.0 and metrics["force_ratio_ideal"] < 1.2, (element, metrics)
+
+
+@pytest.mark.parametrize("kwargs, field", [({"force_threshold": -1.0}, "force_threshold"),
+                                           ({"nuisance": ("drift",)}, "nuisance"),
+                                           ({"probe_max": 0.001}, "probe_max"),
+                                           ({"phi_range_deg": (-120.0, 90.0)}, "phi_range_deg"),
+                                           ({"pull_reserve": 99}, "pull_reserve"),
+                                           ({"force_threshold_clean": 20.0}, "force_threshold_clean"),
+                                           ({"noise_sigmas": -1.0}, "noise_sigmas")])
+def test_bad_settings_are_refused_by_name(kwargs, field):
+    with pytest.raises(ValueError, match=f"^{field}:"):
+        LineFitResidual(**kwargs)
+
+
+def test_a_residual_holding_back_does_not_stall_the_probe():
+    """A residual that keeps the gripper short of probe_max still gets the arc by out_steps."""
+    from flexdisassembly.envs import FlexibleExtractionEnv
+    from flexdisassembly.observation.features import FeatureWrapper
+
+    feats = LineFitResidual(residual_scale=0.1, out_steps=10)
+    env = FeatureWrapper(FlexibleExtractionEnv("S"), feats)
+    env.reset(seed=0, options={"k": 10.0, "phi_deg": 0.0, "offset": np.zeros(3)})
+    for _ in range(11):
+        env.step(np.array([-1.0, 0.0, 0.0], np.float32))  # 5 mm inward on every step
+    assert feats.scalars(feats.force)["r_probe"][0] > 0
+
+
+def test_jax_feature_env_matches_the_numpy_wrapper():
+    """The line_fit features inside the jitted FeatureEnv step equal the numpy wrapper's on one trajectory."""
+    jax = pytest.importorskip("jax")
+    import jax.numpy as jnp
+
+    from flexdisassembly.agents.jax_backend.feature_env import FeatureEnv, FeatureEnvState
+    from flexdisassembly.envs import FlexibleExtractionEnv
+    from flexdisassembly.envs.jax_env import JaxExtractionEnv
+    from flexdisassembly.observation.features import FeatureWrapper
+
+    spec = {"type": "line_fit", "residual_scale": 0.1}
+    offset = np.array([0.004, -0.003, 0.002])
+    wrapped = FeatureWrapper(FlexibleExtractionEnv("S"), make_features(spec))
+    wrapped.reset(seed=0, options={"k": 300.0, "phi_deg": -40.0, "offset": offset})
+    fenv = FeatureEnv(JaxExtractionEnv("S"), make_features(spec))
+    obs, es = fenv.env.reset_to(300.0, -40.0, offset)
+    state = FeatureEnvState(es, fenv._start(obs))
+    step = jax.jit(fenv.step_autoreset)
+    for t in range(20):
+        x_np, *_ = wrapped.step(np.zeros(3, np.float32))
+        x_jax, state, *_ = step(jax.random.PRNGKey(t), state, jnp.zeros(3))
+        np.testing.assert_allclose(np.asarray(x_jax)[:8], x_np[:8], atol=2e-3, err_msg=f"step {t + 1}")
+    assert abs(np.degrees(float(state.feat.psi)) + 40.0) <= 1.01
+    assert abs(np.degrees(wrapped.features.psi[0]) + 40.0) <= 1e-6
+
+
+def test_noise_sigma_is_the_weighted_residual_closed_form():
+    """On one ray ``F = k' d``: the sigma estimate is sqrt(sum w r^2 / sum w * n / (n - 1) + 0.05^2)
+    of the weighted least-squares line through the origin, computed here from scratch."""
+    feats = LineFitResidual(nuisance=())
+    rng = np.random.default_rng(3)
+    d = 0.01 * np.arange(1, 13)
+    y = 120.0 * d + rng.normal(0.0, 1.5, d.size) + 2.0
+    obs = np.array([[di, 0.0, 0.0, yi, di] for di, yi in zip(d, y)])
+    _estimate(feats, obs)
+    w = 1.0 / (1.0 + (y / feats.force_ref) ** 2)
+    slope = np.sum(w * d * y) / np.sum(w * d * d)
+    expect = np.sqrt(np.sum(w * (y - slope * d) ** 2) / np.sum(w) * d.size / (d.size - 1) + 0.05 ** 2)
+    assert feats.scalars(feats.force)["sigma"][0] == pytest.approx(expect, rel=1e-4)
+
+
+def test_noise_sigma_tracks_the_sensor_noise_and_sets_the_probe():
+    for sigma in (0.5, 2.0):
+        cfg = TaskConfig(force_noise_std=sigma)
+        ctrl = make_controller("fit_line", cfg)
+        evaluate_policy(ctrl, "k=300,phi=-90", 1, seed=0, config=cfg)
+        assert ctrl.features.scalars(ctrl.features.force)["sigma"][0] == pytest.approx(sigma, rel=0.35)
+    feats = LineFitResidual()
+    thr, r_min, bracket = feats.probe_targets(np.array([0.0, 0.1, 1.0, 2.0, 5.0]))
+    np.testing.assert_allclose(thr, [15.0, 6.0, 7.5, 15.0, 15.0])  # 0: the noise not yet known
+    np.testing.assert_allclose(r_min, [0.01, 0.005, 0.005 + 0.005 * 1.5 / 9.0, 0.01, 0.01])
+    np.testing.assert_allclose(np.degrees(bracket), [20.0, 10.0, 10.0 + 10.0 * 1.5 / 9.0, 20.0, 20.0])
+
+
+def test_a_clean_sensor_probes_closer_than_a_noisy_one():
+    """The quiet test and the noise estimate: the arc's radius on a clean sensor is smaller."""
+    radius = {}
+    for sigma in (0.0, 2.0):
+        cfg = TaskConfig(force_noise_std=sigma)
+        ctrl = make_controller("fit_line", cfg)
+        evaluate_policy(ctrl, "k=150,phi=75", 4, seed=0, config=cfg)
+        radius[sigma] = ctrl.features.scalars(ctrl.features.force)["r_probe"]
+    assert np.all(radius[0.0] < 0.031) and np.mean(radius[2.0]) > 2 * np.mean(radius[0.0]), radius
+
+
+def test_onnx_export_refuses_line_fit_by_name():
+    """The tracer's array module has no linalg (``flexdis export RUN`` prints this one line)."""
+    from types import SimpleNamespace
+
+    feats = LineFitResidual()
+    with pytest.raises(ValueError, match="^features: line_fit does not export to ONNX"):
+        feats.initial(np.zeros(5), SimpleNamespace(repeat=np.repeat))
+
+
+def test_pretrained_robust_loads_and_extracts_under_noise():
+    """The shipped line_fit residual policy: a clean and a 2 N noise element, fixed seed."""
+    pytest.importorskip("jax")
+    from flexdisassembly.agents import load_run_policy
+
+    for element, task in (("k=800,phi=45", {}), ("k=1500,phi=10", {"force_noise_std": 2.0})):
+        cfg = TaskConfig(**task)
+        metrics, _ = evaluate_policy(load_run_policy("pretrained:robust"), element, 5, seed=0, config=cfg)
+        assert metrics["success_rate"] == 1.0 and metrics["force_ratio_ideal"] < 1.25, (element, metrics)
