@@ -26,7 +26,7 @@ def test_the_table_covers_the_algorithms_and_the_agent_backends():
 
 
 #: Shipped configs that use JAX-only training aids (force_shaping, force_noise_rel).
-JAX_ONLY_CONFIGS = {"ppo_residual", "ppo_robust", "ppo_robust_motion"}
+JAX_ONLY_CONFIGS = {"ppo_residual", "ppo_robust", "ppo_robust_motion", "ppo_fit_line_robust"}
 
 
 def test_every_shipped_agent_config_is_accepted_by_both_backends():

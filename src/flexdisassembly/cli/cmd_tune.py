@@ -1,4 +1,4 @@
-"""``flexdis tune``: search an algorithm's hyperparameters with Optuna (TPE, median pruning).
+"""``flexdis tune``: search an algorithm's hyperparameters with Optuna (TPE; successive-halving pruning by default, median or Hyperband in the space file).
 
 The study lives in ``--storage`` (default: an SQLite file in ``--out``), so rerunning
 the same command resumes it, and ``--workers`` processes (or Ray tasks, or commands
