@@ -12,39 +12,14 @@ moving once the readings that fix it are in. It is the ``local_residual`` agents
 
 from __future__ import annotations
 
-from typing import Any
-
-import numpy as np
-
+from flexdisassembly.baselines.residual_base import ResidualBaseController
 from flexdisassembly.observation.features import LocalFrameResidual
-from flexdisassembly.task import TaskConfig
 
 
-class EstimateLineController:
-    """Batched: ``reset(n)``, then ``controller(obs (n, 5), info) -> actions (n, 3)``.
+class EstimateLineController(ResidualBaseController):
+    """Keyword arguments are :class:`LocalFrameResidual`'s (``probe``, ``probe_radius``,
+    ``freeze_step``, ``history``, ...);
+    the task's step and extraction distance come from ``config``."""
 
-    Keyword arguments are :class:`LocalFrameResidual`'s (``probe``, ``probe_radius``,
-    ``freeze_step``, ``history``, ...); the task's step and extraction distance come from ``config``.
-    """
-
-    privileged = False
     name = "estimate_line"
-
-    def __init__(self, config: TaskConfig, **kwargs: Any):
-        self.config = config
-        self.features = LocalFrameResidual(horizon=config.horizon, max_step=config.max_step,
-                                           extraction_distance=config.extraction_distance, **kwargs)
-        self._fresh = True
-
-    def reset(self, n: int) -> None:
-        del n
-        self._fresh = True
-
-    def __call__(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
-        obs = np.asarray(obs, dtype=np.float64)
-        if self._fresh:
-            self.features.reset(obs)
-            self._fresh = False
-        else:
-            self.features.push(obs)
-        return self.features.to_world(np.zeros((len(obs), 3)))
+    features_class = LocalFrameResidual
