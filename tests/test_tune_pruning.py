@@ -196,6 +196,7 @@ def test_retries_resume_grouped_by_checkpoint_chunk_apart_from_new_trials(tmp_pa
     import numpy as np
     import optuna
 
+    from flexdisassembly.agents.jax_backend.trainer import checkpoint_chunk
     from flexdisassembly.tuning import population
     from flexdisassembly.tuning.objective import trial_dir
 
@@ -205,7 +206,7 @@ def test_retries_resume_grouped_by_checkpoint_chunk_apart_from_new_trials(tmp_pa
     d = trial_dir(job.out, 0)
     d.mkdir(parents=True)
     np.savez(d / "jax_checkpoint.npz", chunk_done=np.asarray(2))
-    assert population.checkpoint_chunk(d) == 2 and population.checkpoint_chunk(trial_dir(job.out, 1)) is None
+    assert checkpoint_chunk(d) == 2 and checkpoint_chunk(trial_dir(job.out, 1)) is None
     groups = []
     monkeypatch.setattr(population, "train_group", lambda st, j, members: groups.append([t.number for t, _ in members]))
     population.run_batch(study, job, [(a, {"n_steps": 64}), (b, {"n_steps": 64})])

@@ -34,6 +34,7 @@ import json
 import math
 import warnings
 from contextlib import ExitStack
+from pathlib import Path
 from typing import Any
 
 from flexdisassembly.agents.policy_file import NumpyPolicy
@@ -95,20 +96,12 @@ def member_config(job: Any, trial: Any, hp: dict[str, Any]) -> RunConfig:
                      backend="jax", hyperparameters=hp, task=dict(job.task))
 
 
-def checkpoint_chunk(run_dir: Any) -> int | None:
-    """The chunk of ``run_dir``'s checkpoint (None: none, or unreadable): retries that stopped at
-    one chunk resume together, apart from new trials and from retries of another chunk."""
-    import numpy as np
-
-    try:
-        with np.load(run_dir / JAX_CHECKPOINT_FILE) as f:
-            return int(f["chunk_done"])
-    except (OSError, KeyError, ValueError):
-        return None
-
-
 def run_batch(study: Any, job: Any, batch: list[tuple[Any, dict[str, Any]]]) -> None:
-    """Train ``batch`` (grouped by structure), score and tell each trial."""
+    """Train ``batch`` (grouped by structure and by the chunk of a retry's checkpoint: retries that
+    stopped at one chunk resume together, apart from new trials and from retries of another chunk),
+    score and tell each trial."""
+    from flexdisassembly.agents.jax_backend.trainer import checkpoint_chunk  # lazy: the JAX backend (XLA_FLAGS first)
+
     groups: dict[tuple[str, int | None], list[tuple[Any, RunConfig]]] = {}
     for trial, hp in batch:
         rc = member_config(job, trial, hp)
@@ -206,8 +199,6 @@ def train_group(study: Any, job: Any, members: list[tuple[Any, RunConfig]]) -> N
 
 def _log_program(job: Any, numbers: list[int], start: int, end: int) -> None:
     """Append a program's line to the study folder's :data:`PROGRAMS_FILE` (from: 0 also for a resumed retry)."""
-    from pathlib import Path
-
     with open(Path(job.out) / PROGRAMS_FILE, "a", encoding="utf-8") as f:
         f.write(json.dumps({"trials": numbers, "from": start, "to": end}) + "\n")
 

@@ -4,9 +4,11 @@ Optuna's ``SuccessiveHalvingPruner`` records a trial's rung value when the trial
 compares it with the values recorded before: in a population, whose members report the same
 step at once and are asked one after another, the first member asked competes with itself
 alone (always promoted) and the last with all (the order decides). This pruner reads the
-intermediate values instead: at rung ``k`` (env step ``min_resource * reduction_factor ** k``)
-a trial competes with every trial of the study (running, complete or pruned) that reported a
-value at or past that step, each by its first such value, its batch included. It goes on if
+intermediate values instead. Rungs count reports, not env steps (a population's chunks are
+whole iterations, so its reports fall a little before multiples of ``eval_every``): at the
+``first_rung * reduction_factor ** k``-th report a trial competes with every trial of the study
+(running, complete or pruned) that made at least as many reports, each by its report of that
+rank, its batch included. It goes on if
 its value is among the top ``1 / reduction_factor`` of them (Optuna's promotion rule: with
 fewer than ``reduction_factor`` competitors, only the best), so the decision depends on who
 reported, not on the order of asking. Stateless: several workers and resumed studies see the

@@ -237,11 +237,11 @@ def _section(data: dict[str, Any], section: str, source: str) -> dict[str, Any]:
         where = f"search space {source}: {section}.{key}"
         if key not in defaults:
             raise ValueError(f"{where}: unknown; allowed: {', '.join(defaults)}")
+        low = 2 if key == "reduction_factor" else 0
         if key == "type":
             if value not in PRUNER_TYPES:
                 raise ValueError(f"{where}: {value!r}; allowed: {', '.join(PRUNER_TYPES)}")
-        elif isinstance(value, bool) or not isinstance(value, int) or value < (2 if key == "reduction_factor" else 0):
-            low = 2 if key == "reduction_factor" else 0
+        elif isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise ValueError(f"{where}: must be an integer >= {low}, got {value!r}")
         values[key] = value
     return values

@@ -271,6 +271,15 @@ def _save_checkpoint(run_dirs, state, chunk_done: int, curves, cfgs) -> None:
         atomic_write_bytes(Path(d) / CHECKPOINT_FILE, buf.getvalue())
 
 
+def checkpoint_chunk(run_dir: str | Path) -> int | None:
+    """The chunk a run folder's checkpoint was saved after (None: no checkpoint, or unreadable)."""
+    try:
+        with np.load(Path(run_dir) / CHECKPOINT_FILE) as f:
+            return int(f["chunk_done"])
+    except (OSError, KeyError, ValueError):
+        return None
+
+
 def _load_checkpoint(run_dirs, state, cfgs):
     """``(state, chunk_done, curves)`` if every seed has a checkpoint of the same chunk."""
     paths = [Path(d) / CHECKPOINT_FILE for d in run_dirs]
