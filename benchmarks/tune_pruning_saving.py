@@ -22,6 +22,7 @@ import sys
 import time
 from pathlib import Path
 
+from flexdisassembly.io import atomic_write_json
 from tune_trials_per_hour import SPACES, load1  # the same PPO space as the trials-per-hour benchmark (sibling script)
 
 SPACE = SPACES["ppo"] + "sampler: {n_startup_trials: 5}\n"
@@ -82,12 +83,12 @@ def main() -> None:
             raise SystemExit(f"{name}: flexdis tune failed:\n{done.stderr[-2000:]}")
         rows[name] = {**study_steps(out, a.trials, a.steps), "wall_s": time.perf_counter() - t0, "load_after": load1()}
         r = rows[name]
-        (out / "row.json").write_text(json.dumps(r))
+        atomic_write_json(out / "row.json", r)  # the mark of a measured row: never half written
         print(f"pruner {name}: best {r['best']:.3f} (trial {r['best_trial']}); {r['complete']} complete, "
               f"{r['pruned']} pruned; {r['programs']} programs; trial steps {r['trial_steps']:,}, computed steps {r['computed_steps']:,} "
               f"({1 - r['computed_steps'] / rows['off']['computed_steps']:.1%} saved); {r['wall_s']:.0f} s "
               f"({1 - r['wall_s'] / rows['off']['wall_s']:.1%} saved; load {r['load_after']:.1f})", flush=True)
-    (Path(a.out) / f"pruning-seed{a.seed}.json").write_text(json.dumps({"args": vars(a), "rows": rows}, indent=2))
+    atomic_write_json(Path(a.out) / f"pruning-seed{a.seed}.json", {"args": vars(a), "rows": rows})
 
 
 if __name__ == "__main__":
