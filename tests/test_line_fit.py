@@ -8,7 +8,7 @@ import pytest
 from flexdisassembly.baselines.controllers import make_controller
 from flexdisassembly.evaluation.evaluate import evaluate_policy
 from flexdisassembly.observation.features import make_features
-from flexdisassembly.observation.line_fit import LineFitResidual
+from flexdisassembly.observation.line_fit import SCALARS, LineFitResidual
 from flexdisassembly.physics.force import force_components
 from flexdisassembly.task import TaskConfig
 
@@ -175,9 +175,11 @@ def test_noise_sigma_tracks_the_sensor_noise_and_sets_the_probe():
         assert ctrl.features.scalars(ctrl.features.force)["sigma"][0] == pytest.approx(sigma, rel=0.35)
     feats = LineFitResidual()
     thr, r_min, bracket = feats.probe_targets(np.array([0.0, 0.1, 1.0, 2.0, 5.0]))
-    np.testing.assert_allclose(thr, [15.0, 6.0, 7.5, 15.0, 15.0])  # 0: the noise not yet known
-    np.testing.assert_allclose(r_min, [0.01, 0.005, 0.005 + 0.005 * 1.5 / 9.0, 0.01, 0.01])
-    np.testing.assert_allclose(np.degrees(bracket), [20.0, 10.0, 10.0 + 10.0 * 1.5 / 9.0, 20.0, 20.0])
+    np.testing.assert_allclose(thr, [15.0, 4.0, 12.0, 15.0, 15.0])  # 0: the noise not yet known; 12 sigmas in [4, 15] N
+    np.testing.assert_allclose(r_min, [0.01, 0.005, 0.005 + 0.005 * 8.0 / 11.0, 0.01, 0.01])
+    np.testing.assert_allclose(np.degrees(bracket), [20.0, 10.0, 10.0 + 10.0 * 8.0 / 11.0, 20.0, 20.0])
+    # the arc's step moves alike, 22.5 degrees at the clean threshold to 15 at the noisy one (a chord within a step)
+    np.testing.assert_allclose(np.degrees(feats.arc_increment(0.02, np, thr)), [15.0, 22.5, 22.5 - 7.5 * 8.0 / 11.0, 15.0, 15.0])
 
 
 def test_a_clean_sensor_probes_closer_than_a_noisy_one():
@@ -209,3 +211,38 @@ def test_pretrained_robust_loads_and_extracts_under_noise():
         cfg = TaskConfig(**task)
         metrics, _ = evaluate_policy(load_run_policy("pretrained:robust"), element, 5, seed=0, config=cfg)
         assert metrics["success_rate"] == 1.0 and metrics["force_ratio_ideal"] < 1.25, (element, metrics)
+
+
+def test_the_second_hold_reads_the_arms_motion_term_as_motion_not_noise():
+    """With the motion term (the reading after a move is off by ``g s``, a held one is not) one
+    hold compares a moving and a settled reading and fails; the second compares two settled ones."""
+    cfg = TaskConfig(force_motion_gain=-40.0)
+    radius, passed = {}, {}
+    for holds in (1, 2):
+        ctrl = make_controller("fit_line", cfg, quiet_holds=holds)
+        evaluate_policy(ctrl, "k=150,phi=75", 4, seed=0, config=cfg)
+        sc = ctrl.features.scalars(ctrl.features.force)
+        radius[holds] = sc["r_probe"]
+        passed[holds] = sc["held"]
+    assert np.all(passed[2] == 2) and np.mean(radius[2]) < 0.8 * np.mean(radius[1]), radius
+
+
+def test_pulling_the_line_moves_only_for_a_better_fit_by_the_confidence_margin():
+    """``sticky``: once pulling, readings that favour another line by less than the margin keep
+    the line; enough of them move it (the test can fail both ways)."""
+    def pulled(sticky, n_pull):
+        feats = LineFitResidual(sticky=sticky)
+        obs = _readings(300.0, 20.0, ARC)
+        feats.reset(obs[:1])
+        for o in obs[1:]:
+            feats.push(o[None])
+        feats.force[..., feats.n_sums + SCALARS.index("pull")] = 1.0
+        line = np.radians(20.0)
+        way = [(0.05 + 0.03 * i) * np.array([np.cos(line), np.sin(line), 0.0]) for i in range(n_pull)]
+        for o in _readings(300.0, 30.0, way):  # readings of a line 10 degrees away
+            feats.push(o[None])
+        return np.degrees(feats.psi[0])
+
+    assert pulled(False, 2) != pytest.approx(20.0, abs=0.5)
+    assert pulled(True, 2) == pytest.approx(20.0, abs=1e-9)
+    assert pulled(True, 12) != pytest.approx(20.0, abs=0.5)

@@ -31,13 +31,18 @@ A stiff element is thus probed millimetres from G (little force), a soft one far
 out for its signal to clear the noise.
 
 **Noise-adaptive** (:meth:`LineFitResidual.noise_sigma`, :meth:`LineFitResidual.probe_targets`):
-the threshold is ``noise_sigmas`` times the noise the fit's residual shows, between
-``force_threshold_clean`` (6 N) and ``force_threshold`` (15 N; while the noise is unknown);
-the least radius and the bracket margin move with it. At the first reading over 6 N the
-gripper holds one step: two readings alike (within :data:`QUIET`) show a clean sensor and
-the arc starts there. The arc widens, never narrows, to the radius where the fitted ``k``
-gives the threshold once the fit has 3 degrees of freedom. Why: a clean sensor then pulls
-little, a noisy one probes as wide as its noise needs (docs/generalisation.md, "Fourth round").
+the threshold is ``noise_sigmas`` (12) times the noise the fit's residual shows, between
+``force_threshold_clean`` (4 N) and ``force_threshold`` (15 N; while the noise is unknown);
+the least radius, the bracket margin and the arc's step (22.5 to 15 degrees) move with it.
+The way out aims at 4 N until the first reading over it; there the gripper holds one step:
+two readings alike (within :data:`QUIET`) show a clean sensor and the arc starts there. On
+the arm the reading after a move is off by the motion term and the held one is not, so a
+miss holds once more and compares two settled readings (``quiet_holds``). The arc widens,
+never narrows, to the radius where the fitted ``k`` gives the threshold once the fit has 3
+degrees of freedom. Pulling, the line moves only to one that fits better by the arc's
+confidence margin (``sticky``: the arm's fast pull moves read several N off the model).
+Why: a clean sensor then pulls little, a noisy one probes as wide as its noise needs
+(docs/generalisation.md, "Fourth round" and "Fifth round").
 
 **State.** The four buffers of the other feature classes (so :class:`FeatureWrapper`,
 the JAX :class:`~flexdisassembly.agents.jax_backend.feature_env.FeatureEnv` and the batch
@@ -61,7 +66,7 @@ NUISANCE = ("bias", "motion", "lag")
 #: the visited azimuths' range, the arc's direction (+-1), 1 once pulling, the newest reading,
 #: best RSS per used reading, RSS margin to the best candidate 10 deg away, fitted k, fitted b,
 #: readings used, their summed weight, the noise sigma estimate (N; 0 while unknown), the quiet
-#: test's state (0 not yet, 1 holding for it, 2 done).
+#: test's state (0 not yet, 1 holding for it, 3 holding once more, 2 done).
 SCALARS = ("r_probe", "alpha", "lo", "hi", "dir", "pull", "prev", "rss", "margin", "k", "b", "n", "wsum", "sigma", "held")
 _IX = {name: i for i, name in enumerate(SCALARS)}
 #: Ridge (in units of one reading's weight) per nuisance regressor, on the scaled regressors.
@@ -80,18 +85,26 @@ class LineFitResidual(LocalFrameHistory):
     ``probe_max`` (m), ``arc_deg``, ``arc_step_deg``, ``bracket_deg`` (deg), ``force_ref`` (N),
     ``confidence`` (the RSS margin, in noise variances, of the best candidate over any 10 deg
     away that ends the arc), ``pull_reserve`` (steps kept for the pull), ``out_steps`` (the
-    arc starts at this step at the latest), ``residual_scale``, and the task's ``max_step`` and
-    ``extraction_distance`` (m).
+    arc starts at this step at the latest), ``quiet_holds`` (1 or 2) and ``quiet_settled`` (N, the
+    second hold's tolerance), ``aim_clean`` (the way out aims at ``force_threshold_clean`` until
+    the quiet test), ``sticky`` (the pull's line keeps unless beaten by the confidence margin),
+    ``arc_step_clean_deg`` (the arc's step at the clean threshold), ``residual_scale``, and the
+    task's ``max_step`` and ``extraction_distance`` (m). The fourth round's base is
+    ``force_threshold_clean=6, noise_sigmas=7.5, quiet_holds=1, aim_clean=False, sticky=False,
+    arc_step_clean_deg=None``.
     """
 
     def __init__(self, horizon: int = 50, scale: float = EXTRACTION_DISTANCE, clock: bool = True,
                  phi_range_deg: tuple[float, float] = (-90.0, 90.0), grid_deg: float = 1.0,
                  constraint_force: float = DEFAULT_CONSTRAINT_FORCE, nuisance: Any = NUISANCE,
                  force_threshold: float = 15.0, probe_min: float = 0.01, probe_max: float = 0.2,
-                 force_threshold_clean: float = 6.0, probe_min_clean: float = 0.005, noise_sigmas: float = 7.5,
+                 force_threshold_clean: float = 4.0, probe_min_clean: float = 0.005, noise_sigmas: float = 12.0,
                  bracket_clean_deg: float = 10.0,
                  arc_deg: float = 90.0, arc_step_deg: float = 15.0, bracket_deg: float = 20.0,
                  force_ref: float = 20.0, confidence: float = 9.0, pull_reserve: int = 11, out_steps: int = 12,
+                 quiet_holds: int = 2, quiet_settled: float = QUIET,
+                 aim_clean: bool = True, sticky: bool = True,
+                 arc_step_clean_deg: float | None = 22.5,
                  residual_scale: float = 0.5, max_step: float = 0.05,
                  extraction_distance: float = EXTRACTION_DISTANCE):
         super().__init__(2, 0.02, horizon, scale, clock, False)
@@ -112,6 +125,8 @@ class LineFitResidual(LocalFrameHistory):
         _check("bracket_clean_deg", bracket_clean_deg, 0.0, bracket_deg, "deg", closed_lo=True, closed_hi=True)
         _check("arc_deg", arc_deg, 0.0, 90.0, "deg", closed_hi=True)
         _check("arc_step_deg", arc_step_deg, 0.0, 90.0, "deg", closed_hi=True)
+        if arc_step_clean_deg is not None:
+            _check("arc_step_clean_deg", arc_step_clean_deg, 0.0, 90.0, "deg", closed_hi=True)
         _check("bracket_deg", bracket_deg, 0.0, 180.0, "deg", closed_hi=True)
         _check("force_ref", force_ref, 0.0, 1e4, "N")
         _check("confidence", confidence, 0.0, 1e6, "(RSS margin in noise variances)", closed_lo=True)
@@ -119,6 +134,9 @@ class LineFitResidual(LocalFrameHistory):
             raise ValueError(f"pull_reserve: must be an integer in [0, {horizon}] steps, got {pull_reserve!r}")
         if isinstance(out_steps, bool) or not isinstance(out_steps, int) or not 1 <= out_steps <= horizon:
             raise ValueError(f"out_steps: must be an integer in [1, {horizon}] steps, got {out_steps!r}")
+        if isinstance(quiet_holds, bool) or quiet_holds not in (1, 2):
+            raise ValueError(f"quiet_holds: must be 1 or 2 steps, got {quiet_holds!r}")
+        _check("quiet_settled", quiet_settled, 0.0, 1e3, "N", closed_lo=True)
         if not 0 <= residual_scale <= 2:
             raise ValueError(f"residual_scale: must be in [0, 2], got {residual_scale!r}")
         if not max_step > 0 or not extraction_distance > 0:
@@ -128,6 +146,9 @@ class LineFitResidual(LocalFrameHistory):
         self.nuisance = tuple(n for n in NUISANCE if n in nuisance)
         self.force_threshold, self.force_ref = float(force_threshold), float(force_ref)
         self.confidence, self.pull_reserve, self.out_steps = float(confidence), int(pull_reserve), int(out_steps)
+        self.quiet_holds, self.quiet_settled = int(quiet_holds), float(quiet_settled)
+        self.aim_clean, self.sticky = bool(aim_clean), bool(sticky)
+        self.arc_step_clean = np.radians(arc_step_deg if arc_step_clean_deg is None else arc_step_clean_deg)
         self.probe_min, self.probe_max = float(probe_min), float(probe_max)
         self.force_threshold_clean, self.probe_min_clean = float(force_threshold_clean), float(probe_min_clean)
         self.noise_sigmas = float(noise_sigmas)
@@ -216,8 +237,13 @@ class LineFitResidual(LocalFrameHistory):
         take = lambda a: xp.take_along_axis(a, best[..., None], axis=-1)[..., 0]  # noqa: E731
         far = xp.abs(grid - grid[best][..., None]) >= np.radians(10.0)
         margin = xp.min(xp.where(far, rss, xp.inf), axis=-1) - take(rss)
-        psi = xp.where(n >= 3, grid[best], 0.0 * psi)
         sigma2 = take(rss) / xp.maximum(n - self.n_reg - 1.0, 1.0) + floor
+        if self.sticky:  # pulling, the line changes only for one that fits better by the arc's confidence margin
+            here = xp.argmin(xp.abs(grid - psi[..., None]), axis=-1)
+            gain = xp.take_along_axis(rss, here[..., None], axis=-1)[..., 0] - take(rss)
+            keep = (sc["pull"] > 0) & (gain < self.confidence * sigma2)
+            best = xp.where(keep, here, best)
+        psi = xp.where(n >= 3, grid[best], 0.0 * psi)
         sigma = self.noise_sigma(take(rss), wsum, n, xp)
         k_fit = xp.where(n >= self.n_reg + 3, take(k), 0.0 * n)  # a k from a handful of readings does not widen the arc
         ph = self._phase(e, reading, psi, t, sc, margin >= self.confidence * sigma2, sigma, k_fit, xp)
@@ -248,10 +274,13 @@ class LineFitResidual(LocalFrameHistory):
         bracket = self.bracket_clean + u * (self.bracket - self.bracket_clean)
         return thr, self.probe_min_clean + u * (self.probe_min - self.probe_min_clean), bracket
 
-    def arc_increment(self, r: Any, xp: Any = np) -> Any:
-        """The arc's step in azimuth at radius ``r``: at most ``arc_step_deg``, and a chord within one step."""
+    def arc_increment(self, r: Any, xp: Any = np, thr: Any = None) -> Any:
+        """The arc's step in azimuth at radius ``r``: at most ``arc_step_deg`` (``arc_step_clean_deg`` at
+        the clean threshold ``thr``, moving with it as the bracket does), and a chord within one step."""
         chord = 2.0 * xp.arcsin(xp.clip(0.95 * self.max_step / (2.0 * xp.maximum(r, 1e-6)), 0.0, 1.0))
-        return xp.minimum(self.arc_step, chord)
+        lo, hi = self.force_threshold_clean, self.force_threshold
+        u = 1.0 if thr is None or hi <= lo else xp.clip((thr - lo) / (hi - lo), 0.0, 1.0)
+        return xp.minimum(self.arc_step_clean + u * (self.arc_step - self.arc_step_clean), chord)
 
     def _phase(self, e: Any, reading: Any, psi: Any, t: Any, sc: dict, confident: Any, sigma: Any, k: Any, xp: Any):
         """Out until the force clears the threshold for the noise ``sigma`` (or ``probe_max``;
@@ -266,14 +295,19 @@ class LineFitResidual(LocalFrameHistory):
         out = sc["r_probe"] <= 0
         thr, r_min, m = self.probe_targets(sigma, xp)
         both = xp.minimum(reading, sc["prev"])  # two readings in a row: one noise spike does not start the arc
-        # the quiet test: the first reading over the clean threshold, held for one step; two alike show a clean sensor
-        quiet = out & (sc["held"] == 1) & (both >= self.force_threshold_clean) & (xp.abs(reading - sc["prev"]) <= QUIET)
+        # the quiet test: the first reading over the clean threshold, held for one step; two alike show a clean
+        # sensor. On the arm the first (after a move) is off by the motion term, the held one is not: with
+        # quiet_holds 2 a miss holds once more and compares two settled readings (within quiet_settled)
+        near = xp.abs(reading - sc["prev"])
+        quiet = out & (both >= self.force_threshold_clean) & (
+            ((sc["held"] == 1) & (near <= QUIET)) | ((sc["held"] == 3) & (near <= self.quiet_settled)))
         r_min = xp.where(quiet, self.probe_min_clean, r_min)
+        again = out & (sc["held"] == 1) & ~quiet & (self.quiet_holds > 1)
         # (not on the first reading: the one at reset is not the sensor's at rest there)
         held = xp.where(out & (sc["held"] == 0) & (reading >= self.force_threshold_clean) & (t >= 1), 1.0,
-                        xp.where(sc["held"] == 1, 2.0, sc["held"]))
+                        xp.where(again, 3.0, xp.where(sc["held"] % 2 == 1, 2.0, sc["held"])))
         # the step cap: a residual that holds the gripper short of probe_max must not stall the probe
-        start = out & (quiet | (both >= thr) | (d >= self.probe_max - 1e-6) | (t >= self.out_steps))
+        start = out & ~again & (quiet | (both >= thr) | (d >= self.probe_max - 1e-6) | (t >= self.out_steps))
         r = xp.where(start, xp.clip(d, r_min, self.probe_max), sc["r_probe"])
         arcing = ~out & (sc["pull"] <= 0)
         need = xp.clip(thr / xp.maximum(k * (1.0 + xp.abs(xp.sin(psi))), 1e-3), r_min, self.probe_max)
@@ -295,7 +329,7 @@ class LineFitResidual(LocalFrameHistory):
         seek = xp.where(need_up & (~need_down | (psi >= alpha)), 1.0, -1.0)
         direction = xp.where(bracketed, free, seek)
         moving = (start | arcing) & ~stop
-        alpha = xp.where(moving, xp.clip(alpha + direction * self.arc_increment(r, xp), -self.arc, self.arc), alpha)
+        alpha = xp.where(moving, xp.clip(alpha + direction * self.arc_increment(r, xp, thr), -self.arc, self.arc), alpha)
         pull = xp.where(stop, 1.0, sc["pull"])
         return dict(r_probe=r, alpha=alpha, lo=lo, hi=hi, dir=xp.where(moving, direction, prev_dir), pull=pull,
                     held=held)
@@ -326,9 +360,11 @@ class LineFitResidual(LocalFrameHistory):
         d = xp.sqrt(xp.sum(e * e, axis=-1))
         zero = xp.zeros_like(d)
         thr, r_min, _ = self.probe_targets(sc["sigma"], xp)
+        if self.aim_clean:  # until the quiet test: aim at the clean threshold (a noisy sensor soon reads over it)
+            thr = xp.where(sc["held"] == 0, self.force_threshold_clean, thr)
         grow = xp.clip(thr / xp.maximum(sc["prev"], 1e-3), 1.0, 3.0)  # F ~ d: aim at the threshold
         out_d = xp.minimum(xp.minimum(d + self.max_step, xp.maximum(d, r_min) * grow), self.probe_max)
-        out_d = xp.where(sc["held"] == 1, d, out_d)  # hold for the quiet test
+        out_d = xp.where(sc["held"] % 2 == 1, d, out_d)  # hold for the quiet test (1: first hold, 3: second)
         out_t = xp.stack([out_d, zero, zero], axis=-1)
         r, alpha = sc["r_probe"], sc["alpha"]
         arc_t = xp.stack([r * xp.cos(alpha), r * xp.sin(alpha), zero], axis=-1)
