@@ -1,0 +1,141 @@
+"""``fit_line`` on the arm: where its probe's state and its force go, robot against analytic.
+
+    python studies/fit_line_arm.py diagnose [--episodes 10] [--set KEY=JSON ...]
+    python studies/fit_line_arm.py score [--episodes 20] [--set KEY=JSON ...]
+
+``diagnose``: per feasible element, the same episodes (seed 1000000) on the analytic task
+(its single env, so episode ``i`` is the robot's) and on the MuJoCo iiwa; prints success,
+force / ideal, the noise sigma the fit shows, the threshold it sets, the arc's radius, the
+steps before the pull and how often the quiet test passes (all at the pull's start), and
+the force above ideal split by the phase whose action made the step (out, arc, pull), in
+units of the episode's ideal force (the three add up to force / ideal - 1).
+
+``score``: a variant of the base (``--set force_threshold_clean=4.0 --set sticky=true``) on
+the robot's twelve feasible elements and on the analytic task clean, at 0.5 N and at 2 N
+(the fourteen elements), ``--episodes`` each, seed 1000000: success / force-to-ideal means,
+the elements under 1.00 success, and the robot elements where force / ideal is over the
+best of ``force_feedback`` and ``estimate_line`` (docs/generalisation.md, robot table at 50
+episodes). docs/generalisation.md, "Fifth round", has both outputs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+import numpy as np
+
+from flexdisassembly import scenarios
+from flexdisassembly.baselines.fit_line import FitLineController
+from flexdisassembly.envs.extraction import FlexibleExtractionEnv
+from flexdisassembly.envs.simulators import make_mujoco_env
+from flexdisassembly.evaluation.metrics import extraction_step, force_ratio
+from flexdisassembly.evaluation.rollout import rollout
+from flexdisassembly.physics.force import off_axis_force
+from flexdisassembly.task import TaskConfig
+
+ROBOT = ("k=10,phi=0", "k=50,phi=-60", "k=150,phi=75", "k=300,phi=-90", "k=600,phi=90", "k=800,phi=45",
+         "k=1500,phi=10", "SS", "OO", "UO", "OU", "UU")
+HELDOUT = ROBOT[:6] + ("k=1200,phi=-45", "k=1500,phi=-85") + ROBOT[6:]
+#: The best of force_feedback and estimate_line on the robot, 50 episodes (docs/generalisation.md).
+BEST_SCRIPTED = dict(zip(ROBOT, (1.10, 1.16, 1.17, 1.53, 1.11, 1.08, 1.03, 1.09, 1.06, 1.04, 1.10, 1.11)))
+SEED = 1000000
+
+
+class Logged:
+    """``fit_line`` that keeps its scalars after every step (one episode at a time)."""
+
+    def __init__(self, cfg: TaskConfig, **kwargs: Any):
+        self.ctrl = FitLineController(cfg, **kwargs)
+        self.log: list[list[dict[str, float]]] = []
+
+    def reset(self, n: int) -> None:
+        self.ctrl.reset(n)
+        self.log.append([])
+
+    def __call__(self, obs, info=None):
+        action = self.ctrl(obs, info)
+        f = self.ctrl.features
+        self.log[-1].append({k: float(v[0]) for k, v in f.scalars(f.force).items()})
+        return action
+
+
+def phase(s: dict[str, float]) -> str:
+    return "out" if s["r_probe"] <= 0 else ("pull" if s["pull"] > 0 else "arc")
+
+
+def excess_by_phase(ro, log) -> dict[str, float]:
+    """Mean over episodes of ``sum (F - F_ideal) / sum F_ideal`` over the steps up to extraction, by phase."""
+    end = np.where(extraction_step(ro) > 0, extraction_step(ro), ro.length)
+    ref = off_axis_force(ro.distance[:, 1:], ro.k[:, None], 0.0, ro.config.constraint_force)
+    per = []
+    for i in range(ro.episodes):
+        ex = {"out": 0.0, "arc": 0.0, "pull": 0.0}
+        for t in range(int(end[i])):
+            ex[phase(log[i][t])] += ro.force[i, t + 1] - ref[i, t]
+        den = max(float(ref[i, :int(end[i])].sum()), 1e-9)
+        per.append({k: v / den for k, v in ex.items()})
+    return {k: float(np.mean([p[k] for p in per])) for k in ("out", "arc", "pull")}
+
+
+def diagnose(episodes: int, kwargs: dict[str, Any]) -> None:
+    analytic = lambda scen, **s: FlexibleExtractionEnv(scen, **s)  # noqa: E731  (episode i = the robot's)
+    for name in ROBOT:
+        for sim, make_env in (("analytic", analytic), ("mujoco", make_mujoco_env)):
+            cfg = TaskConfig()
+            pol = Logged(cfg, **kwargs)
+            ro = rollout(pol, scenarios.parse(name), episodes, seed=SEED, config=cfg, make_env=make_env)
+            feats = pol.ctrl.features
+            last = [[s for s in ep if s["pull"] <= 0] or ep for ep in pol.log]
+            at = [ep[-1] for ep in last]
+            thr = [float(feats.probe_targets(np.array(s["sigma"]))[0]) for s in at]
+            quiet = [any(ep[t]["held"] == 2 and ep[t - 1]["held"] in (1, 3) and ep[t]["r_probe"] > 0
+                         and ep[t - 1]["r_probe"] <= 0 for t in range(1, len(ep))) for ep in pol.log]
+            ex = excess_by_phase(ro, pol.log)
+            print(f"{name:14s} {sim:8s} success {ro.success.mean():.2f} force/ideal {np.nanmean(force_ratio(ro, 0.0)):.3f}"
+                  f" | sigma {np.mean([s['sigma'] for s in at]):.2f} N, threshold {np.mean(thr):.1f} N, arc radius "
+                  f"{1000 * np.mean([s['r_probe'] for s in at]):.0f} mm, steps before the pull "
+                  f"{np.mean([len(x) for x in last]):.1f}, quiet test {np.mean(quiet):.2f}"
+                  f" | above ideal: out {ex['out']:+.3f} arc {ex['arc']:+.3f} pull {ex['pull']:+.3f}", flush=True)
+
+
+def score(episodes: int, kwargs: dict[str, Any]) -> None:
+    def run(name: str, task: dict[str, Any], make_env) -> tuple[float, float]:
+        cfg = TaskConfig(**task)
+        ro = rollout(FitLineController(cfg, **kwargs), scenarios.parse(name), episodes, seed=SEED, config=cfg,
+                     make_env=make_env)
+        return float(ro.success.mean()), float(np.nanmean(force_ratio(ro, 0.0)))
+
+    robot = {e: run(e, {}, make_mujoco_env) for e in ROBOT}
+    miss = [f"{e} {robot[e][1]:.2f} > {BEST_SCRIPTED[e]:.2f}" for e in ROBOT if robot[e][1] > BEST_SCRIPTED[e]]
+    print(f"{kwargs} robot {np.mean([v[0] for v in robot.values()]):.3f} / {np.mean([v[1] for v in robot.values()]):.3f}"
+          f", over the best scripted force on {len(miss)}: {'; '.join(miss)}", flush=True)
+    print("  " + " ".join(f"{e}: {s:.2f} / {f:.2f}" for e, (s, f) in robot.items()), flush=True)
+    for cell, task in (("clean", {}), ("noise 0.5", {"force_noise_std": 0.5}), ("noise 2", {"force_noise_std": 2.0})):
+        res = {e: run(e, task, None) for e in HELDOUT}
+        low = ", ".join(f"{e} {s:.2f}" for e, (s, _) in res.items() if s < 1.0)
+        print(f"{kwargs} {cell}: {np.mean([v[0] for v in res.values()]):.3f} / "
+              f"{np.mean([v[1] for v in res.values()]):.3f}; under 1.00: {low or 'none'}", flush=True)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("what", choices=("diagnose", "score"))
+    ap.add_argument("--episodes", type=int, default=None, help="per element (diagnose 10, score 20)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=JSON", help="a LineFitResidual setting")
+    args = ap.parse_args(argv)
+    kwargs = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep:
+            ap.error(f"--set {item}: need KEY=JSON, e.g. force_threshold_clean=4.0")
+        kwargs[key] = json.loads(value)
+    if args.what == "diagnose":
+        diagnose(args.episodes or 10, kwargs)
+    else:
+        score(args.episodes or 20, kwargs)
+
+
+if __name__ == "__main__":
+    main()
