@@ -2,6 +2,7 @@
 
     python studies/fit_line_arm.py diagnose [--episodes 10] [--set KEY=JSON ...]
     python studies/fit_line_arm.py score [--episodes 20] [--set KEY=JSON ...]
+    python studies/fit_line_arm.py trace [--element k=50,phi=-60] [--episodes 1] [--set KEY=JSON ...]
 
 ``diagnose``: per feasible element, the same episodes (seed 1000000) on the analytic task
 (its single env, so episode ``i`` is the robot's) and on the MuJoCo iiwa; prints success,
@@ -15,7 +16,9 @@ the robot's twelve feasible elements and on the analytic task clean, at 0.5 N an
 (the fourteen elements), ``--episodes`` each, seed 1000000: success / force-to-ideal means,
 the elements under 1.00 success, and the robot elements where force / ideal is over the
 best of ``force_feedback`` and ``estimate_line`` (docs/generalisation.md, robot table at 50
-episodes). docs/generalisation.md, "Fifth round", has both outputs.
+episodes). ``trace``: the last of ``--episodes`` episodes on one element, step by step, on
+both (model and sensed force, the estimate, the probe's state). docs/generalisation.md,
+"Fifth round", has the outputs.
 """
 
 from __future__ import annotations
@@ -57,7 +60,7 @@ class Logged:
     def __call__(self, obs, info=None):
         action = self.ctrl(obs, info)
         f = self.ctrl.features
-        self.log[-1].append({k: float(v[0]) for k, v in f.scalars(f.force).items()})
+        self.log[-1].append({**{k: float(v[0]) for k, v in f.scalars(f.force).items()}, "psi": float(f.psi[0])})
         return action
 
 
@@ -119,9 +122,26 @@ def score(episodes: int, kwargs: dict[str, Any]) -> None:
               f"{np.mean([v[1] for v in res.values()]):.3f}; under 1.00: {low or 'none'}", flush=True)
 
 
+def trace(element: str, episodes: int, kwargs: dict[str, Any]) -> None:
+    analytic = lambda scen, **s: FlexibleExtractionEnv(scen, **s)  # noqa: E731
+    for sim, make_env in (("analytic", analytic), ("mujoco", make_mujoco_env)):
+        cfg = TaskConfig()
+        pol = Logged(cfg, **kwargs)
+        ro = rollout(pol, scenarios.parse(element), episodes, seed=SEED, config=cfg, make_env=make_env)
+        i = episodes - 1
+        print(f"{sim}: {element}, episode {i}, success {bool(ro.success[i])}")
+        for t in range(int(ro.length[i])):
+            s, p = pol.log[i][t], ro.position[i, t]
+            print(f"  t {t:2d} {phase(s):4s} d {1000 * ro.distance[i, t]:5.1f} mm, azimuth "
+                  f"{np.degrees(np.arctan2(p[1], p[0])):6.1f}, model {ro.force[i, t]:6.2f} N, sensed "
+                  f"{ro.sensed_force[i, t]:6.2f} N | sigma {s['sigma']:.2f}, held {s['held']:.0f}, arc radius "
+                  f"{1000 * s['r_probe']:.1f} mm, estimate {np.degrees(s['psi']):6.1f}")
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("what", choices=("diagnose", "score"))
+    ap.add_argument("what", choices=("diagnose", "score", "trace"))
+    ap.add_argument("--element", default="k=50,phi=-60", help="trace: the element")
     ap.add_argument("--episodes", type=int, default=None, help="per element (diagnose 10, score 20)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=JSON", help="a LineFitResidual setting")
     args = ap.parse_args(argv)
@@ -131,7 +151,9 @@ def main(argv: list[str] | None = None) -> None:
         if not sep:
             ap.error(f"--set {item}: need KEY=JSON, e.g. force_threshold_clean=4.0")
         kwargs[key] = json.loads(value)
-    if args.what == "diagnose":
+    if args.what == "trace":
+        trace(args.element, args.episodes or 1, kwargs)
+    elif args.what == "diagnose":
         diagnose(args.episodes or 10, kwargs)
     else:
         score(args.episodes or 20, kwargs)
