@@ -246,3 +246,17 @@ def test_pulling_the_line_moves_only_for_a_better_fit_by_the_confidence_margin()
     assert pulled(False, 2) != pytest.approx(20.0, abs=0.5)
     assert pulled(True, 2) == pytest.approx(20.0, abs=1e-9)
     assert pulled(True, 12) != pytest.approx(20.0, abs=0.5)
+
+
+def test_the_way_out_aims_at_the_clean_threshold_until_the_quiet_test():
+    """``aim_clean``: on a clean sensor the step out is aimed at 4 N (not at the 15 N of a noise not
+    yet known), so the arc starts nearer the clean threshold's radius."""
+    cfg = TaskConfig()
+    radius = {}
+    for aim in (False, True):
+        ctrl = make_controller("fit_line", cfg, aim_clean=aim)
+        evaluate_policy(ctrl, "k=50,phi=-60", 4, seed=0, config=cfg)
+        radius[aim] = ctrl.features.scalars(ctrl.features.force)["r_probe"]
+    clean_radius = 4.0 / (50.0 * (1.0 + np.sin(np.radians(60.0))))  # F = k d (1 + |sin 60|) = 4 N out along the normal
+    assert np.mean(radius[True]) < 0.8 * np.mean(radius[False]), radius
+    assert np.all(radius[True] < 1.6 * clean_radius), (radius[True], clean_radius)
