@@ -107,7 +107,10 @@ def test_fit_line_clean_force_is_near_ideal():
                                            ({"phi_range_deg": (-120.0, 90.0)}, "phi_range_deg"),
                                            ({"pull_reserve": 99}, "pull_reserve"),
                                            ({"force_threshold_clean": 20.0}, "force_threshold_clean"),
-                                           ({"noise_sigmas": -1.0}, "noise_sigmas")])
+                                           ({"noise_sigmas": -1.0}, "noise_sigmas"),
+                                           ({"quiet_holds": 3}, "quiet_holds"),
+                                           ({"quiet_settled": -0.1}, "quiet_settled"),
+                                           ({"arc_step_clean_deg": 120.0}, "arc_step_clean_deg")])
 def test_bad_settings_are_refused_by_name(kwargs, field):
     with pytest.raises(ValueError, match=f"^{field}:"):
         LineFitResidual(**kwargs)
