@@ -88,10 +88,18 @@ STATE = (("pos", ("H", 3), "last H positions [ex, ey, ez] relative to G (m), new
 
 def state_layout(features: Any) -> list[dict[str, Any]]:
     """The state tensors of ``features``' graph: name, shape, dtype, initial value, meaning
-    (also the model's ``flexdisassembly.state`` metadata, JSON)."""
-    return [{"input": f"state_{name}", "output": f"next_state_{name}",
-             "shape": ["N"] + [features.history if d == "H" else d for d in dims], "dtype": "float64",
-             "initial": -1.0 if name == "t" else 0.0, "meaning": meaning} for name, dims, meaning in STATE]
+    (also the model's ``flexdisassembly.state`` metadata, JSON). The shapes are the features'
+    own (``features.initial`` on one zero observation): ``line_fit`` packs its fit's running
+    sums and its probe's scalars into ``force``, with a history of 2 positions."""
+    shapes = [tuple(np.shape(a))[1:] for a in features.initial(np.zeros((1, 5)))]
+    layout = []
+    for (name, dims, meaning), shape in zip(STATE, shapes):
+        if name == "force" and shape != (features.history,):
+            meaning = (f"the features' packed state: {type(features).__name__}'s running fit sums, then its scalars "
+                       f"(newest reading, probe phase, fit)")
+        layout.append({"input": f"state_{name}", "output": f"next_state_{name}", "shape": ["N"] + list(shape),
+                       "dtype": "float64", "initial": -1.0 if name == "t" else 0.0, "meaning": meaning})
+    return layout
 
 
 def _actor(xp: Any, x: Any, arrays: dict[str, np.ndarray]) -> Any:
@@ -136,7 +144,8 @@ def _trace(graph: Any, arrays: dict[str, np.ndarray], features: Any) -> list[Any
     fresh = state[-1] < 0
     state = [xp.where(fresh[(slice(None),) + (None,) * (a.ndim - 1)], a, b) for a, b in zip(first, later)]
     local = _actor(xp, features.compute(*state, xp), arrays)
-    action = features.world(state[2], local.astype(np.float64), xp, state[0], state[3]).astype(np.float32)
+    pos, force, psi, t = state
+    action = features.world(psi, local.astype(np.float64), xp, pos, t, force).astype(np.float32)
     outputs = [graph.output(action, "action", action_doc)]
     return outputs + [graph.output(sym, s["output"], s["meaning"]) for sym, s in zip(state, layout)]
 

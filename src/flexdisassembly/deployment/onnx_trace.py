@@ -138,6 +138,29 @@ class Sym:
     def __ge__(self, o): return binary("GreaterOrEqual", self, o, boolean=True)
     def __and__(self, o): return binary("And", self, o, boolean=True)
     def __or__(self, o): return binary("Or", self, o, boolean=True)
+    def __rand__(self, o): return binary("And", o, self, boolean=True)
+    def __ror__(self, o): return binary("Or", o, self, boolean=True)
+    def __eq__(self, o): return binary("Equal", self, o, boolean=True)  # type: ignore[override]
+    def __ne__(self, o): return ~binary("Equal", self, o, boolean=True)  # type: ignore[override]
+    __hash__ = object.__hash__  # a Sym stays usable as a key though == is traced
+
+    def __invert__(self) -> Sym:
+        if self.dtype != np.dtype(bool):
+            raise NotImplementedError(f"~: only a boolean array is traced, got {self.dtype}")
+        return self.unary("Not")
+
+    def __mod__(self, o: Any) -> Sym:
+        """numpy's ``%`` (the sign of the divisor): ONNX's ``Mod(fmod=1)`` has the dividend's; fixed up."""
+        a, b = promote(self, lift(self.g, o, self))
+        if not np.issubdtype(a.dtype, np.floating):
+            return binary("Mod", a, b)
+        r = Sym(self.g, self.g.node("Mod", [a.name, b.name], fmod=1), _broadcast(a.shape, b.shape), a.dtype)
+        wrong = (r != 0) & ((r < 0) != (b < 0))
+        return Sym(self.g, self.g.node("Where", [wrong.name, (r + b).name, r.name]), r.shape, r.dtype)
+
+    def transpose(self, perm: Sequence[int]) -> Sym:
+        perm = [_axis(p, self.ndim) for p in perm]
+        return self._new("Transpose", [self.name], tuple(self.shape[p] for p in perm), self.dtype, perm=perm)
 
     def __pow__(self, power: Any) -> Sym:
         if power != 2:
@@ -303,8 +326,8 @@ class OnnxNumpy:
         shape = x.shape[:axis] + (int(repeats),) + x.shape[axis + 1:]
         return x._new("Tile", [x.name, self.g.ints(reps)], shape, x.dtype)
 
-    def _filled(self, shape_name: str, shape: tuple, dtype: Any) -> Sym:
-        value = self.g.numpy_helper.from_array(np.zeros(1, dtype=dtype))
+    def _filled(self, shape_name: str, shape: tuple, dtype: Any, fill: float = 0.0) -> Sym:
+        value = self.g.numpy_helper.from_array(np.full(1, fill, dtype=dtype))
         return Sym(self.g, self.g.node("ConstantOfShape", [shape_name], value=value), shape, dtype)
 
     def zeros(self, shape: Any, dtype: Any = np.float64) -> Sym:
@@ -318,6 +341,60 @@ class OnnxNumpy:
 
     def zeros_like(self, x: Sym) -> Sym:
         return self._filled(self.g.node("Shape", [x.name]), x.shape, x.dtype)
+
+    def ones_like(self, x: Sym) -> Sym:
+        return self._filled(self.g.node("Shape", [x.name]), x.shape, x.dtype, 1.0)
+
+    def arcsin(self, x: Sym) -> Sym:
+        """asin in float64 (onnxruntime's Asin has no float64 kernel): ``arctan2(x, sqrt((1 - x)(1 + x)))``."""
+        return self.arctan2(x, self.sqrt(self.maximum((1.0 - x) * (1.0 + x), 0.0)))
+
+    def take_along_axis(self, a: Sym, indices: Sym, axis: int) -> Sym:
+        """``GatherElements``: only where ``indices`` has ``a``'s rank and, off ``axis``, its shape (no broadcast)."""
+        axis = _axis(axis, a.ndim)
+        if indices.ndim != a.ndim or any(i != j for k, (i, j) in enumerate(zip(indices.shape, a.shape)) if k != axis):
+            raise NotImplementedError(f"take_along_axis: indices {indices.shape} must match {a.shape} off axis {axis}")
+        return a._new("GatherElements", [a.name, indices.astype(np.int64).name], indices.shape, a.dtype, axis=axis)
+
+    def einsum(self, subscripts: str, *operands: Sym) -> Sym:
+        """``einsum`` for terms that all start with ``...`` (broadcast batch axes): each operand's letters
+        transposed and unsqueezed onto one common order, multiplied, the letters not in the output summed."""
+        terms, _, out = subscripts.replace(" ", "").partition("->")
+        terms = terms.split(",")
+        if not _ or len(terms) != len(operands) or not all(t.startswith("...") for t in terms + [out]):
+            raise NotImplementedError(f"einsum: only explicit '...'-led terms are traced, got {subscripts!r}")
+        terms, out = [t[3:] for t in terms], out[3:]
+        letters = list(dict.fromkeys("".join(terms)))
+        if set(out) - set(letters) or len(set(out)) != len(out):
+            raise ValueError(f"einsum: bad output {out!r} for {subscripts!r}")
+        m, prod = len(letters), None
+        for term, x in zip(terms, promote(*(lift(self.g, o) for o in operands))):
+            lead = x.ndim - len(term)
+            if lead < 0 or len(set(term)) != len(term):
+                raise NotImplementedError(f"einsum: term {term!r} does not fit a {x.ndim}-d operand")
+            order = [c for c in letters if c in term]
+            if order != list(term):
+                x = x.transpose(list(range(lead)) + [lead + term.index(c) for c in order])
+            missing = [j - m for j, c in enumerate(letters) if c not in term]
+            if missing:
+                shape = list(x.shape)
+                for ax in reversed(missing):  # from the last axis back: each negative axis is the output's
+                    shape.insert(len(shape) + 1 + ax, 1)
+                x = x._new("Unsqueeze", [x.name, self.g.ints(missing)], tuple(shape), x.dtype)
+            prod = x if prod is None else prod * x
+        kept = list(letters)
+        for j, c in enumerate(letters):  # the first first: the later letters keep their negative axes
+            if c not in out:
+                prod = self.sum(prod, axis=j - m)
+                kept.remove(c)
+        if kept != list(out):
+            lead = prod.ndim - len(kept)
+            prod = prod.transpose(list(range(lead)) + [lead + kept.index(c) for c in out])
+        return prod
+
+    @property
+    def linalg(self) -> _Linalg:
+        return _Linalg(self)
 
     # reductions
     def _reduce(self, op: str, x: Sym, axis: int, keepdims: bool, as_input: bool = False) -> Sym:
@@ -335,3 +412,40 @@ class OnnxNumpy:
     def argmin(self, x: Sym, axis: int = -1) -> Sym:
         axis = _axis(axis, x.ndim)  # the first minimum, as numpy (select_last_index=0)
         return x._new("ArgMin", [x.name], x.shape[:axis] + x.shape[axis + 1:], np.int64, axis=axis, keepdims=0)
+
+
+class _Linalg:
+    """``xp.linalg`` of the tracer: ``solve`` only."""
+
+    def __init__(self, xp: OnnxNumpy):
+        self.xp = xp
+
+    def solve(self, a: Sym, b: Sym) -> Sym:
+        """``numpy.linalg.solve`` for a batch of small systems ``a (..., n, n)``, ``b (..., n, k)``, ``n``
+        static: Gaussian elimination without pivoting, unrolled into ``O(n^3)`` elementwise nodes.
+
+        Why no pivoting: the systems traced (line_fit's ridge-regularised normal equations) are
+        symmetric positive definite, where elimination without pivoting is backward stable (it is
+        ``LDL^T``) and needs no data-dependent row swap, so the graph is a fixed elementwise chain over
+        the whole batch; no square roots either (Cholesky's), so no float64 kernel is missing. On a
+        matrix that needs pivoting (a zero or tiny leading minor) it is inaccurate, not refused."""
+        n = a.shape[-1]
+        if a.ndim < 2 or a.shape[-2] != n or n is None or b.ndim != a.ndim or b.shape[-2] != n:
+            raise NotImplementedError(f"linalg.solve: a (..., n, n) and b (..., n, k) of static n, got "
+                                      f"{a.shape} and {b.shape}")
+        a, b = promote(a, b)
+        m = [[a[..., i, j:j + 1] for j in range(n)] for i in range(n)]  # (..., 1): broadcast over b's k
+        r = [b[..., i, :] for i in range(n)]
+        for p in range(n):
+            for i in range(p + 1, n):
+                f = m[i][p] / m[p][p]
+                for j in range(p + 1, n):
+                    m[i][j] = m[i][j] - f * m[p][j]
+                r[i] = r[i] - f * r[p]
+        x: list[Any] = [None] * n
+        for i in reversed(range(n)):
+            acc = r[i]
+            for j in range(i + 1, n):
+                acc = acc - m[i][j] * x[j]
+            x[i] = acc / m[i][i]
+        return self.xp.stack(x, axis=-2)

@@ -384,10 +384,10 @@ class LineFitResidual(LocalFrameHistory):
 
 
 def _traceable(xp: Any) -> None:
-    """The ONNX tracer's array module has no ``linalg``: one clear line, not a traceback."""
+    """The fit needs ``xp.linalg.solve`` (numpy, jax.numpy and the ONNX tracer have it): one clear line, not a traceback."""
     if getattr(xp, "linalg", None) is None:
-        raise ValueError("features: line_fit does not export to ONNX (its fit solves one small linear system per "
-                         "candidate direction per step; the tracer has no linalg.solve); run it from its run folder")
+        raise ValueError(f"features: line_fit needs an array module with linalg.solve (its fit solves one small "
+                         f"linear system per candidate direction per step); {type(xp).__name__} has none")
 
 
 def _check(name: str, value: float, lo: float, hi: float, unit: str, closed_lo: bool = False,
