@@ -196,12 +196,12 @@ def test_a_clean_sensor_probes_closer_than_a_noisy_one():
     assert np.all(radius[0.0] < 0.031) and np.mean(radius[2.0]) > 2 * np.mean(radius[0.0]), radius
 
 
-def test_onnx_export_refuses_line_fit_by_name():
-    """The tracer's array module has no linalg (``flexdis export RUN`` prints this one line)."""
+def test_an_array_module_without_linalg_is_refused_by_name():
+    """The fit needs ``xp.linalg.solve`` (the ONNX tracer has it: tests/test_onnx_line_fit.py); one line, not a traceback."""
     from types import SimpleNamespace
 
     feats = LineFitResidual()
-    with pytest.raises(ValueError, match="^features: line_fit does not export to ONNX"):
+    with pytest.raises(ValueError, match="^features: line_fit needs an array module with linalg.solve"):
         feats.initial(np.zeros(5), SimpleNamespace(repeat=np.repeat))
 
 
