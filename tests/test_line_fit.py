@@ -197,7 +197,7 @@ def test_a_clean_sensor_probes_closer_than_a_noisy_one():
 
 
 def test_an_array_module_without_linalg_is_refused_by_name():
-    """The fit needs ``xp.linalg.solve`` (the ONNX tracer has it: tests/test_onnx_line_fit.py); one line, not a traceback."""
+    """The fit needs ``xp.linalg.solve`` (the ONNX tracer has one: tests/test_onnx_line_fit.py): one line."""
     from types import SimpleNamespace
 
     feats = LineFitResidual()

@@ -384,7 +384,7 @@ class LineFitResidual(LocalFrameHistory):
 
 
 def _traceable(xp: Any) -> None:
-    """The fit needs ``xp.linalg.solve`` (numpy, jax.numpy and the ONNX tracer have it): one clear line, not a traceback."""
+    """The fit needs ``xp.linalg.solve`` (numpy, jax.numpy and the ONNX tracer have it): one line, no traceback."""
     if getattr(xp, "linalg", None) is None:
         raise ValueError(f"features: line_fit needs an array module with linalg.solve (its fit solves one small "
                          f"linear system per candidate direction per step); {type(xp).__name__} has none")
