@@ -51,7 +51,7 @@ import numpy as np
 from flexdisassembly.physics.force import DEFAULT_CONSTRAINT_FORCE
 from flexdisassembly.rewards import EXTRACTION_DISTANCE
 
-#: The designs of this module (each exports to ONNX); ``line_fit`` (:data:`EXTRA_CLASSES`) does not export yet.
+#: The designs of this module; ``line_fit`` is in :data:`EXTRA_CLASSES`. Every one exports to ONNX.
 FEATURES = ("paper", "local_history", "local_delta", "local_estimate", "local_residual")
 
 #: Default probe of :func:`line_pull_action`: three small moves at 1.5 cm from G (door normal, 20 deg to
