@@ -11,7 +11,9 @@ axis, the first, is the one dynamic dimension (``None`` in a shape).
 
 One function has no ONNX operator of the same precision: ``arctan2``. ONNX has no Atan2,
 and onnxruntime's Atan has no float64 kernel; it is built from the float32 Atan with the
-quadrant fix-up, refined by one Newton step in float64 (error below 1e-15 rad).
+quadrant fix-up, refined by one Newton step in float64 (error below 1e-15 rad); ``arcsin``
+is built on it. ``linalg.solve`` (``line_fit``'s 181 small fits per step) is unrolled
+elimination over static-size systems (:class:`_Linalg`).
 """
 
 from __future__ import annotations
