@@ -270,16 +270,21 @@ class LineFitResidual(LocalFrameHistory):
         between ``probe_min_clean`` and ``probe_min`` alike, and so does the arc's bracket margin (rad)."""
         lo, hi = self.force_threshold_clean, self.force_threshold
         thr = xp.where(sigma > 0, xp.clip(self.noise_sigmas * sigma, lo, hi), hi)
-        u = (thr - lo) / (hi - lo) if hi > lo else 1.0 + 0.0 * thr
+        u = self._noisiness(thr, xp)
         bracket = self.bracket_clean + u * (self.bracket - self.bracket_clean)
         return thr, self.probe_min_clean + u * (self.probe_min - self.probe_min_clean), bracket
+
+    def _noisiness(self, thr: Any, xp: Any = np) -> Any:
+        """Where the threshold ``thr`` sits between the clean (0) and the noisy (1) one: the radius,
+        the bracket and the arc's step all move with it."""
+        lo, hi = self.force_threshold_clean, self.force_threshold
+        return xp.clip((thr - lo) / (hi - lo), 0.0, 1.0) if hi > lo else 1.0 + 0.0 * thr
 
     def arc_increment(self, r: Any, xp: Any = np, thr: Any = None) -> Any:
         """The arc's step in azimuth at radius ``r``: at most ``arc_step_deg`` (``arc_step_clean_deg`` at
         the clean threshold ``thr``, moving with it as the bracket does), and a chord within one step."""
         chord = 2.0 * xp.arcsin(xp.clip(0.95 * self.max_step / (2.0 * xp.maximum(r, 1e-6)), 0.0, 1.0))
-        lo, hi = self.force_threshold_clean, self.force_threshold
-        u = 1.0 if thr is None or hi <= lo else xp.clip((thr - lo) / (hi - lo), 0.0, 1.0)
+        u = 1.0 if thr is None else self._noisiness(thr, xp)
         return xp.minimum(self.arc_step_clean + u * (self.arc_step - self.arc_step_clean), chord)
 
     def _phase(self, e: Any, reading: Any, psi: Any, t: Any, sc: dict, confident: Any, sigma: Any, k: Any, xp: Any):
