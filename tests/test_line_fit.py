@@ -110,7 +110,10 @@ def test_fit_line_clean_force_is_near_ideal():
                                            ({"noise_sigmas": -1.0}, "noise_sigmas"),
                                            ({"quiet_holds": 3}, "quiet_holds"),
                                            ({"quiet_settled": -0.1}, "quiet_settled"),
-                                           ({"arc_step_clean_deg": 120.0}, "arc_step_clean_deg")])
+                                           ({"arc_step_clean_deg": 120.0}, "arc_step_clean_deg"),
+                                           ({"arc_turn": -1.0}, "arc_turn"),
+                                           ({"arc_turn_clean": 11.0}, "arc_turn_clean"),
+                                           ({"arc_turn_steps": -0.5}, "arc_turn_steps")])
 def test_bad_settings_are_refused_by_name(kwargs, field):
     with pytest.raises(ValueError, match=f"^{field}:"):
         LineFitResidual(**kwargs)
@@ -263,3 +266,54 @@ def test_the_way_out_aims_at_the_clean_threshold_until_the_quiet_test():
     clean_radius = 4.0 / (50.0 * (1.0 + np.sin(np.radians(60.0))))  # F = k d (1 + |sin 60|) = 4 N out along the normal
     assert np.mean(radius[True]) < 0.8 * np.mean(radius[False]), radius
     assert np.all(radius[True] < 1.6 * clean_radius), (radius[True], clean_radius)
+
+
+def test_the_turn_margin_moves_from_one_bracket_clean_to_two_noisy():
+    """``turn_margin``: ``arc_turn_clean`` (1) bracket margins at the clean threshold, ``arc_turn`` (2) at
+    the noisy one (and while the noise is unknown), linear in the threshold between them."""
+    feats = LineFitResidual()
+    sigma = np.array([0.0, 0.1, 1.0, 2.0])
+    thr, _, bracket = feats.probe_targets(sigma)
+    u = np.array([1.0, 0.0, 8.0 / 11.0, 1.0])  # (12 sigma - 4) / (15 - 4), clipped
+    np.testing.assert_allclose(feats.turn_margin(thr, bracket), (1.0 + u) * bracket)
+    np.testing.assert_allclose(LineFitResidual(arc_turn_clean=2.0).turn_margin(thr, bracket), 2.0 * bracket)
+
+
+def test_a_clean_sensors_arc_keeps_close_to_its_estimate():
+    """At a 0.3 N sensor (about the arm's scatter) the soft element on the door normal: turning one
+    bracket past the estimate visits a narrower arc and costs less force than turning two."""
+    cfg = TaskConfig(force_noise_std=0.3)
+    width, force = {}, {}
+    for turn in (1.0, 2.0):
+        ctrl = make_controller("fit_line", cfg, arc_turn_clean=turn)
+        metrics, _ = evaluate_policy(ctrl, "k=10,phi=0", 10, seed=0, config=cfg)
+        sc = ctrl.features.scalars(ctrl.features.force)
+        assert metrics["success_rate"] == 1.0, (turn, metrics)
+        width[turn], force[turn] = np.mean(sc["hi"] - sc["lo"]), metrics["force_ratio_ideal"]
+    assert width[1.0] < 0.8 * width[2.0] and force[1.0] < force[2.0] - 0.02, (width, force)
+
+
+def _arc_state(feats, psi, alpha, r=0.05, direction=1.0):
+    """One arcing step's inputs: bracketed about ``psi`` (deg), at ``alpha`` (deg), not confident, clean sensor."""
+    a, p = np.radians(alpha), np.radians(psi)
+    sc = {name: np.array([0.0]) for name in SCALARS}
+    sc.update(r_probe=np.array([r]), alpha=np.array([a]), lo=np.array([p - 0.6]), hi=np.array([a]),
+              dir=np.array([direction]), prev=np.array([5.0]), held=np.array([2.0]))
+    e = np.array([[r * np.cos(a), r * np.sin(a), 0.0]])
+    return feats._phase(e, np.array([5.0]), np.array([p]), np.array([5.0]), sc, np.array([False]),
+                        np.array([0.1]), np.array([0.0]), np)
+
+
+def test_an_unconfident_arc_swings_over_three_azimuths_not_two():
+    """On a clean sensor the turn margin is one bracket (10 deg) but the arc's step is 22.5 deg: the arc
+    turns only past ``max(margin, 0.6 step)`` = 13.5 deg, so it never swings between two azimuths (which
+    fit any line between them); past that it turns."""
+    feats = LineFitResidual()
+    assert np.degrees(feats.turn_margin(4.0, np.radians(10.0))) == pytest.approx(10.0)
+    assert np.degrees(feats.arc_increment(0.05, np, 4.0)) == pytest.approx(22.5)
+    keep = _arc_state(feats, psi=11.0, alpha=23.0)  # 12 deg past: over one margin, short of 0.6 step
+    assert keep["dir"][0] == 1.0 and np.degrees(keep["alpha"][0]) == pytest.approx(45.5)
+    turn = _arc_state(feats, psi=11.0, alpha=25.0)  # 14 deg past: over 0.6 step
+    assert turn["dir"][0] == -1.0 and np.degrees(turn["alpha"][0]) == pytest.approx(2.5)
+    # the fifth round's rule (arc_turn_steps=0) turns at one margin, so it swings between two azimuths
+    assert _arc_state(LineFitResidual(arc_turn_steps=0.0), psi=11.0, alpha=23.0)["dir"][0] == -1.0

@@ -41,8 +41,11 @@ miss holds once more and compares two settled readings (``quiet_holds``). The ar
 never narrows, to the radius where the fitted ``k`` gives the threshold once the fit has 3
 degrees of freedom. Pulling, the line moves only to one that fits better by the arc's
 confidence margin (``sticky``: the arm's fast pull moves read several N off the model).
+Waiting for a confident fit, a clean sensor's arc turns one bracket margin past the estimate,
+a noisy one's two (``arc_turn_clean``, ``arc_turn``), and never less than 0.6 of its step, so
+that it swings over three azimuths, not two (``arc_turn_steps``).
 Why: a clean sensor then pulls little, a noisy one probes as wide as its noise needs
-(docs/generalisation.md, "Fourth round" and "Fifth round").
+(docs/generalisation.md, "Fourth round" to "Sixth round").
 
 **State.** The four buffers of the other feature classes (so :class:`FeatureWrapper`,
 the JAX :class:`~flexdisassembly.agents.jax_backend.feature_env.FeatureEnv` and the batch
@@ -88,10 +91,13 @@ class LineFitResidual(LocalFrameHistory):
     arc starts at this step at the latest), ``quiet_holds`` (1 or 2) and ``quiet_settled`` (N, the
     second hold's tolerance), ``aim_clean`` (the way out aims at ``force_threshold_clean`` until
     the quiet test), ``sticky`` (the pull's line keeps unless beaten by the confidence margin),
-    ``arc_step_clean_deg`` (the arc's step at the clean threshold), ``residual_scale``, and the
+    ``arc_step_clean_deg`` (the arc's step at the clean threshold), ``arc_turn`` and ``arc_turn_clean``
+    (how many bracket margins past the estimate an unconfident arc turns, noisy and clean) and
+    ``arc_turn_steps`` (its least turn, in arc steps), ``residual_scale``, and the
     task's ``max_step`` and ``extraction_distance`` (m). The fourth round's base is
     ``force_threshold_clean=6, noise_sigmas=7.5, quiet_holds=1, aim_clean=False, sticky=False,
-    arc_step_clean_deg=None``.
+    arc_step_clean_deg=None, arc_turn_clean=2, arc_turn_steps=0``; the fifth round's,
+    ``arc_turn_clean=2, arc_turn_steps=0``.
     """
 
     def __init__(self, horizon: int = 50, scale: float = EXTRACTION_DISTANCE, clock: bool = True,
@@ -104,7 +110,8 @@ class LineFitResidual(LocalFrameHistory):
                  force_ref: float = 20.0, confidence: float = 9.0, pull_reserve: int = 11, out_steps: int = 12,
                  quiet_holds: int = 2, quiet_settled: float = QUIET,
                  aim_clean: bool = True, sticky: bool = True,
-                 arc_step_clean_deg: float | None = 22.5,
+                 arc_step_clean_deg: float | None = 22.5, arc_turn: float = 2.0, arc_turn_clean: float = 1.0,
+                 arc_turn_steps: float = 0.6,
                  residual_scale: float = 0.5, max_step: float = 0.05,
                  extraction_distance: float = EXTRACTION_DISTANCE):
         super().__init__(2, 0.02, horizon, scale, clock, False)
@@ -127,6 +134,9 @@ class LineFitResidual(LocalFrameHistory):
         _check("arc_step_deg", arc_step_deg, 0.0, 90.0, "deg", closed_hi=True)
         if arc_step_clean_deg is not None:
             _check("arc_step_clean_deg", arc_step_clean_deg, 0.0, 90.0, "deg", closed_hi=True)
+        _check("arc_turn", arc_turn, 0.0, 10.0, "(bracket margins)", closed_lo=True, closed_hi=True)
+        _check("arc_turn_clean", arc_turn_clean, 0.0, 10.0, "(bracket margins)", closed_lo=True, closed_hi=True)
+        _check("arc_turn_steps", arc_turn_steps, 0.0, 10.0, "(arc steps)", closed_lo=True, closed_hi=True)
         _check("bracket_deg", bracket_deg, 0.0, 180.0, "deg", closed_hi=True)
         _check("force_ref", force_ref, 0.0, 1e4, "N")
         _check("confidence", confidence, 0.0, 1e6, "(RSS margin in noise variances)", closed_lo=True)
@@ -148,6 +158,8 @@ class LineFitResidual(LocalFrameHistory):
         self.confidence, self.pull_reserve, self.out_steps = float(confidence), int(pull_reserve), int(out_steps)
         self.quiet_holds, self.quiet_settled = int(quiet_holds), float(quiet_settled)
         self.aim_clean, self.sticky = bool(aim_clean), bool(sticky)
+        self.arc_turn, self.arc_turn_clean = float(arc_turn), float(arc_turn_clean)
+        self.arc_turn_steps = float(arc_turn_steps)
         self.arc_step_clean = np.radians(arc_step_deg if arc_step_clean_deg is None else arc_step_clean_deg)
         self.probe_min, self.probe_max = float(probe_min), float(probe_max)
         self.force_threshold_clean, self.probe_min_clean = float(force_threshold_clean), float(probe_min_clean)
@@ -274,6 +286,16 @@ class LineFitResidual(LocalFrameHistory):
         bracket = self.bracket_clean + u * (self.bracket - self.bracket_clean)
         return thr, self.probe_min_clean + u * (self.probe_min - self.probe_min_clean), bracket
 
+    def turn_margin(self, thr: Any, bracket: Any, xp: Any = np) -> Any:
+        """How far past the estimate (rad) the arc turns while it waits for a confident fit: ``arc_turn_clean``
+        bracket margins at the clean threshold ``thr``, ``arc_turn`` at the noisy one, moving with it as the
+        bracket does. Why: a reading near the line costs least and tells most about where the line is,
+        so a clean sensor's arc keeps close to its estimate; a noisy one needs the wider lever. The arc
+        turns no nearer than ``arc_turn_steps`` (0.6) of its step past the estimate (in :meth:`_phase`),
+        so it swings over three azimuths at least: two alone fit any line between them once ``k`` and a
+        bias are free, and an arc that swings between two never becomes confident."""
+        return (self.arc_turn_clean + self._noisiness(thr, xp) * (self.arc_turn - self.arc_turn_clean)) * bracket
+
     def _noisiness(self, thr: Any, xp: Any = np) -> Any:
         """Where the threshold ``thr`` sits between the clean (0) and the noisy (1) one: the radius,
         the bracket and the arc's step all move with it."""
@@ -293,8 +315,8 @@ class LineFitResidual(LocalFrameHistory):
         the fitted ``k`` gives the threshold), one
         increment per step toward the side where the estimate is not yet bracketed by the visited
         azimuths ``[lo, hi]``; once it is bracketed on both sides (or an edge is reached) the pull
-        if the fit is ``confident``, else the arc goes on about the estimate (turning ``2 bracket``
-        past it or at an edge), until ``pull_reserve`` steps before the horizon; the pull waits
+        if the fit is ``confident``, else the arc goes on about the estimate (turning
+        :meth:`turn_margin` past it or at an edge), until ``pull_reserve`` steps before the horizon; the pull waits
         for the widened radius."""
         d = xp.sqrt(xp.sum(e * e, axis=-1))
         out = sc["r_probe"] <= 0
@@ -328,13 +350,15 @@ class LineFitResidual(LocalFrameHistory):
         late = t >= self.horizon - self.pull_reserve
         stop = (start | arcing) & ((bracketed & confident & reached) | late)
         prev_dir = xp.where(start, 1.0, sc["dir"])
-        turn = ((prev_dir > 0) & ((alpha >= psi + 2 * m) | (alpha >= edge))) | \
-               ((prev_dir < 0) & ((alpha <= psi - 2 * m) | (alpha <= -edge)))
+        inc = self.arc_increment(r, xp, thr)
+        tm = xp.maximum(self.turn_margin(thr, m, xp), self.arc_turn_steps * inc)  # > half a step: three azimuths
+        turn = ((prev_dir > 0) & ((alpha >= psi + tm) | (alpha >= edge))) | \
+               ((prev_dir < 0) & ((alpha <= psi - tm) | (alpha <= -edge)))
         free = xp.where(turn, -prev_dir, prev_dir)  # bracketed, not confident: about the estimate
         seek = xp.where(need_up & (~need_down | (psi >= alpha)), 1.0, -1.0)
         direction = xp.where(bracketed, free, seek)
         moving = (start | arcing) & ~stop
-        alpha = xp.where(moving, xp.clip(alpha + direction * self.arc_increment(r, xp, thr), -self.arc, self.arc), alpha)
+        alpha = xp.where(moving, xp.clip(alpha + direction * inc, -self.arc, self.arc), alpha)
         pull = xp.where(stop, 1.0, sc["pull"])
         return dict(r_probe=r, alpha=alpha, lo=lo, hi=hi, dir=xp.where(moving, direction, prev_dir), pull=pull,
                     held=held)
