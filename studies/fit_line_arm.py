@@ -3,6 +3,7 @@
     python studies/fit_line_arm.py diagnose [--episodes 10] [--set KEY=JSON ...]
     python studies/fit_line_arm.py score [--episodes 20] [--set KEY=JSON ...]
     python studies/fit_line_arm.py trace [--element k=50,phi=-60] [--episodes 1] [--set KEY=JSON ...]
+    python studies/fit_line_arm.py search [--trials 80] [--episodes 20]
 
 ``diagnose``: per feasible element, the same episodes (seed 1000000) on the analytic task
 (its single env, so episode ``i`` is the robot's) and on the MuJoCo iiwa; prints success,
@@ -17,8 +18,11 @@ the robot's twelve feasible elements and on the analytic task clean, at 0.5 N an
 the elements under 1.00 success, and the robot elements where force / ideal is over the
 best of ``force_feedback`` and ``estimate_line`` (docs/generalisation.md, robot table at 50
 episodes). ``trace``: the last of ``--episodes`` episodes on one element, step by step, on
-both (model and sensed force, the estimate, the probe's state). docs/generalisation.md,
-"Fifth round", has the outputs.
+both (model and sensed force, the estimate, the probe's state). ``search``: an Optuna TPE
+search (seed 0, the shipped settings as trial 0) over seven probe settings for the least robot
+force / ideal on k=50,phi=-60 with success 1.00 on both soft elements and k=10,phi=0 at most
+1.08: how low the probe's settings can take the soft element (needs the ``tune`` extra).
+docs/generalisation.md, "Fifth round" and "Sixth round", have the outputs.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from flexdisassembly.envs.extraction import FlexibleExtractionEnv
 from flexdisassembly.envs.simulators import make_mujoco_env
 from flexdisassembly.evaluation.metrics import extraction_step, force_ratio
 from flexdisassembly.evaluation.rollout import rollout
+from flexdisassembly.observation.line_fit import LineFitResidual
 from flexdisassembly.physics.force import off_axis_force
 from flexdisassembly.task import TaskConfig
 
@@ -138,9 +143,43 @@ def trace(element: str, episodes: int, kwargs: dict[str, Any]) -> None:
                   f"{1000 * s['r_probe']:.1f} mm, estimate {np.degrees(s['psi']):6.1f}")
 
 
+#: search's space: (low, high) per LineFitResidual setting.
+SPACE = {"force_threshold_clean": (2.0, 5.0), "noise_sigmas": (8.0, 15.0), "bracket_clean_deg": (5.0, 15.0),
+         "arc_step_clean_deg": (15.0, 30.0), "confidence": (4.0, 12.0), "arc_turn_clean": (0.5, 2.0),
+         "quiet_settled": (0.1, 0.5)}
+
+
+def search(trials: int, episodes: int) -> None:
+    import optuna  # lazy: the tune extra, only this subcommand needs it
+
+    def robot(element: str, kwargs: dict[str, Any]) -> tuple[float, float]:
+        cfg = TaskConfig()
+        ro = rollout(FitLineController(cfg, **kwargs), scenarios.parse(element), episodes, seed=SEED, config=cfg,
+                     make_env=make_mujoco_env)
+        return float(ro.success.mean()), float(np.nanmean(force_ratio(ro, 0.0)))
+
+    def objective(trial) -> float:
+        kwargs = {key: trial.suggest_float(key, lo, hi) for key, (lo, hi) in SPACE.items()}
+        (s10, f10), (s50, f50) = robot("k=10,phi=0", kwargs), robot("k=50,phi=-60", kwargs)
+        print(f"trial {trial.number}: k=10,phi=0 {s10:.2f} / {f10:.3f}, k=50,phi=-60 {s50:.2f} / {f50:.3f}, "
+              + ", ".join(f"{k} {v:.2f}" for k, v in kwargs.items()), flush=True)
+        return f50 + 5.0 * (2.0 - s10 - s50) + 3.0 * max(0.0, f10 - 1.08)
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(sampler=optuna.samplers.TPESampler(seed=0, n_startup_trials=15))
+    f = LineFitResidual()  # trial 0: the shipped settings
+    study.enqueue_trial({"force_threshold_clean": f.force_threshold_clean, "noise_sigmas": f.noise_sigmas,
+                         "bracket_clean_deg": float(np.degrees(f.bracket_clean)),
+                         "arc_step_clean_deg": float(np.degrees(f.arc_step_clean)), "confidence": f.confidence,
+                         "arc_turn_clean": f.arc_turn_clean, "quiet_settled": f.quiet_settled})
+    study.optimize(objective, n_trials=trials)
+    print(f"best: trial {study.best_trial.number}, objective {study.best_value:.3f}: {study.best_params}")
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("what", choices=("diagnose", "score", "trace"))
+    ap.add_argument("what", choices=("diagnose", "score", "trace", "search"))
+    ap.add_argument("--trials", type=int, default=80, help="search: trials")
     ap.add_argument("--element", default="k=50,phi=-60", help="trace: the element")
     ap.add_argument("--episodes", type=int, default=None, help="per element (diagnose 10, score 20)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=JSON", help="a LineFitResidual setting")
@@ -151,7 +190,9 @@ def main(argv: list[str] | None = None) -> None:
         if not sep:
             ap.error(f"--set {item}: need KEY=JSON, e.g. force_threshold_clean=4.0")
         kwargs[key] = json.loads(value)
-    if args.what == "trace":
+    if args.what == "search":
+        search(args.trials, args.episodes or 20)
+    elif args.what == "trace":
         trace(args.element, args.episodes or 1, kwargs)
     elif args.what == "diagnose":
         diagnose(args.episodes or 10, kwargs)

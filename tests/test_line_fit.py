@@ -113,7 +113,8 @@ def test_fit_line_clean_force_is_near_ideal():
                                            ({"arc_step_clean_deg": 120.0}, "arc_step_clean_deg"),
                                            ({"arc_turn": -1.0}, "arc_turn"),
                                            ({"arc_turn_clean": 11.0}, "arc_turn_clean"),
-                                           ({"arc_turn_steps": -0.5}, "arc_turn_steps")])
+                                           ({"arc_turn_steps": -0.5}, "arc_turn_steps"),
+                                           ({"out_min_grow": 2.5}, "out_min_grow")])
 def test_bad_settings_are_refused_by_name(kwargs, field):
     with pytest.raises(ValueError, match=f"^{field}:"):
         LineFitResidual(**kwargs)
@@ -317,3 +318,19 @@ def test_an_unconfident_arc_swings_over_three_azimuths_not_two():
     assert turn["dir"][0] == -1.0 and np.degrees(turn["alpha"][0]) == pytest.approx(2.5)
     # the fifth round's rule (arc_turn_steps=0) turns at one margin, so it swings between two azimuths
     assert _arc_state(LineFitResidual(arc_turn_steps=0.0), psi=11.0, alpha=23.0)["dir"][0] == -1.0
+
+
+def test_the_way_out_steps_on_when_a_reading_sits_just_under_the_threshold():
+    """``out_min_grow``: 3.99 N at 42.6 mm on k=50,phi=-60 (the clean threshold is 4 N, so the aim is
+    0.3 mm further): the base still steps 10% of d (4.26 mm) out, more than a 2.5 mm residual can take
+    back (a policy learned to hold there and never start the quiet test); without it the 0.3 mm aim."""
+    ray = [(0.003, 0.0, 0.0), (0.01, 0.0, 0.0), (0.03, 0.0, 0.0), (0.0426, 0.0, 0.0)]
+    for grow, lo, hi in ((0.1, 0.00425, 0.00427), (0.0, 0.0, 0.0005)):
+        feats = LineFitResidual(out_min_grow=grow)
+        obs = _readings(50.0, -60.0, ray)
+        assert 3.9 < obs[-1, 3] < 4.0
+        feats.reset(obs[:1])
+        for o in obs[1:]:
+            feats.push(o[None])
+        step = feats.base_action(feats.pos, feats.force, feats.psi, feats.t)[0] * feats.max_step
+        assert lo <= step[0] <= hi and abs(step[1]) < 1e-9, (grow, step)

@@ -93,11 +93,12 @@ class LineFitResidual(LocalFrameHistory):
     the quiet test), ``sticky`` (the pull's line keeps unless beaten by the confidence margin),
     ``arc_step_clean_deg`` (the arc's step at the clean threshold), ``arc_turn`` and ``arc_turn_clean``
     (how many bracket margins past the estimate an unconfident arc turns, noisy and clean) and
-    ``arc_turn_steps`` (its least turn, in arc steps), ``residual_scale``, and the
+    ``arc_turn_steps`` (its least turn, in arc steps), ``out_min_grow`` (the way out's least
+    step until the quiet test, a fraction of ``d``), ``residual_scale``, and the
     task's ``max_step`` and ``extraction_distance`` (m). The fourth round's base is
     ``force_threshold_clean=6, noise_sigmas=7.5, quiet_holds=1, aim_clean=False, sticky=False,
-    arc_step_clean_deg=None, arc_turn_clean=2, arc_turn_steps=0``; the fifth round's,
-    ``arc_turn_clean=2, arc_turn_steps=0``.
+    arc_step_clean_deg=None, arc_turn_clean=2, arc_turn_steps=0, out_min_grow=0``; the fifth round's,
+    ``arc_turn_clean=2, arc_turn_steps=0, out_min_grow=0``.
     """
 
     def __init__(self, horizon: int = 50, scale: float = EXTRACTION_DISTANCE, clock: bool = True,
@@ -111,7 +112,7 @@ class LineFitResidual(LocalFrameHistory):
                  quiet_holds: int = 2, quiet_settled: float = QUIET,
                  aim_clean: bool = True, sticky: bool = True,
                  arc_step_clean_deg: float | None = 22.5, arc_turn: float = 2.0, arc_turn_clean: float = 1.0,
-                 arc_turn_steps: float = 0.6,
+                 arc_turn_steps: float = 0.6, out_min_grow: float = 0.1,
                  residual_scale: float = 0.5, max_step: float = 0.05,
                  extraction_distance: float = EXTRACTION_DISTANCE):
         super().__init__(2, 0.02, horizon, scale, clock, False)
@@ -136,6 +137,7 @@ class LineFitResidual(LocalFrameHistory):
             _check("arc_step_clean_deg", arc_step_clean_deg, 0.0, 90.0, "deg", closed_hi=True)
         _check("arc_turn", arc_turn, 0.0, 10.0, "(bracket margins)", closed_lo=True, closed_hi=True)
         _check("arc_turn_clean", arc_turn_clean, 0.0, 10.0, "(bracket margins)", closed_lo=True, closed_hi=True)
+        _check("out_min_grow", out_min_grow, 0.0, 2.0, "(fraction of d)", closed_lo=True, closed_hi=True)
         _check("arc_turn_steps", arc_turn_steps, 0.0, 10.0, "(arc steps)", closed_lo=True, closed_hi=True)
         _check("bracket_deg", bracket_deg, 0.0, 180.0, "deg", closed_hi=True)
         _check("force_ref", force_ref, 0.0, 1e4, "N")
@@ -159,7 +161,7 @@ class LineFitResidual(LocalFrameHistory):
         self.quiet_holds, self.quiet_settled = int(quiet_holds), float(quiet_settled)
         self.aim_clean, self.sticky = bool(aim_clean), bool(sticky)
         self.arc_turn, self.arc_turn_clean = float(arc_turn), float(arc_turn_clean)
-        self.arc_turn_steps = float(arc_turn_steps)
+        self.arc_turn_steps, self.out_min_grow = float(arc_turn_steps), float(out_min_grow)
         self.arc_step_clean = np.radians(arc_step_deg if arc_step_clean_deg is None else arc_step_clean_deg)
         self.probe_min, self.probe_max = float(probe_min), float(probe_max)
         self.force_threshold_clean, self.probe_min_clean = float(force_threshold_clean), float(probe_min_clean)
@@ -391,7 +393,10 @@ class LineFitResidual(LocalFrameHistory):
         thr, r_min, _ = self.probe_targets(sc["sigma"], xp)
         if self.aim_clean:  # until the quiet test: aim at the clean threshold (a noisy sensor soon reads over it)
             thr = xp.where(sc["held"] == 0, self.force_threshold_clean, thr)
-        grow = xp.clip(thr / xp.maximum(sc["prev"], 1e-3), 1.0, 3.0)  # F ~ d: aim at the threshold
+        # F ~ d: aim at the threshold; until the quiet test at least out_min_grow further, so that a residual
+        # holding the gripper just short of it cannot keep the test from ever starting (a policy learned to)
+        least = xp.where(sc["held"] == 0, 1.0 + self.out_min_grow, 1.0)
+        grow = xp.minimum(xp.maximum(thr / xp.maximum(sc["prev"], 1e-3), least), 3.0)
         out_d = xp.minimum(xp.minimum(d + self.max_step, xp.maximum(d, r_min) * grow), self.probe_max)
         out_d = xp.where(sc["held"] % 2 == 1, d, out_d)  # hold for the quiet test (1: first hold, 3: second)
         out_t = xp.stack([out_d, zero, zero], axis=-1)
