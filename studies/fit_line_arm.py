@@ -2,7 +2,7 @@
 
     python studies/fit_line_arm.py diagnose [--episodes 10] [--set KEY=JSON ...]
     python studies/fit_line_arm.py score [--episodes 20] [--set KEY=JSON ...]
-    python studies/fit_line_arm.py trace [--element k=50,phi=-60] [--episodes 1] [--set KEY=JSON ...]
+    python studies/fit_line_arm.py trace [--element k=50,phi=-60] [--episodes 1] [--task JSON] [--set KEY=JSON ...]
     python studies/fit_line_arm.py search [--trials 80] [--episodes 20]
 
 ``diagnose``: per feasible element, the same episodes (seed 1000000) on the analytic task
@@ -18,7 +18,8 @@ the robot's twelve feasible elements and on the analytic task clean, at 0.5 N an
 the elements under 1.00 success, and the robot elements where force / ideal is over the
 best of ``force_feedback`` and ``estimate_line`` (docs/generalisation.md, robot table at 50
 episodes). ``trace``: the last of ``--episodes`` episodes on one element, step by step, on
-both (model and sensed force, the estimate, the probe's state). ``search``: an Optuna TPE
+both (model and sensed force, the estimate, the probe's state; with ``--task`` on the analytic
+task only, under those settings). ``search``: an Optuna TPE
 search (seed 0, the shipped settings as trial 0) over seven probe settings for the least robot
 force / ideal on k=50,phi=-60 with success 1.00 on both soft elements and k=10,phi=0 at most
 1.08: how low the probe's settings can take the soft element (needs the ``tune`` extra).
@@ -127,10 +128,10 @@ def score(episodes: int, kwargs: dict[str, Any]) -> None:
               f"{np.mean([v[1] for v in res.values()]):.3f}; under 1.00: {low or 'none'}", flush=True)
 
 
-def trace(element: str, episodes: int, kwargs: dict[str, Any]) -> None:
+def trace(element: str, episodes: int, kwargs: dict[str, Any], task: dict[str, Any]) -> None:
     analytic = lambda scen, **s: FlexibleExtractionEnv(scen, **s)  # noqa: E731
-    for sim, make_env in (("analytic", analytic), ("mujoco", make_mujoco_env)):
-        cfg = TaskConfig()
+    for sim, make_env in (("analytic", analytic), ("mujoco", make_mujoco_env))[:1 if task else 2]:
+        cfg = TaskConfig(**task)
         pol = Logged(cfg, **kwargs)
         ro = rollout(pol, scenarios.parse(element), episodes, seed=SEED, config=cfg, make_env=make_env)
         i = episodes - 1
@@ -180,6 +181,8 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("what", choices=("diagnose", "score", "trace", "search"))
     ap.add_argument("--trials", type=int, default=80, help="search: trials")
+    ap.add_argument("--task", default="{}", metavar="JSON",
+                    help='trace: task settings, analytic task only (e.g. \'{"force_lag": 0.5}\')')
     ap.add_argument("--element", default="k=50,phi=-60", help="trace: the element")
     ap.add_argument("--episodes", type=int, default=None, help="per element (diagnose 10, score 20)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=JSON", help="a LineFitResidual setting")
@@ -193,7 +196,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.what == "search":
         search(args.trials, args.episodes or 20)
     elif args.what == "trace":
-        trace(args.element, args.episodes or 1, kwargs)
+        trace(args.element, args.episodes or 1, kwargs, json.loads(args.task))
     elif args.what == "diagnose":
         diagnose(args.episodes or 10, kwargs)
     else:

@@ -294,11 +294,14 @@ def test_a_clean_sensors_arc_keeps_close_to_its_estimate():
     assert width[1.0] < 0.8 * width[2.0] and force[1.0] < force[2.0] - 0.02, (width, force)
 
 
-def _arc_state(feats, psi, alpha, r=0.05, direction=1.0):
-    """One arcing step's inputs: bracketed about ``psi`` (deg), at ``alpha`` (deg), not confident, clean sensor."""
+def _arc_state(feats, psi, alpha, r=0.05, direction=1.0, lo=None, hi=None):
+    """One arcing step's inputs: at ``alpha`` (deg), not confident, clean sensor; visited azimuths ``[lo, hi]``
+    (deg; default bracketed about ``psi``: from 34 deg under it to ``alpha``)."""
     a, p = np.radians(alpha), np.radians(psi)
+    lo = p - 0.6 if lo is None else np.radians(lo)
+    hi = a if hi is None else np.radians(hi)
     sc = {name: np.array([0.0]) for name in SCALARS}
-    sc.update(r_probe=np.array([r]), alpha=np.array([a]), lo=np.array([p - 0.6]), hi=np.array([a]),
+    sc.update(r_probe=np.array([r]), alpha=np.array([a]), lo=np.array([lo]), hi=np.array([hi]),
               dir=np.array([direction]), prev=np.array([5.0]), held=np.array([2.0]))
     e = np.array([[r * np.cos(a), r * np.sin(a), 0.0]])
     return feats._phase(e, np.array([5.0]), np.array([p]), np.array([5.0]), sc, np.array([False]),
@@ -334,3 +337,14 @@ def test_the_way_out_steps_on_when_a_reading_sits_just_under_the_threshold():
             feats.push(o[None])
         step = feats.base_action(feats.pos, feats.force, feats.psi, feats.t)[0] * feats.max_step
         assert lo <= step[0] <= hi and abs(step[1]) < 1e-9, (grow, step)
+
+
+def test_with_both_sides_open_the_arc_sweeps_on_rather_than_swinging_in_place():
+    """``sweep``: visited 0 to 15 deg, the estimate at 7 deg with a 10-deg margin, so neither side is
+    bracketed. Going up at 15, the arc goes on up (to 37.5, the step 22.5); turning toward the
+    estimate at every step instead (``sweep=False``, the fifth round) swings between two azimuths,
+    which under a lag kept the fit on a wrong line (docs/generalisation.md, "Sixth round")."""
+    on = _arc_state(LineFitResidual(), psi=7.0, alpha=15.0, lo=0.0, hi=15.0)
+    assert on["dir"][0] == 1.0 and np.degrees(on["alpha"][0]) == pytest.approx(37.5)
+    off = _arc_state(LineFitResidual(sweep=False), psi=7.0, alpha=15.0, lo=0.0, hi=15.0)
+    assert off["dir"][0] == -1.0 and np.degrees(off["alpha"][0]) == pytest.approx(-7.5)

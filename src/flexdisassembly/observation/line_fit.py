@@ -24,7 +24,8 @@ large pull readings carry no direction information and would swamp float32 sums.
 aimed at the distance where the force, proportional to ``d``, would reach the threshold)
 until the reading exceeds ``force_threshold`` (several noise sigmas) or ``d`` reaches
 ``probe_max``; then an arc at that radius, one increment per step toward the side where
-the running estimate is not yet bracketed by ``bracket_deg`` (``+`` first on a tie), until
+the running estimate is not yet bracketed by ``bracket_deg`` (``+`` first; with both sides
+open it keeps its direction), until
 the visited azimuths bracket it on both sides (or reach ``+-arc_deg``); then the pull along the running estimate to
 ``d_s``, back onto the line in every step (as :func:`~flexdisassembly.observation.features.line_pull_action`).
 A stiff element is thus probed millimetres from G (little force), a soft one far enough
@@ -94,11 +95,12 @@ class LineFitResidual(LocalFrameHistory):
     ``arc_step_clean_deg`` (the arc's step at the clean threshold), ``arc_turn`` and ``arc_turn_clean``
     (how many bracket margins past the estimate an unconfident arc turns, noisy and clean) and
     ``arc_turn_steps`` (its least turn, in arc steps), ``out_min_grow`` (the way out's least
-    step until the quiet test, a fraction of ``d``), ``residual_scale``, and the
+    step until the quiet test, a fraction of ``d``), ``sweep`` (both sides of the estimate open, the arc
+    keeps its direction), ``residual_scale``, and the
     task's ``max_step`` and ``extraction_distance`` (m). The fourth round's base is
     ``force_threshold_clean=6, noise_sigmas=7.5, quiet_holds=1, aim_clean=False, sticky=False,
-    arc_step_clean_deg=None, arc_turn_clean=2, arc_turn_steps=0, out_min_grow=0``; the fifth round's,
-    ``arc_turn_clean=2, arc_turn_steps=0, out_min_grow=0``.
+    arc_step_clean_deg=None, arc_turn_clean=2, arc_turn_steps=0, out_min_grow=0, sweep=False``; the fifth round's,
+    ``arc_turn_clean=2, arc_turn_steps=0, out_min_grow=0, sweep=False``.
     """
 
     def __init__(self, horizon: int = 50, scale: float = EXTRACTION_DISTANCE, clock: bool = True,
@@ -112,7 +114,7 @@ class LineFitResidual(LocalFrameHistory):
                  quiet_holds: int = 2, quiet_settled: float = QUIET,
                  aim_clean: bool = True, sticky: bool = True,
                  arc_step_clean_deg: float | None = 22.5, arc_turn: float = 2.0, arc_turn_clean: float = 1.0,
-                 arc_turn_steps: float = 0.6, out_min_grow: float = 0.1,
+                 arc_turn_steps: float = 0.6, out_min_grow: float = 0.1, sweep: bool = True,
                  residual_scale: float = 0.5, max_step: float = 0.05,
                  extraction_distance: float = EXTRACTION_DISTANCE):
         super().__init__(2, 0.02, horizon, scale, clock, False)
@@ -161,7 +163,7 @@ class LineFitResidual(LocalFrameHistory):
         self.quiet_holds, self.quiet_settled = int(quiet_holds), float(quiet_settled)
         self.aim_clean, self.sticky = bool(aim_clean), bool(sticky)
         self.arc_turn, self.arc_turn_clean = float(arc_turn), float(arc_turn_clean)
-        self.arc_turn_steps, self.out_min_grow = float(arc_turn_steps), float(out_min_grow)
+        self.arc_turn_steps, self.out_min_grow, self.sweep = float(arc_turn_steps), float(out_min_grow), bool(sweep)
         self.arc_step_clean = np.radians(arc_step_deg if arc_step_clean_deg is None else arc_step_clean_deg)
         self.probe_min, self.probe_max = float(probe_min), float(probe_max)
         self.force_threshold_clean, self.probe_min_clean = float(force_threshold_clean), float(probe_min_clean)
@@ -358,6 +360,8 @@ class LineFitResidual(LocalFrameHistory):
                ((prev_dir < 0) & ((alpha <= psi - tm) | (alpha <= -edge)))
         free = xp.where(turn, -prev_dir, prev_dir)  # bracketed, not confident: about the estimate
         seek = xp.where(need_up & (~need_down | (psi >= alpha)), 1.0, -1.0)
+        if self.sweep:  # both sides open: go on the way it goes (turning toward psi each step swings in place)
+            seek = xp.where(need_up & need_down, prev_dir, seek)
         direction = xp.where(bracketed, free, seek)
         moving = (start | arcing) & ~stop
         alpha = xp.where(moving, xp.clip(alpha + direction * inc, -self.arc, self.arc), alpha)
