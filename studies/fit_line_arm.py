@@ -3,7 +3,7 @@
     python studies/fit_line_arm.py diagnose [--episodes 10] [--set KEY=JSON ...]
     python studies/fit_line_arm.py score [--episodes 20] [--set KEY=JSON ...]
     python studies/fit_line_arm.py trace [--element k=50,phi=-60] [--episodes 1] [--task JSON] [--set KEY=JSON ...]
-    python studies/fit_line_arm.py search [--trials 80] [--episodes 20]
+    python studies/fit_line_arm.py search [--trials 80] [--episodes 20] [--constrained]
 
 ``diagnose``: per feasible element, the same episodes (seed 1000000) on the analytic task
 (its single env, so episode ``i`` is the robot's) and on the MuJoCo iiwa; prints success,
@@ -22,7 +22,9 @@ both (model and sensed force, the estimate, the probe's state; with ``--task`` o
 task only, under those settings). ``search``: an Optuna TPE
 search (seed 0, the shipped settings as trial 0) over seven probe settings for the least robot
 force / ideal on k=50,phi=-60 with success 1.00 on both soft elements and k=10,phi=0 at most
-1.08: how low the probe's settings can take the soft element (needs the ``tune`` extra).
+1.08: how low the probe's settings can take the soft element (needs the ``tune`` extra);
+``--constrained`` also asks 0.5 N success >= 0.95 on k=50,phi=-60 and 2 N >= 0.90 on
+k=150,phi=75 and OU, analytic.
 docs/generalisation.md, "Fifth round" and "Sixth round", have the outputs.
 """
 
@@ -150,21 +152,25 @@ SPACE = {"force_threshold_clean": (2.0, 5.0), "noise_sigmas": (8.0, 15.0), "brac
          "quiet_settled": (0.1, 0.5)}
 
 
-def search(trials: int, episodes: int) -> None:
+def search(trials: int, episodes: int, constrained: bool = False) -> None:
     import optuna  # lazy: the tune extra, only this subcommand needs it
 
-    def robot(element: str, kwargs: dict[str, Any]) -> tuple[float, float]:
-        cfg = TaskConfig()
+    def run(element: str, kwargs: dict[str, Any], noise: float | None = None) -> tuple[float, float]:
+        cfg = TaskConfig() if noise is None else TaskConfig(force_noise_std=noise)
         ro = rollout(FitLineController(cfg, **kwargs), scenarios.parse(element), episodes, seed=SEED, config=cfg,
-                     make_env=make_mujoco_env)
+                     make_env=make_mujoco_env if noise is None else None)
         return float(ro.success.mean()), float(np.nanmean(force_ratio(ro, 0.0)))
 
     def objective(trial) -> float:
         kwargs = {key: trial.suggest_float(key, lo, hi) for key, (lo, hi) in SPACE.items()}
-        (s10, f10), (s50, f50) = robot("k=10,phi=0", kwargs), robot("k=50,phi=-60", kwargs)
-        print(f"trial {trial.number}: k=10,phi=0 {s10:.2f} / {f10:.3f}, k=50,phi=-60 {s50:.2f} / {f50:.3f}, "
+        (s10, f10), (s50, f50) = run("k=10,phi=0", kwargs), run("k=50,phi=-60", kwargs)
+        s05 = run("k=50,phi=-60", kwargs, 0.5)[0]  # the analytic targets it must keep: 0.5 N >= 0.95, 2 N >= 0.90
+        s2 = min(run(e, kwargs, 2.0)[0] for e in ("k=150,phi=75", "OU"))
+        print(f"trial {trial.number}: k=10,phi=0 {s10:.2f} / {f10:.3f}, k=50,phi=-60 {s50:.2f} / {f50:.3f}, 0.5 N "
+              f"k=50,phi=-60 {s05:.2f}, 2 N k=150,phi=75 and OU (least) {s2:.2f}, "
               + ", ".join(f"{k} {v:.2f}" for k, v in kwargs.items()), flush=True)
-        return f50 + 5.0 * (2.0 - s10 - s50) + 3.0 * max(0.0, f10 - 1.08)
+        cost = f50 + 5.0 * (2.0 - s10 - s50) + 3.0 * max(0.0, f10 - 1.08)
+        return cost + (5.0 * max(0.0, 0.95 - s05) + 5.0 * max(0.0, 0.90 - s2) if constrained else 0.0)
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(sampler=optuna.samplers.TPESampler(seed=0, n_startup_trials=15))
@@ -181,6 +187,8 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("what", choices=("diagnose", "score", "trace", "search"))
     ap.add_argument("--trials", type=int, default=80, help="search: trials")
+    ap.add_argument("--constrained", action="store_true",
+                    help="search: also keep 0.5 N success >= 0.95 on k=50,phi=-60 and 2 N >= 0.90 on k=150,phi=75 and OU")
     ap.add_argument("--task", default="{}", metavar="JSON",
                     help='trace: task settings, analytic task only (e.g. \'{"force_lag": 0.5}\')')
     ap.add_argument("--element", default="k=50,phi=-60", help="trace: the element")
@@ -194,7 +202,7 @@ def main(argv: list[str] | None = None) -> None:
             ap.error(f"--set {item}: need KEY=JSON, e.g. force_threshold_clean=4.0")
         kwargs[key] = json.loads(value)
     if args.what == "search":
-        search(args.trials, args.episodes or 20)
+        search(args.trials, args.episodes or 20, args.constrained)
     elif args.what == "trace":
         trace(args.element, args.episodes or 1, kwargs, json.loads(args.task))
     elif args.what == "diagnose":
