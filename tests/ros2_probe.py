@@ -126,7 +126,11 @@ def killed_sim(probe, procs, out):
     n_before = len(probe.targets)
     held = spin_until(probe.node, lambda: any(t > killed and s["state"] == "hold" for t, s in probe.statuses), 10)
     hold = [(t, s) for t, s in probe.statuses if t > killed and s["state"] == "hold"]
+    # decided_s: when the controller held, by its own clock (time.monotonic is one clock for every process on the
+    # machine); delay_s: when the probe received the hold, which adds the DDS delivery after a killed peer
+    since = hold[0][1].get("hold_since") if hold else None
     out.update(held=held, delay_s=hold[0][0] - killed if hold else None, reason=hold[0][1]["reason"] if hold else None,
+               decided_s=since - killed if since is not None else None,
                watchdog_s=WATCHDOG, targets_after_kill=len(probe.targets) - n_before)
 
 

@@ -73,8 +73,12 @@ def test_the_demo_runs_on_the_mujoco_robot(tmp_path, policy):
 def test_a_killed_sim_makes_the_controller_hold_within_its_watchdog_time():
     res = _probe("killed-sim")
     assert res["held"], res
-    # the watchdog time, plus up to a control period (50 ms at 20 Hz) to notice, plus scheduling on a busy machine
-    assert res["delay_s"] <= res["watchdog_s"] + 0.35, res
+    # by the controller's own clock: the watchdog time, plus up to a control period (50 ms at 20 Hz) to notice,
+    # plus scheduling on a busy machine
+    assert res["decided_s"] is not None and res["decided_s"] <= res["watchdog_s"] + 0.35, res
+    # the probe's receipt adds the DDS delivery after the killed peer: once in CI 0.995 s against a 0.295 s
+    # decision (the same allowance as the params test's watchdog hold)
+    assert res["delay_s"] <= res["watchdog_s"] + 0.35 + 2.0, res
     assert "no" in res["reason"] and "message" in res["reason"] or "not applied" in res["reason"], res
 
 
