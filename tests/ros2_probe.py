@@ -213,8 +213,10 @@ def params(probe, procs, out):
     procs[0].wait()
     killed = time.monotonic()
     spin_until(probe.node, lambda: any(t > killed and s["state"] == "hold" for t, s in probe.statuses), 10)
-    hold = [t for t, s in probe.statuses if t > killed and s["state"] == "hold"]
-    out["watchdog_hold_delay_s"] = hold[0] - killed if hold else None
+    hold = [(t, s) for t, s in probe.statuses if t > killed and s["state"] == "hold"]
+    out["watchdog_hold_delay_s"] = hold[0][0] - killed if hold else None  # received by the probe
+    since = hold[0][1].get("hold_since") if hold else None  # decided by the controller (killed_sim's comment)
+    out["watchdog_hold_decided_s"] = since - killed if since is not None else None
 
 
 def lifecycle(probe, procs, out):
