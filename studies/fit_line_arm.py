@@ -111,12 +111,18 @@ def diagnose(episodes: int, kwargs: dict[str, Any]) -> None:
                   f" | above ideal: out {ex['out']:+.3f} arc {ex['arc']:+.3f} pull {ex['pull']:+.3f}", flush=True)
 
 
+def scored(element: str, kwargs: dict[str, Any], episodes: int, task: dict[str, Any], make_env) -> tuple[float, float]:
+    """``fit_line`` with ``kwargs`` on ``element``: success rate and mean force / ideal over ``episodes`` (seed SEED);
+    ``make_env`` None is the analytic task."""
+    cfg = TaskConfig(**task)
+    ro = rollout(FitLineController(cfg, **kwargs), scenarios.parse(element), episodes, seed=SEED, config=cfg,
+                 make_env=make_env)
+    return float(ro.success.mean()), float(np.nanmean(force_ratio(ro, 0.0)))
+
+
 def score(episodes: int, kwargs: dict[str, Any]) -> None:
     def run(name: str, task: dict[str, Any], make_env) -> tuple[float, float]:
-        cfg = TaskConfig(**task)
-        ro = rollout(FitLineController(cfg, **kwargs), scenarios.parse(name), episodes, seed=SEED, config=cfg,
-                     make_env=make_env)
-        return float(ro.success.mean()), float(np.nanmean(force_ratio(ro, 0.0)))
+        return scored(name, kwargs, episodes, task, make_env)
 
     robot = {e: run(e, {}, make_mujoco_env) for e in ROBOT}
     miss = [f"{e} {robot[e][1]:.2f} > {BEST_SCRIPTED[e]:.2f}" for e in ROBOT if robot[e][1] > BEST_SCRIPTED[e]]
@@ -156,10 +162,10 @@ def search(trials: int, episodes: int, constrained: bool = False) -> None:
     import optuna  # lazy: the tune extra, only this subcommand needs it
 
     def run(element: str, kwargs: dict[str, Any], noise: float | None = None) -> tuple[float, float]:
-        cfg = TaskConfig() if noise is None else TaskConfig(force_noise_std=noise)
-        ro = rollout(FitLineController(cfg, **kwargs), scenarios.parse(element), episodes, seed=SEED, config=cfg,
-                     make_env=make_mujoco_env if noise is None else None)
-        return float(ro.success.mean()), float(np.nanmean(force_ratio(ro, 0.0)))
+        """On the robot, or with ``noise`` (N) on the analytic task."""
+        if noise is None:
+            return scored(element, kwargs, episodes, {}, make_mujoco_env)
+        return scored(element, kwargs, episodes, {"force_noise_std": noise}, None)
 
     def objective(trial) -> float:
         kwargs = {key: trial.suggest_float(key, lo, hi) for key, (lo, hi) in SPACE.items()}
