@@ -3,7 +3,7 @@
     python studies/fit_line_arm.py diagnose [--episodes 10] [--set KEY=JSON ...]
     python studies/fit_line_arm.py score [--episodes 20] [--set KEY=JSON ...]
     python studies/fit_line_arm.py trace [--element k=50,phi=-60] [--episodes 1] [--task JSON] [--set KEY=JSON ...]
-    python studies/fit_line_arm.py search [--trials 80] [--episodes 20] [--constrained]
+    python studies/fit_line_arm.py search [--trials 80] [--episodes 20] [--constrained] [--set KEY=JSON ...]
 
 ``diagnose``: per feasible element, the same episodes (seed 1000000) on the analytic task
 (its single env, so episode ``i`` is the robot's) and on the MuJoCo iiwa; prints success,
@@ -24,7 +24,8 @@ search (seed 0, the shipped settings as trial 0) over seven probe settings for t
 force / ideal on k=50,phi=-60 with success 1.00 on both soft elements and k=10,phi=0 at most
 1.08: how low the probe's settings can take the soft element (needs the ``tune`` extra);
 ``--constrained`` also asks 0.5 N success >= 0.95 on k=50,phi=-60 and 2 N >= 0.90 on
-k=150,phi=75 and OU, analytic.
+k=150,phi=75 and OU, analytic (``--also-05 ELEMENT`` adds elements to the 0.5 N one); ``--set`` fixes
+settings outside the seven searched.
 docs/generalisation.md, "Fifth round" and "Sixth round", have the outputs.
 """
 
@@ -158,7 +159,8 @@ SPACE = {"force_threshold_clean": (2.0, 5.0), "noise_sigmas": (8.0, 15.0), "brac
          "quiet_settled": (0.1, 0.5)}
 
 
-def search(trials: int, episodes: int, constrained: bool = False) -> None:
+def search(trials: int, episodes: int, constrained: bool = False, fixed: dict[str, Any] | None = None,
+           also_05: tuple[str, ...] = ()) -> None:
     import optuna  # lazy: the tune extra, only this subcommand needs it
 
     def run(element: str, kwargs: dict[str, Any], noise: float | None = None) -> tuple[float, float]:
@@ -168,19 +170,20 @@ def search(trials: int, episodes: int, constrained: bool = False) -> None:
         return scored(element, kwargs, episodes, {"force_noise_std": noise}, None)
 
     def objective(trial) -> float:
-        kwargs = {key: trial.suggest_float(key, lo, hi) for key, (lo, hi) in SPACE.items()}
+        kwargs = {**(fixed or {}), **{key: trial.suggest_float(key, lo, hi) for key, (lo, hi) in SPACE.items()}}
         (s10, f10), (s50, f50) = run("k=10,phi=0", kwargs), run("k=50,phi=-60", kwargs)
-        s05 = run("k=50,phi=-60", kwargs, 0.5)[0]  # the analytic targets it must keep: 0.5 N >= 0.95, 2 N >= 0.90
+        # the analytic targets it must keep: 0.5 N >= 0.95, 2 N >= 0.90
+        s05 = min(run(e, kwargs, 0.5)[0] for e in ("k=50,phi=-60",) + tuple(also_05))
         s2 = min(run(e, kwargs, 2.0)[0] for e in ("k=150,phi=75", "OU"))
         print(f"trial {trial.number}: k=10,phi=0 {s10:.2f} / {f10:.3f}, k=50,phi=-60 {s50:.2f} / {f50:.3f}, 0.5 N "
-              f"k=50,phi=-60 {s05:.2f}, 2 N k=150,phi=75 and OU (least) {s2:.2f}, "
-              + ", ".join(f"{k} {v:.2f}" for k, v in kwargs.items()), flush=True)
+              f"k=50,phi=-60{''.join(' and ' + e for e in also_05)} (least) {s05:.2f}, 2 N k=150,phi=75 and OU (least) {s2:.2f}, "
+              + ", ".join(f"{k} {v:.2f}" for k, v in kwargs.items() if k in SPACE), flush=True)
         cost = f50 + 5.0 * (2.0 - s10 - s50) + 3.0 * max(0.0, f10 - 1.08)
         return cost + (5.0 * max(0.0, 0.95 - s05) + 5.0 * max(0.0, 0.90 - s2) if constrained else 0.0)
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(sampler=optuna.samplers.TPESampler(seed=0, n_startup_trials=15))
-    f = LineFitResidual()  # trial 0: the shipped settings
+    f = LineFitResidual(**(fixed or {}))  # trial 0: the shipped settings (with --set's)
     study.enqueue_trial({"force_threshold_clean": f.force_threshold_clean, "noise_sigmas": f.noise_sigmas,
                          "bracket_clean_deg": float(np.degrees(f.bracket_clean)),
                          "arc_step_clean_deg": float(np.degrees(f.arc_step_clean)), "confidence": f.confidence,
@@ -195,6 +198,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--trials", type=int, default=80, help="search: trials")
     ap.add_argument("--constrained", action="store_true",
                     help="search: also keep 0.5 N success >= 0.95 on k=50,phi=-60 and 2 N >= 0.90 on k=150,phi=75 and OU")
+    ap.add_argument("--also-05", action="append", default=[], metavar="ELEMENT",
+                    help="search --constrained: keep 0.5 N success >= 0.95 on this element too")
     ap.add_argument("--task", default="{}", metavar="JSON",
                     help='trace: task settings, analytic task only (e.g. \'{"force_lag": 0.5}\')')
     ap.add_argument("--element", default="k=50,phi=-60", help="trace: the element")
@@ -208,7 +213,7 @@ def main(argv: list[str] | None = None) -> None:
             ap.error(f"--set {item}: need KEY=JSON, e.g. force_threshold_clean=4.0")
         kwargs[key] = json.loads(value)
     if args.what == "search":
-        search(args.trials, args.episodes or 20, args.constrained)
+        search(args.trials, args.episodes or 20, args.constrained, kwargs, tuple(args.also_05))
     elif args.what == "trace":
         trace(args.element, args.episodes or 1, kwargs, json.loads(args.task))
     elif args.what == "diagnose":

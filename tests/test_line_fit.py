@@ -12,6 +12,11 @@ from flexdisassembly.observation.line_fit import SCALARS, LineFitResidual
 from flexdisassembly.physics.force import force_components
 from flexdisassembly.task import TaskConfig
 
+#: The sixth round's probe (docs/generalisation.md): the closed forms below that name 4 N, a 10-degree
+#: clean bracket or the 22.5-degree clean step are computed for it.
+SIXTH = dict(force_threshold_clean=4.0, bracket_clean_deg=10.0, confidence=9.0, quiet_holds=2,
+             arc_step_clean_deg=22.5, arc_turn_clean=1.0, min_dof=0)
+
 ARC = [(0.004, -0.003, 0.002)] + [(0.03 * np.cos(a), 0.03 * np.sin(a), 0.0) for a in np.radians(np.arange(0, 91, 15))] \
     + [(0.03 * np.cos(a), 0.03 * np.sin(a), 0.0) for a in np.radians(np.arange(75, -91, -15))]
 
@@ -44,7 +49,8 @@ def test_exact_readings_give_the_direction_exactly(k, phi):
 def test_bias_and_motion_do_not_move_the_estimate(bias, motion):
     for k, phi in [(50.0, -60.0), (800.0, 45.0)]:
         obs = _readings(k, phi, ARC, bias, motion)
-        assert _estimate(LineFitResidual(), obs) == pytest.approx(phi, abs=1e-9), (k, phi)
+        # (sticky off: the fit alone, not the pull's line, which the probe's phase may already hold)
+        assert _estimate(LineFitResidual(sticky=False), obs) == pytest.approx(phi, abs=1e-9), (k, phi)
     # without the nuisance regressors a bias does move it (the test can fail)
     off = _estimate(LineFitResidual(nuisance=()), _readings(50.0, -60.0, ARC, 3.0))
     assert abs(off + 60.0) >= 1.0
@@ -180,7 +186,7 @@ def test_noise_sigma_tracks_the_sensor_noise_and_sets_the_probe():
         ctrl = make_controller("fit_line", cfg)
         evaluate_policy(ctrl, "k=300,phi=-90", 1, seed=0, config=cfg)
         assert ctrl.features.scalars(ctrl.features.force)["sigma"][0] == pytest.approx(sigma, rel=0.35)
-    feats = LineFitResidual()
+    feats = LineFitResidual(**SIXTH)
     thr, r_min, bracket = feats.probe_targets(np.array([0.0, 0.1, 1.0, 2.0, 5.0]))
     np.testing.assert_allclose(thr, [15.0, 4.0, 12.0, 15.0, 15.0])  # 0: the noise not yet known; 12 sigmas in [4, 15] N
     np.testing.assert_allclose(r_min, [0.01, 0.005, 0.005 + 0.005 * 8.0 / 11.0, 0.01, 0.01])
@@ -261,7 +267,7 @@ def test_the_way_out_aims_at_the_clean_threshold_until_the_quiet_test():
     cfg = TaskConfig()
     radius = {}
     for aim in (False, True):
-        ctrl = make_controller("fit_line", cfg, aim_clean=aim)
+        ctrl = make_controller("fit_line", cfg, **SIXTH, aim_clean=aim)
         evaluate_policy(ctrl, "k=50,phi=-60", 4, seed=0, config=cfg)
         radius[aim] = ctrl.features.scalars(ctrl.features.force)["r_probe"]
     clean_radius = 4.0 / (50.0 * (1.0 + np.sin(np.radians(60.0))))  # F = k d (1 + |sin 60|) = 4 N out along the normal
@@ -272,12 +278,13 @@ def test_the_way_out_aims_at_the_clean_threshold_until_the_quiet_test():
 def test_the_turn_margin_moves_from_one_bracket_clean_to_two_noisy():
     """``turn_margin``: ``arc_turn_clean`` (1) bracket margins at the clean threshold, ``arc_turn`` (2) at
     the noisy one (and while the noise is unknown), linear in the threshold between them."""
-    feats = LineFitResidual()
+    feats = LineFitResidual(**SIXTH)
     sigma = np.array([0.0, 0.1, 1.0, 2.0])
     thr, _, bracket = feats.probe_targets(sigma)
     u = np.array([1.0, 0.0, 8.0 / 11.0, 1.0])  # (12 sigma - 4) / (15 - 4), clipped
     np.testing.assert_allclose(feats.turn_margin(thr, bracket), (1.0 + u) * bracket)
-    np.testing.assert_allclose(LineFitResidual(arc_turn_clean=2.0).turn_margin(thr, bracket), 2.0 * bracket)
+    np.testing.assert_allclose(LineFitResidual(**{**SIXTH, "arc_turn_clean": 2.0}).turn_margin(thr, bracket),
+                               2.0 * bracket)
 
 
 def test_a_clean_sensors_arc_keeps_close_to_its_estimate():
@@ -312,7 +319,7 @@ def test_an_unconfident_arc_swings_over_three_azimuths_not_two():
     """On a clean sensor the turn margin is one bracket (10 deg) but the arc's step is 22.5 deg: the arc
     turns only past ``max(margin, 0.6 step)`` = 13.5 deg, so it never swings between two azimuths (which
     fit any line between them); past that it turns."""
-    feats = LineFitResidual()
+    feats = LineFitResidual(**SIXTH)
     assert np.degrees(feats.turn_margin(4.0, np.radians(10.0))) == pytest.approx(10.0)
     assert np.degrees(feats.arc_increment(0.05, np, 4.0)) == pytest.approx(22.5)
     keep = _arc_state(feats, psi=11.0, alpha=23.0)  # 12 deg past: over one margin, short of 0.6 step
@@ -320,7 +327,7 @@ def test_an_unconfident_arc_swings_over_three_azimuths_not_two():
     turn = _arc_state(feats, psi=11.0, alpha=25.0)  # 14 deg past: over 0.6 step
     assert turn["dir"][0] == -1.0 and np.degrees(turn["alpha"][0]) == pytest.approx(2.5)
     # the fifth round's rule (arc_turn_steps=0) turns at one margin, so it swings between two azimuths
-    assert _arc_state(LineFitResidual(arc_turn_steps=0.0), psi=11.0, alpha=23.0)["dir"][0] == -1.0
+    assert _arc_state(LineFitResidual(**SIXTH, arc_turn_steps=0.0), psi=11.0, alpha=23.0)["dir"][0] == -1.0
 
 
 def test_the_way_out_steps_on_when_a_reading_sits_just_under_the_threshold():
@@ -329,7 +336,7 @@ def test_the_way_out_steps_on_when_a_reading_sits_just_under_the_threshold():
     back (a policy learned to hold there and never start the quiet test); without it the 0.3 mm aim."""
     ray = [(0.003, 0.0, 0.0), (0.01, 0.0, 0.0), (0.03, 0.0, 0.0), (0.0426, 0.0, 0.0)]
     for grow, lo, hi in ((0.1, 0.00425, 0.00427), (0.0, 0.0, 0.0005)):
-        feats = LineFitResidual(out_min_grow=grow)
+        feats = LineFitResidual(**SIXTH, out_min_grow=grow)
         obs = _readings(50.0, -60.0, ray)
         assert 3.9 < obs[-1, 3] < 4.0
         feats.reset(obs[:1])
@@ -344,7 +351,82 @@ def test_with_both_sides_open_the_arc_sweeps_on_rather_than_swinging_in_place():
     bracketed. Going up at 15, the arc goes on up (to 37.5, the step 22.5); turning toward the
     estimate at every step instead (``sweep=False``, the fifth round) swings between two azimuths,
     which under a lag kept the fit on a wrong line (docs/generalisation.md, "Sixth round")."""
-    on = _arc_state(LineFitResidual(), psi=7.0, alpha=15.0, lo=0.0, hi=15.0)
+    on = _arc_state(LineFitResidual(**SIXTH), psi=7.0, alpha=15.0, lo=0.0, hi=15.0)
     assert on["dir"][0] == 1.0 and np.degrees(on["alpha"][0]) == pytest.approx(37.5)
-    off = _arc_state(LineFitResidual(sweep=False), psi=7.0, alpha=15.0, lo=0.0, hi=15.0)
+    off = _arc_state(LineFitResidual(**SIXTH, sweep=False), psi=7.0, alpha=15.0, lo=0.0, hi=15.0)
     assert off["dir"][0] == -1.0 and np.degrees(off["alpha"][0]) == pytest.approx(-7.5)
+
+
+def _probe(feats, path, k=50.0, phi=-60.0):
+    """Push the model's exact readings along ``path`` through the probe; its scalars after each reading."""
+    obs = _readings(k, phi, path)
+    feats.reset(obs[:1])
+    out = [{n: float(v[0]) for n, v in feats.scalars(feats.force).items()}]
+    for o in obs[1:]:
+        feats.push(o[None])
+        out.append({n: float(v[0]) for n, v in feats.scalars(feats.force).items()})
+    return out
+
+
+def test_with_no_hold_the_arc_starts_at_the_first_reading_over_the_clean_threshold():
+    """``quiet_holds=0`` (the default): on k=50,phi=-60 the reading at 30 mm (2.8 N) is over the
+    1.8 N clean threshold, so the arc starts there, at that radius, and nothing holds on the door
+    normal, where the force is 1.87 times the ideal path's (docs/generalisation.md, "Seventh
+    round"); with one hold the same reading only starts the quiet test."""
+    ray = [(0.004, -0.003, 0.0), (0.011, 0.0, 0.0), (0.03, 0.0, 0.0)]
+    none = _probe(LineFitResidual(), ray)[-1]
+    assert none["held"] == 2.0 and none["r_probe"] == pytest.approx(0.03)
+    one = _probe(LineFitResidual(quiet_holds=1), ray)[-1]
+    assert one["held"] == 1.0 and one["r_probe"] == 0.0
+
+
+@pytest.mark.parametrize("phi", [-60.0, 60.0])
+@pytest.mark.parametrize("reset_deg, estimate_deg", [(45.0, 24.0), (20.0, 10.0)])
+def test_with_no_hold_the_first_arc_step_goes_toward_the_two_reading_estimate(phi, reset_deg, estimate_deg):
+    """The reset's reading off the normal (here 45 or 20 deg to the line's side, 5 mm out) and the
+    first one over the threshold (30 mm out on the normal) already tell the line's side: the arc's first step goes that way, not always
+    ``+`` (which, for a line at -60, walked into the constraint's zone at +30 deg: 8 N on the arm)."""
+    side = np.sign(phi)
+    a = np.radians(reset_deg)
+    ray = [(0.005 * np.cos(a), side * 0.005 * np.sin(a), 0.0), (0.03, 0.0, 0.0)]
+    feats = LineFitResidual()
+    last = _probe(feats, ray, phi=phi)[-1]  # two readings: the estimate is on the line's side
+    # (at 10 deg it is inside the unknown noise's 20-deg margin, so both sides are open: the first step
+    # must still go toward it, where the sweep would keep the start's + direction)
+    assert np.degrees(feats.psi[0]) == pytest.approx(side * estimate_deg, abs=1.0)
+    assert last["r_probe"] > 0 and np.sign(last["alpha"]) == side and last["dir"] == side, last
+
+
+def test_the_pull_waits_for_min_dof_residual_degrees_of_freedom():
+    """``min_dof``: the noise variance behind the confidence margin is estimated from ``n - p``
+    residual degrees of freedom; with a handful of readings it is often far too small (a 0.5 N sensor
+    read 0.2 N after 7 readings and pulled 35 degrees off). Exact readings are confident at once, so
+    the pull starts with ``p + 1 + min_dof`` readings in, and earlier without the guard."""
+    def pull_at(min_dof):
+        feats = LineFitResidual(min_dof=min_dof)
+        log = _probe(feats, ARC, k=300.0, phi=20.0)
+        i = next(i for i, sc in enumerate(log) if sc["pull"] > 0)
+        return log[i]["n"], feats.n_reg
+
+    n5, p = pull_at(5)
+    n0, _ = pull_at(0)
+    assert n5 >= p + 1 + 5 and n0 < n5, (n0, n5, p)
+
+
+def test_min_dof_keeps_a_half_newton_sensor_from_pulling_on_a_handful_of_readings():
+    """The soft element at 0.5 N, 50 episodes (seed 1000000, the suite's): the guard keeps them all;
+    without it two episodes pull on an under-estimated noise and miss the line."""
+    cfg = TaskConfig(force_noise_std=0.5)
+    rate = {}
+    for min_dof in (0, 5):
+        metrics, _ = evaluate_policy(make_controller("fit_line", cfg, min_dof=min_dof), "k=50,phi=-60", 50,
+                                     seed=1000000, config=cfg)
+        rate[min_dof] = metrics["success_rate"]
+    assert rate[5] == 1.0 and rate[0] < 1.0, rate
+
+
+@pytest.mark.parametrize("bad, match", [({"min_dof": -1}, "min_dof"), ({"min_dof": 2.5}, "min_dof"),
+                                        ({"quiet_holds": 3}, "quiet_holds: must be 0, 1 or 2")])
+def test_bad_probe_settings_are_refused_by_name(bad, match):
+    with pytest.raises(ValueError, match=match):
+        LineFitResidual(**bad)

@@ -51,6 +51,7 @@ def test_simgap_command(tmp_path):
     assert fig.stat().st_size > 10_000
     lines = md.read_text().splitlines()
     assert lines[0] == "| controller | element | clean | lag 0.5 |" and lines[2].startswith("| force_feedback | mean | 1.00 / ")
+    assert lines[1] == "|---|---|---|---|"  # one delimiter per rendered column, or Markdown drops the table
 
 
 def test_suite_robot_column():

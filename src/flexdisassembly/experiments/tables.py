@@ -26,7 +26,10 @@ def fmt(x: Any, digits: int = 2) -> str:
 
 
 def md_table(header: list[str], rows: list[list[Any]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    """A Markdown table. The delimiter row counts the header's cells as Markdown splits them,
+    so a title holding a ``|`` (the sim gap's ``controller | element``) still renders."""
+    top = "| " + " | ".join(header) + " |"
+    lines = [top, "|" + "---|" * (top.count("|") - 1)]
     lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
     return "\n".join(lines)
 

@@ -33,12 +33,15 @@ out for its signal to clear the noise.
 
 **Noise-adaptive** (:meth:`LineFitResidual.noise_sigma`, :meth:`LineFitResidual.probe_targets`):
 the threshold is ``noise_sigmas`` (12) times the noise the fit's residual shows, between
-``force_threshold_clean`` (4 N) and ``force_threshold`` (15 N; while the noise is unknown);
-the least radius, the bracket margin and the arc's step (22.5 to 15 degrees) move with it.
-The way out aims at 4 N until the first reading over it; there the gripper holds one step:
-two readings alike (within :data:`QUIET`) show a clean sensor and the arc starts there. On
-the arm the reading after a move is off by the motion term and the held one is not, so a
-miss holds once more and compares two settled readings (``quiet_holds``). The arc widens,
+``force_threshold_clean`` (1.8 N) and ``force_threshold`` (15 N; while the noise is unknown);
+the least radius, the bracket margin and the arc's step (16.3 to 15 degrees) move with it.
+The way out aims at 1.8 N; the arc starts at the first reading over it (``quiet_holds=0``), its
+first step toward the estimate of the two readings so far, and the noise is read from the arc's
+residuals. ``quiet_holds`` 1 or 2 instead hold there first (the fourth to sixth rounds): two
+readings alike (within :data:`QUIET`) show a clean sensor; on the arm the reading after a move
+is off by the motion term and the held one is not, so a miss holds once more and compares two
+settled readings. The pull waits for ``min_dof`` (5) residual degrees of freedom behind the
+noise variance of its confidence margin. The arc widens,
 never narrows, to the radius where the fitted ``k`` gives the threshold once the fit has 3
 degrees of freedom. Pulling, the line moves only to one that fits better by the arc's
 confidence margin (``sticky``: the arm's fast pull moves read several N off the model).
@@ -46,7 +49,7 @@ Waiting for a confident fit, a clean sensor's arc turns one bracket margin past 
 a noisy one's two (``arc_turn_clean``, ``arc_turn``), and never less than 0.6 of its step, so
 that it swings over three azimuths, not two (``arc_turn_steps``).
 Why: a clean sensor then pulls little, a noisy one probes as wide as its noise needs
-(docs/generalisation.md, "Fourth round" to "Sixth round").
+(docs/generalisation.md, "Fourth round" to "Seventh round").
 
 **State.** The four buffers of the other feature classes (so :class:`FeatureWrapper`,
 the JAX :class:`~flexdisassembly.agents.jax_backend.feature_env.FeatureEnv` and the batch
@@ -89,8 +92,9 @@ class LineFitResidual(LocalFrameHistory):
     ``probe_max`` (m), ``arc_deg``, ``arc_step_deg``, ``bracket_deg`` (deg), ``force_ref`` (N),
     ``confidence`` (the RSS margin, in noise variances, of the best candidate over any 10 deg
     away that ends the arc), ``pull_reserve`` (steps kept for the pull), ``out_steps`` (the
-    arc starts at this step at the latest), ``quiet_holds`` (1 or 2) and ``quiet_settled`` (N, the
-    second hold's tolerance), ``aim_clean`` (the way out aims at ``force_threshold_clean`` until
+    arc starts at this step at the latest), ``quiet_holds`` (0: no hold, the arc starts at the first
+    reading over the clean threshold; 1 or 2 holds for the quiet test) and ``quiet_settled`` (N, the
+    second hold's tolerance), ``min_dof`` (residual degrees of freedom the pull waits for), ``aim_clean`` (the way out aims at ``force_threshold_clean`` until
     the quiet test), ``sticky`` (the pull's line keeps unless beaten by the confidence margin),
     ``arc_step_clean_deg`` (the arc's step at the clean threshold), ``arc_turn`` and ``arc_turn_clean``
     (how many bracket margins past the estimate an unconfident arc turns, noisy and clean) and
@@ -99,22 +103,24 @@ class LineFitResidual(LocalFrameHistory):
     keeps its direction), ``residual_scale``, and the
     task's ``max_step`` and ``extraction_distance`` (m). The fourth round's base is
     ``force_threshold_clean=6, noise_sigmas=7.5, quiet_holds=1, aim_clean=False, sticky=False,
-    arc_step_clean_deg=None, arc_turn_clean=2, arc_turn_steps=0, out_min_grow=0, sweep=False``; the fifth round's,
-    ``arc_turn_clean=2, arc_turn_steps=0, out_min_grow=0, sweep=False``.
+    arc_step_clean_deg=None, arc_turn_clean=2, arc_turn_steps=0, out_min_grow=0, sweep=False`` with the sixth
+    round's below; the fifth round's, ``arc_turn_clean=2, arc_turn_steps=0, out_min_grow=0, sweep=False`` with
+    the sixth round's; the sixth round's, ``force_threshold_clean=4, bracket_clean_deg=10, confidence=9,
+    quiet_holds=2, arc_step_clean_deg=22.5, arc_turn_clean=1, min_dof=0``.
     """
 
     def __init__(self, horizon: int = 50, scale: float = EXTRACTION_DISTANCE, clock: bool = True,
                  phi_range_deg: tuple[float, float] = (-90.0, 90.0), grid_deg: float = 1.0,
                  constraint_force: float = DEFAULT_CONSTRAINT_FORCE, nuisance: Any = NUISANCE,
                  force_threshold: float = 15.0, probe_min: float = 0.01, probe_max: float = 0.2,
-                 force_threshold_clean: float = 4.0, probe_min_clean: float = 0.005, noise_sigmas: float = 12.0,
-                 bracket_clean_deg: float = 10.0,
+                 force_threshold_clean: float = 1.8, probe_min_clean: float = 0.005, noise_sigmas: float = 12.0,
+                 bracket_clean_deg: float = 6.0,
                  arc_deg: float = 90.0, arc_step_deg: float = 15.0, bracket_deg: float = 20.0,
-                 force_ref: float = 20.0, confidence: float = 9.0, pull_reserve: int = 11, out_steps: int = 12,
-                 quiet_holds: int = 2, quiet_settled: float = QUIET,
+                 force_ref: float = 20.0, confidence: float = 6.6, pull_reserve: int = 11, out_steps: int = 12,
+                 quiet_holds: int = 0, quiet_settled: float = QUIET,
                  aim_clean: bool = True, sticky: bool = True,
-                 arc_step_clean_deg: float | None = 22.5, arc_turn: float = 2.0, arc_turn_clean: float = 1.0,
-                 arc_turn_steps: float = 0.6, out_min_grow: float = 0.1, sweep: bool = True,
+                 arc_step_clean_deg: float | None = 16.3, arc_turn: float = 2.0, arc_turn_clean: float = 0.6,
+                 arc_turn_steps: float = 0.6, out_min_grow: float = 0.1, sweep: bool = True, min_dof: int = 5,
                  residual_scale: float = 0.5, max_step: float = 0.05,
                  extraction_distance: float = EXTRACTION_DISTANCE):
         super().__init__(2, 0.02, horizon, scale, clock, False)
@@ -148,8 +154,10 @@ class LineFitResidual(LocalFrameHistory):
             raise ValueError(f"pull_reserve: must be an integer in [0, {horizon}] steps, got {pull_reserve!r}")
         if isinstance(out_steps, bool) or not isinstance(out_steps, int) or not 1 <= out_steps <= horizon:
             raise ValueError(f"out_steps: must be an integer in [1, {horizon}] steps, got {out_steps!r}")
-        if isinstance(quiet_holds, bool) or quiet_holds not in (1, 2):
-            raise ValueError(f"quiet_holds: must be 1 or 2 steps, got {quiet_holds!r}")
+        if isinstance(quiet_holds, bool) or quiet_holds not in (0, 1, 2):
+            raise ValueError(f"quiet_holds: must be 0, 1 or 2 steps, got {quiet_holds!r}")
+        if isinstance(min_dof, bool) or not isinstance(min_dof, int) or not 0 <= min_dof <= horizon:
+            raise ValueError(f"min_dof: must be an integer in [0, {horizon}] readings, got {min_dof!r}")
         _check("quiet_settled", quiet_settled, 0.0, 1e3, "N", closed_lo=True)
         if not 0 <= residual_scale <= 2:
             raise ValueError(f"residual_scale: must be in [0, 2], got {residual_scale!r}")
@@ -164,6 +172,7 @@ class LineFitResidual(LocalFrameHistory):
         self.aim_clean, self.sticky = bool(aim_clean), bool(sticky)
         self.arc_turn, self.arc_turn_clean = float(arc_turn), float(arc_turn_clean)
         self.arc_turn_steps, self.out_min_grow, self.sweep = float(arc_turn_steps), float(out_min_grow), bool(sweep)
+        self.min_dof = int(min_dof)
         self.arc_step_clean = np.radians(arc_step_deg if arc_step_clean_deg is None else arc_step_clean_deg)
         self.probe_min, self.probe_max = float(probe_min), float(probe_max)
         self.force_threshold_clean, self.probe_min_clean = float(force_threshold_clean), float(probe_min_clean)
@@ -259,10 +268,14 @@ class LineFitResidual(LocalFrameHistory):
             gain = xp.take_along_axis(rss, here[..., None], axis=-1)[..., 0] - take(rss)
             keep = (sc["pull"] > 0) & (gain < self.confidence * sigma2)
             best = xp.where(keep, here, best)
-        psi = xp.where(n >= 3, grid[best], 0.0 * psi)
+        # the estimate from 3 readings; with no hold from 2 (the reset's and the first over the threshold), so
+        # that the arc's first step goes toward it, not into the constraint's zone on the other side half the time
+        psi = xp.where(n >= (2 if self.quiet_holds == 0 else 3), grid[best], 0.0 * psi)
         sigma = self.noise_sigma(take(rss), wsum, n, xp)
         k_fit = xp.where(n >= self.n_reg + 3, take(k), 0.0 * n)  # a k from a handful of readings does not widen the arc
-        ph = self._phase(e, reading, psi, t, sc, margin >= self.confidence * sigma2, sigma, k_fit, xp)
+        # confident: the margin in noise variances, with min_dof residual degrees of freedom behind the variance
+        confident = (margin >= self.confidence * sigma2) & (n >= self.n_reg + 1 + self.min_dof)
+        ph = self._phase(e, reading, psi, t, sc, confident, sigma, k_fit, xp)
         ph.update(prev=reading, rss=take(rss) / xp.maximum(n, 1.0), margin=margin, k=take(k), b=take(b), n=n,
                   wsum=wsum, sigma=sigma)
         scal = [ph[name] for name in SCALARS]
@@ -332,10 +345,13 @@ class LineFitResidual(LocalFrameHistory):
         near = xp.abs(reading - sc["prev"])
         quiet = out & (both >= self.force_threshold_clean) & (
             ((sc["held"] == 1) & (near <= QUIET)) | ((sc["held"] == 3) & (near <= self.quiet_settled)))
+        first = out & (sc["held"] == 0) & (reading >= self.force_threshold_clean) & (t >= 1)
+        if self.quiet_holds == 0:  # no hold: the arc starts at the first reading over the clean threshold
+            quiet = first
         r_min = xp.where(quiet, self.probe_min_clean, r_min)
         again = out & (sc["held"] == 1) & ~quiet & (self.quiet_holds > 1)
         # (not on the first reading: the one at reset is not the sensor's at rest there)
-        held = xp.where(out & (sc["held"] == 0) & (reading >= self.force_threshold_clean) & (t >= 1), 1.0,
+        held = xp.where(first, 2.0 if self.quiet_holds == 0 else 1.0,
                         xp.where(again, 3.0, xp.where(sc["held"] % 2 == 1, 2.0, sc["held"])))
         # the step cap: a residual that holds the gripper short of probe_max must not stall the probe
         start = out & ~again & (quiet | (both >= thr) | (d >= self.probe_max - 1e-6) | (t >= self.out_steps))
@@ -361,7 +377,8 @@ class LineFitResidual(LocalFrameHistory):
         free = xp.where(turn, -prev_dir, prev_dir)  # bracketed, not confident: about the estimate
         seek = xp.where(need_up & (~need_down | (psi >= alpha)), 1.0, -1.0)
         if self.sweep:  # both sides open: go on the way it goes (turning toward psi each step swings in place)
-            seek = xp.where(need_up & need_down, prev_dir, seek)
+            # (with no hold, the first step goes toward the two-reading estimate)
+            seek = xp.where(need_up & need_down & ~(start & (self.quiet_holds == 0)), prev_dir, seek)
         direction = xp.where(bracketed, free, seek)
         moving = (start | arcing) & ~stop
         alpha = xp.where(moving, xp.clip(alpha + direction * inc, -self.arc, self.arc), alpha)

@@ -25,7 +25,6 @@ hyperparameters:
   features:
     type: line_fit
     residual_scale: 0.05
-    sweep: false
 task:
   force_noise_std:
   - 0.0
