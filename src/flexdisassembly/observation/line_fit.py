@@ -377,8 +377,10 @@ class LineFitResidual(LocalFrameHistory):
         free = xp.where(turn, -prev_dir, prev_dir)  # bracketed, not confident: about the estimate
         seek = xp.where(need_up & (~need_down | (psi >= alpha)), 1.0, -1.0)
         if self.sweep:  # both sides open: go on the way it goes (turning toward psi each step swings in place)
-            # (with no hold, the first step goes toward the two-reading estimate)
-            seek = xp.where(need_up & need_down & ~(start & (self.quiet_holds == 0)), prev_dir, seek)
+            keep_on = need_up & need_down
+            if self.quiet_holds == 0:  # with no hold, the first step goes toward the two-reading estimate
+                keep_on = keep_on & ~start
+            seek = xp.where(keep_on, prev_dir, seek)
         direction = xp.where(bracketed, free, seek)
         moving = (start | arcing) & ~stop
         alpha = xp.where(moving, xp.clip(alpha + direction * inc, -self.arc, self.arc), alpha)
