@@ -430,3 +430,23 @@ def test_min_dof_keeps_a_half_newton_sensor_from_pulling_on_a_handful_of_reading
 def test_bad_probe_settings_are_refused_by_name(bad, match):
     with pytest.raises(ValueError, match=match):
         LineFitResidual(**bad)
+
+
+def test_residual_k_ref_scales_the_residuals_authority_down_on_stiff_elements():
+    """``residual_k_ref``: the residual moves at most ``residual_scale min(1, k_ref / k)`` once ``k`` is
+    fitted (a 2.5 mm move on k=1500 is 3.75 N), the whole ``residual_scale`` before and on soft elements."""
+    obs = _readings(300.0, 20.0, ARC[:4])
+    feats = LineFitResidual(residual_scale=0.05, residual_k_ref=300.0)
+    feats.reset(obs[:1])
+    for o in obs[1:]:
+        feats.push(o[None])
+    a = np.array([[1.0, 0.0, 0.0]], dtype=np.float32)
+    zero = np.zeros_like(a)
+    for k, share in ((0.0, 1.0), (100.0, 1.0), (300.0, 1.0), (1500.0, 0.2)):
+        force = feats.force.copy()
+        force[..., feats.n_sums + SCALARS.index("k")] = k
+        moved = feats.world(feats.psi, a, np, feats.pos, feats.t, force) - feats.world(feats.psi, zero, np, feats.pos,
+                                                                                        feats.t, force)
+        assert np.linalg.norm(moved) == pytest.approx(0.05 * share, rel=1e-5), k
+    with pytest.raises(ValueError, match="residual_k_ref"):
+        LineFitResidual(residual_k_ref=0.0)

@@ -121,7 +121,7 @@ class LineFitResidual(LocalFrameHistory):
                  aim_clean: bool = True, sticky: bool = True,
                  arc_step_clean_deg: float | None = 16.3, arc_turn: float = 2.0, arc_turn_clean: float = 0.6,
                  arc_turn_steps: float = 0.6, out_min_grow: float = 0.1, sweep: bool = True, min_dof: int = 5,
-                 residual_scale: float = 0.5, max_step: float = 0.05,
+                 residual_scale: float = 0.5, residual_k_ref: float | None = None, max_step: float = 0.05,
                  extraction_distance: float = EXTRACTION_DISTANCE):
         super().__init__(2, 0.02, horizon, scale, clock, False)
         lo, hi = (float(x) for x in phi_range_deg)
@@ -161,6 +161,8 @@ class LineFitResidual(LocalFrameHistory):
         _check("quiet_settled", quiet_settled, 0.0, 1e3, "N", closed_lo=True)
         if not 0 <= residual_scale <= 2:
             raise ValueError(f"residual_scale: must be in [0, 2], got {residual_scale!r}")
+        if residual_k_ref is not None:
+            _check("residual_k_ref", residual_k_ref, 0.0, 1e6, "N/m")
         if not max_step > 0 or not extraction_distance > 0:
             raise ValueError(f"max_step/extraction_distance: must be > 0 m, got {max_step!r}/{extraction_distance!r}")
         self.grid = np.radians(np.linspace(lo, hi, round((hi - lo) / grid_deg) + 1))
@@ -182,6 +184,7 @@ class LineFitResidual(LocalFrameHistory):
         self.bracket = np.radians(bracket_deg)
         self.bracket_clean = np.radians(bracket_clean_deg)
         self.residual_scale = float(residual_scale)
+        self.residual_k_ref = None if residual_k_ref is None else float(residual_k_ref)
         self.max_step = float(max_step)
         self.extraction_distance = float(extraction_distance)
         self.n_reg = 1 + len(self.nuisance)
@@ -437,7 +440,11 @@ class LineFitResidual(LocalFrameHistory):
         if pos is None or t is None or force is None:
             raise ValueError("line_fit: world() needs the buffers (pos, force, t)")
         base = self.base_action(pos, force, psi, t, xp)
-        return xp.clip(base + rotate_z(local_action, psi, xp) * self.residual_scale, -1.0, 1.0).astype(xp.float32)
+        scale = self.residual_scale
+        if self.residual_k_ref is not None:  # a millimetre on a stiff element is newtons: less authority there
+            k = self.scalars(force)["k"]
+            scale = scale * xp.where(k > 0, xp.minimum(self.residual_k_ref / xp.maximum(k, 1e-3), 1.0), 1.0)[..., None]
+        return xp.clip(base + rotate_z(local_action, psi, xp) * scale, -1.0, 1.0).astype(xp.float32)
 
 
 def _traceable(xp: Any) -> None:

@@ -5,10 +5,10 @@
 # noise 0 to 2 N, a bias of sigma 0 to 1 N, a first-order lag 0 to 0.5, Coulomb friction 0 to
 # 2 N, the robot's motion term -60 to -20 N/m, a tracking gain 0.98 to 1.0. One command:
 #   flexdis train --config ppo_fit_line_robust --out RUN
-# pretrained:robust is this config with a 2.5 mm residual on a base whose arc does not sweep (its
-# residuals on the sweeping base miss the robot's k=1500,phi=10 by 0.002; docs/generalisation.md,
-# "Sixth round"), heavier force shaping, half the steps:
-#   flexdis train --config ppo_fit_line_robust --set 'features={type: line_fit, residual_scale: 0.05, sweep: false}' \
+# pretrained:robust is this config with a 2.5 mm residual, scaled down by 300 N/m / k on stiffer
+# elements (without that its residuals miss the robot's k=1500,phi=10 by 0.004 to 0.007;
+# docs/generalisation.md, "Seventh round"), heavier force shaping, half the steps:
+#   flexdis train --config ppo_fit_line_robust --set 'features={type: line_fit, residual_scale: 0.05, residual_k_ref: 300}' \
 #     --set force_shaping=20.0 --steps 500000 --out RUN
 algo: ppo
 scenario: k=10:1500,phi=-90:90

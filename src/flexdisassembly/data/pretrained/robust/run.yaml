@@ -25,6 +25,7 @@ hyperparameters:
   features:
     type: line_fit
     residual_scale: 0.05
+    residual_k_ref: 300
 task:
   force_noise_std:
   - 0.0
