@@ -4,6 +4,7 @@
     python studies/fit_line_arm.py score [--episodes 20] [--set KEY=JSON ...]
     python studies/fit_line_arm.py trace [--element k=50,phi=-60] [--episodes 1] [--task JSON] [--set KEY=JSON ...]
     python studies/fit_line_arm.py search [--trials 80] [--episodes 20] [--constrained] [--set KEY=JSON ...]
+    python studies/fit_line_arm.py paired [--element k=50,phi=-60] [--episodes 200] [--seed 1000000]
 
 ``diagnose``: per feasible element, the same episodes (seed 1000000) on the analytic task
 (its single env, so episode ``i`` is the robot's) and on the MuJoCo iiwa; prints success,
@@ -25,7 +26,9 @@ force / ideal on k=50,phi=-60 with success 1.00 on both soft elements and k=10,p
 1.08: how low the probe's settings can take the soft element (needs the ``tune`` extra);
 ``--constrained`` also asks 0.5 N success >= 0.95 on k=50,phi=-60 and 2 N >= 0.90 on
 k=150,phi=75 and OU, analytic (``--also-05 ELEMENT`` adds elements to the 0.5 N one); ``--set`` fixes
-settings outside the seven searched.
+settings outside the seven searched. ``paired``: ``fit_line`` and ``pretrained:robust`` against
+``estimate_line`` on the robot, the same episodes (``--seed`` on), the mean per-episode difference in
+force / ideal with its 95% interval: whether a margin at 50 episodes is more than the episodes' scatter.
 docs/generalisation.md, "Fifth round" and "Sixth round", have the outputs.
 """
 
@@ -192,9 +195,26 @@ def search(trials: int, episodes: int, constrained: bool = False, fixed: dict[st
     print(f"best: trial {study.best_trial.number}, objective {study.best_value:.3f}: {study.best_params}")
 
 
+def paired(element: str, episodes: int, seed: int) -> None:
+    from flexdisassembly.agents import load_run_policy
+    from flexdisassembly.baselines.estimate_line import EstimateLineController
+
+    cfg = TaskConfig()
+    ratio = {}
+    for name, pol in (("estimate_line", EstimateLineController(cfg)), ("fit_line", FitLineController(cfg)),
+                      ("pretrained:robust", load_run_policy("pretrained:robust"))):
+        ro = rollout(pol, scenarios.parse(element), episodes, seed=seed, config=cfg, make_env=make_mujoco_env)
+        ratio[name] = force_ratio(ro, 0.0)
+    for name in ("fit_line", "pretrained:robust"):
+        d = ratio[name] - ratio["estimate_line"]
+        print(f"{element}, seed {seed}, {episodes} episodes: {name} {np.nanmean(ratio[name]):.4f} against estimate_line "
+              f"{np.nanmean(ratio['estimate_line']):.4f}, paired difference {np.nanmean(d):+.4f} "
+              f"+- {1.96 * np.nanstd(d) / np.sqrt(np.sum(np.isfinite(d))):.4f} (95%)", flush=True)
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("what", choices=("diagnose", "score", "trace", "search"))
+    ap.add_argument("what", choices=("diagnose", "score", "trace", "search", "paired"))
     ap.add_argument("--trials", type=int, default=80, help="search: trials")
     ap.add_argument("--constrained", action="store_true",
                     help="search: also keep 0.5 N success >= 0.95 on k=50,phi=-60 and 2 N >= 0.90 on k=150,phi=75 and OU")
@@ -202,8 +222,9 @@ def main(argv: list[str] | None = None) -> None:
                     help="search --constrained: keep 0.5 N success >= 0.95 on this element too")
     ap.add_argument("--task", default="{}", metavar="JSON",
                     help='trace: task settings, analytic task only (e.g. \'{"force_lag": 0.5}\')')
-    ap.add_argument("--element", default="k=50,phi=-60", help="trace: the element")
-    ap.add_argument("--episodes", type=int, default=None, help="per element (diagnose 10, score 20)")
+    ap.add_argument("--element", default="k=50,phi=-60", help="trace, paired: the element")
+    ap.add_argument("--seed", type=int, default=SEED, help="paired: the first episode's seed")
+    ap.add_argument("--episodes", type=int, default=None, help="per element (diagnose 10, score 20, paired 200)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=JSON", help="a LineFitResidual setting")
     args = ap.parse_args(argv)
     kwargs = {}
@@ -216,6 +237,8 @@ def main(argv: list[str] | None = None) -> None:
         search(args.trials, args.episodes or 20, args.constrained, kwargs, tuple(args.also_05))
     elif args.what == "trace":
         trace(args.element, args.episodes or 1, kwargs, json.loads(args.task))
+    elif args.what == "paired":
+        paired(args.element, args.episodes or 200, args.seed)
     elif args.what == "diagnose":
         diagnose(args.episodes or 10, kwargs)
     else:
