@@ -179,7 +179,8 @@ def search(trials: int, episodes: int, constrained: bool = False, fixed: dict[st
         s05 = min(run(e, kwargs, 0.5)[0] for e in ("k=50,phi=-60",) + tuple(also_05))
         s2 = min(run(e, kwargs, 2.0)[0] for e in ("k=150,phi=75", "OU"))
         print(f"trial {trial.number}: k=10,phi=0 {s10:.2f} / {f10:.3f}, k=50,phi=-60 {s50:.2f} / {f50:.3f}, 0.5 N "
-              f"k=50,phi=-60{''.join(' and ' + e for e in also_05)} (least) {s05:.2f}, 2 N k=150,phi=75 and OU (least) {s2:.2f}, "
+              f"k=50,phi=-60{''.join(' and ' + e for e in also_05)} (least) {s05:.2f}, "
+              f"2 N k=150,phi=75 and OU (least) {s2:.2f}, "
               + ", ".join(f"{k} {v:.2f}" for k, v in kwargs.items() if k in SPACE), flush=True)
         cost = f50 + 5.0 * (2.0 - s10 - s50) + 3.0 * max(0.0, f10 - 1.08)
         return cost + (5.0 * max(0.0, 0.95 - s05) + 5.0 * max(0.0, 0.90 - s2) if constrained else 0.0)
@@ -207,8 +208,8 @@ def paired(element: str, episodes: int, seed: int) -> None:
         ratio[name] = force_ratio(ro, 0.0)
     for name in ("fit_line", "pretrained:robust"):
         d = ratio[name] - ratio["estimate_line"]
-        print(f"{element}, seed {seed}, {episodes} episodes: {name} {np.nanmean(ratio[name]):.4f} against estimate_line "
-              f"{np.nanmean(ratio['estimate_line']):.4f}, paired difference {np.nanmean(d):+.4f} "
+        print(f"{element}, seed {seed}, {episodes} episodes: {name} {np.nanmean(ratio[name]):.4f} against "
+              f"estimate_line {np.nanmean(ratio['estimate_line']):.4f}, paired difference {np.nanmean(d):+.4f} "
               f"+- {1.96 * np.nanstd(d) / np.sqrt(np.sum(np.isfinite(d))):.4f} (95%)", flush=True)
 
 
@@ -217,7 +218,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("what", choices=("diagnose", "score", "trace", "search", "paired"))
     ap.add_argument("--trials", type=int, default=80, help="search: trials")
     ap.add_argument("--constrained", action="store_true",
-                    help="search: also keep 0.5 N success >= 0.95 on k=50,phi=-60 and 2 N >= 0.90 on k=150,phi=75 and OU")
+                    help="search: also keep 0.5 N success >= 0.95 on k=50,phi=-60 and 2 N >= 0.90 on "
+                         "k=150,phi=75 and OU")
     ap.add_argument("--also-05", action="append", default=[], metavar="ELEMENT",
                     help="search --constrained: keep 0.5 N success >= 0.95 on this element too")
     ap.add_argument("--task", default="{}", metavar="JSON",

@@ -14,8 +14,8 @@ from flexdisassembly.task import TaskConfig
 
 #: The sixth round's probe (docs/generalisation.md): the closed forms below that name 4 N, a 10-degree
 #: clean bracket or the 22.5-degree clean step are computed for it.
-SIXTH = dict(force_threshold_clean=4.0, bracket_clean_deg=10.0, confidence=9.0, quiet_holds=2,
-             arc_step_clean_deg=22.5, arc_turn_clean=1.0, min_dof=0)
+SIXTH = {"force_threshold_clean": 4.0, "bracket_clean_deg": 10.0, "confidence": 9.0, "quiet_holds": 2,
+         "arc_step_clean_deg": 22.5, "arc_turn_clean": 1.0, "min_dof": 0}
 
 ARC = [(0.004, -0.003, 0.002)] + [(0.03 * np.cos(a), 0.03 * np.sin(a), 0.0) for a in np.radians(np.arange(0, 91, 15))] \
     + [(0.03 * np.cos(a), 0.03 * np.sin(a), 0.0) for a in np.radians(np.arange(75, -91, -15))]
@@ -384,8 +384,9 @@ def test_with_no_hold_the_arc_starts_at_the_first_reading_over_the_clean_thresho
 @pytest.mark.parametrize("reset_deg, estimate_deg", [(45.0, 24.0), (20.0, 10.0)])
 def test_with_no_hold_the_first_arc_step_goes_toward_the_two_reading_estimate(phi, reset_deg, estimate_deg):
     """The reset's reading off the normal (here 45 or 20 deg to the line's side, 5 mm out) and the
-    first one over the threshold (30 mm out on the normal) already tell the line's side: the arc's first step goes that way, not always
-    ``+`` (which, for a line at -60, walked into the constraint's zone at +30 deg: 8 N on the arm)."""
+    first one over the threshold (30 mm out on the normal) already tell the line's side: the arc's
+    first step goes that way, not always ``+`` (which, for a line at -60, walked into the
+    constraint's zone at +30 deg: 8 N on the arm)."""
     side = np.sign(phi)
     a = np.radians(reset_deg)
     ray = [(0.005 * np.cos(a), side * 0.005 * np.sin(a), 0.0), (0.03, 0.0, 0.0)]
@@ -435,11 +436,8 @@ def test_bad_probe_settings_are_refused_by_name(bad, match):
 def test_residual_k_ref_scales_the_residuals_authority_down_on_stiff_elements():
     """``residual_k_ref``: the residual moves at most ``residual_scale min(1, k_ref / k)`` once ``k`` is
     fitted (a 2.5 mm move on k=1500 is 3.75 N), the whole ``residual_scale`` before and on soft elements."""
-    obs = _readings(300.0, 20.0, ARC[:4])
     feats = LineFitResidual(residual_scale=0.05, residual_k_ref=300.0)
-    feats.reset(obs[:1])
-    for o in obs[1:]:
-        feats.push(o[None])
+    _probe(feats, ARC[:4], k=300.0, phi=20.0)
     a = np.array([[1.0, 0.0, 0.0]], dtype=np.float32)
     zero = np.zeros_like(a)
     for k, share in ((0.0, 1.0), (100.0, 1.0), (300.0, 1.0), (1500.0, 0.2)):

@@ -94,8 +94,9 @@ class LineFitResidual(LocalFrameHistory):
     away that ends the arc), ``pull_reserve`` (steps kept for the pull), ``out_steps`` (the
     arc starts at this step at the latest), ``quiet_holds`` (0: no hold, the arc starts at the first
     reading over the clean threshold; 1 or 2 holds for the quiet test) and ``quiet_settled`` (N, the
-    second hold's tolerance), ``min_dof`` (residual degrees of freedom the pull waits for), ``aim_clean`` (the way out aims at ``force_threshold_clean`` until
-    the quiet test), ``sticky`` (the pull's line keeps unless beaten by the confidence margin),
+    second hold's tolerance), ``min_dof`` (residual degrees of freedom the pull waits for), ``aim_clean``
+    (the way out aims at ``force_threshold_clean`` until the quiet test), ``sticky`` (the pull's line keeps
+    unless beaten by the confidence margin),
     ``arc_step_clean_deg`` (the arc's step at the clean threshold), ``arc_turn`` and ``arc_turn_clean``
     (how many bracket margins past the estimate an unconfident arc turns, noisy and clean) and
     ``arc_turn_steps`` (its least turn, in arc steps), ``out_min_grow`` (the way out's least
@@ -345,15 +346,16 @@ class LineFitResidual(LocalFrameHistory):
         # the quiet test: the first reading over the clean threshold, held for one step; two alike show a clean
         # sensor. On the arm the first (after a move) is off by the motion term, the held one is not: with
         # quiet_holds 2 a miss holds once more and compares two settled readings (within quiet_settled)
-        near = xp.abs(reading - sc["prev"])
-        quiet = out & (both >= self.force_threshold_clean) & (
-            ((sc["held"] == 1) & (near <= QUIET)) | ((sc["held"] == 3) & (near <= self.quiet_settled)))
+        # (not on the first reading: the one at reset is not the sensor's at rest there)
         first = out & (sc["held"] == 0) & (reading >= self.force_threshold_clean) & (t >= 1)
         if self.quiet_holds == 0:  # no hold: the arc starts at the first reading over the clean threshold
             quiet = first
+        else:
+            near = xp.abs(reading - sc["prev"])
+            quiet = out & (both >= self.force_threshold_clean) & (
+                ((sc["held"] == 1) & (near <= QUIET)) | ((sc["held"] == 3) & (near <= self.quiet_settled)))
         r_min = xp.where(quiet, self.probe_min_clean, r_min)
         again = out & (sc["held"] == 1) & ~quiet & (self.quiet_holds > 1)
-        # (not on the first reading: the one at reset is not the sensor's at rest there)
         held = xp.where(first, 2.0 if self.quiet_holds == 0 else 1.0,
                         xp.where(again, 3.0, xp.where(sc["held"] % 2 == 1, 2.0, sc["held"])))
         # the step cap: a residual that holds the gripper short of probe_max must not stall the probe
